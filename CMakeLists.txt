@@ -1,0 +1,63 @@
+# nerfcl: a NeRF trainer and renderer whose heavy steps are OpenCL kernels and CLBlast GEMMs.
+cmake_minimum_required(VERSION 3.25)
+project(nerfcl VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(NERFCL_BUILD_TESTS "Build the Catch2 test suite" ON)
+option(NERFCL_BUILD_BENCH "Build the benchmarks" ON)
+option(NERFCL_BUILD_FUZZ "Build libFuzzer targets (needs clang)" OFF)
+
+# Debian 12's libzip and OpenImageIO CMake configs reference binaries and paths that the -dev
+# packages do not install; pkg-config works without them.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(OPENCL REQUIRED IMPORTED_TARGET OpenCL)
+pkg_check_modules(CLBLAST REQUIRED IMPORTED_TARGET clblast)
+pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
+pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(cxxopts REQUIRED)
+find_package(Threads REQUIRED)
+
+# Each area lists its own sources, kernels and tests in files.cmake (explicit lists, no GLOB).
+set(NERFCL_SOURCES "")
+set(NERFCL_KERNELS "")
+set(NERFCL_TESTS "")
+set(NERFCL_TEST_AREAS "")  # ctest entries: one per area that has tests
+set(NERFCL_BENCHES "")
+set(NERFCL_APP_SOURCES "")
+set(NERFCL_AREAS cl util data render nn train)
+foreach(area IN LISTS NERFCL_AREAS)
+  if(EXISTS "${CMAKE_SOURCE_DIR}/src/${area}/files.cmake")
+    include("${CMAKE_SOURCE_DIR}/src/${area}/files.cmake")
+  endif()
+endforeach()
+
+add_library(nerfcl_core STATIC ${NERFCL_SOURCES})
+target_include_directories(nerfcl_core PUBLIC include)
+target_compile_definitions(nerfcl_core PUBLIC CL_HPP_TARGET_OPENCL_VERSION=120
+                           CL_HPP_MINIMUM_OPENCL_VERSION=120 CL_TARGET_OPENCL_VERSION=120)
+target_compile_options(nerfcl_core PUBLIC -Wall -Wextra)
+target_link_libraries(nerfcl_core PUBLIC PkgConfig::OPENCL PkgConfig::CLBLAST PkgConfig::LIBZIP
+                      PkgConfig::OIIO nlohmann_json::nlohmann_json Threads::Threads)
+include(cmake/nerfcl_kernels.cmake)
+nerfcl_embed_kernels(nerfcl_core ${NERFCL_KERNELS})
+
+add_executable(nerfcl src/app/main.cpp ${NERFCL_APP_SOURCES})
+target_link_libraries(nerfcl PRIVATE nerfcl_core cxxopts::cxxopts)
+
+if(NERFCL_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(NERFCL_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
+if(NERFCL_BUILD_FUZZ)
+  add_subdirectory(fuzz)
+endif()

@@ -1,0 +1,20 @@
+// The one exception type of nerfcl: library code throws it, only main() catches it and exits non-zero.
+#pragma once
+
+#include <stdexcept>
+#include <string>
+
+namespace nerfcl {
+
+// Error carries a complete, user-facing message (what failed, where, and why).
+class Error : public std::runtime_error {
+ public:
+  explicit Error(const std::string& message) : std::runtime_error(message) {}
+};
+
+// Throws Error with message when condition is false. Used for argument and shape validation.
+inline void require(bool condition, const std::string& message) {
+  if (!condition) throw Error(message);
+}
+
+}  // namespace nerfcl

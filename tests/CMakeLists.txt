@@ -1,0 +1,21 @@
+# The Catch2 suite: one executable, one OpenCL context per process. ctest runs it once per area tag
+# (not once per test case, as catch_discover_tests would: each process rebuilds its OpenCL programs,
+# which costs seconds on PoCL).
+find_package(Catch2 2 REQUIRED)
+set(test_sources "")
+foreach(file IN LISTS NERFCL_TESTS)
+  list(APPEND test_sources "${CMAKE_SOURCE_DIR}/${file}")
+endforeach()
+add_executable(nerfcl_tests main.cpp support/test_context.cpp ${test_sources})
+target_include_directories(nerfcl_tests PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
+target_link_libraries(nerfcl_tests PRIVATE nerfcl_core Catch2::Catch2)
+target_compile_definitions(nerfcl_tests PRIVATE NERFCL_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+                           NERFCL_SHARED_DATA_DIR="${CMAKE_SOURCE_DIR}/../shared/data")
+
+foreach(area IN LISTS NERFCL_TEST_AREAS)
+  add_test(NAME ${area} COMMAND nerfcl_tests "[${area}]" --durations yes)
+  set_tests_properties(${area} PROPERTIES TIMEOUT 1800)
+endforeach()
+# Tests of the executable itself (CLI errors, end-to-end runs) use the binary's path.
+target_compile_definitions(nerfcl_tests PRIVATE NERFCL_BINARY="$<TARGET_FILE:nerfcl>")
+add_dependencies(nerfcl_tests nerfcl)

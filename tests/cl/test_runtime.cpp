@@ -1,0 +1,59 @@
+// Device selection, named buffers and CL error reporting.
+#include <catch2/catch.hpp>
+
+#include "nerfcl/cl/context.h"
+#include "support/test_context.h"
+
+using namespace nerfcl;
+
+TEST_CASE("devices are listed and selectable by index and by name", "[cl]") {
+  const std::vector<DeviceInfo> devices = list_devices();
+  REQUIRE(!devices.empty());
+  for (std::size_t i = 0; i < devices.size(); ++i) CHECK(devices[i].index == static_cast<int>(i));
+  const DeviceInfo& first = devices.front();
+  CHECK(select_device("0").device == first.device);
+  // Case-insensitive substring of the device name.
+  std::string upper = first.device_name.substr(0, 6);
+  for (char& c : upper) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+  CHECK(select_device(upper).device == devices[static_cast<size_t>(select_device(upper).index)].device);
+  CHECK_THROWS_WITH(select_device("no-such-device-xyz"), Catch::Contains("no OpenCL device matches"));
+  CHECK_THROWS_WITH(select_device("999"), Catch::Contains("available devices"));
+  const std::string table = format_device_table(devices);
+  CHECK(table.find(first.device_name) != std::string::npos);
+  CHECK(table.find("OpenCL C") != std::string::npos);
+}
+
+TEST_CASE("device buffers round-trip and name themselves in errors", "[cl]") {
+  Context& ctx = testing::test_context();
+  DeviceBuffer<float> buffer(ctx, 10, "test.values");
+  std::vector<float> host(10);
+  for (int i = 0; i < 10; ++i) host[i] = 0.5f * i;
+  buffer.upload(host);
+  CHECK(buffer.download() == host);
+  buffer.fill(3.0f, 2, 3);
+  const std::vector<float> filled = buffer.download();
+  CHECK(filled[1] == 0.5f);
+  CHECK(filled[2] == 3.0f);
+  CHECK(filled[4] == 3.0f);
+  CHECK(filled[5] == 2.5f);
+  CHECK_THROWS_WITH(buffer.upload(std::vector<float>(11)), Catch::Contains("test.values"));
+  CHECK_THROWS_WITH(buffer.upload(std::vector<float>(2), 9), Catch::Contains("exceeds buffer 'test.values'"));
+  DeviceBuffer<float> copy(ctx, 10, "test.copy");
+  copy.copy_from(buffer, 10);
+  CHECK(copy.download() == filled);
+  DeviceBuffer<float> empty(ctx, 0, "test.empty");
+  CHECK(empty.size() == 0);
+  CHECK(empty.download().empty());
+}
+
+TEST_CASE("CL errors name the call, the code and the place", "[cl]") {
+  try {
+    NERFCL_CL_CHECK(CL_INVALID_WORK_GROUP_SIZE);
+    FAIL("must throw");
+  } catch (const Error& error) {
+    const std::string message = error.what();
+    CHECK(message.find("CL_INVALID_WORK_GROUP_SIZE") != std::string::npos);
+    CHECK(message.find("test_runtime.cpp") != std::string::npos);
+  }
+  CHECK(cl_status_name(-9999) == "CL_UNKNOWN(-9999)");
+}

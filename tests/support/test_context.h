@@ -1,0 +1,21 @@
+// The one OpenCL context of a test process (PoCL builds are slow, so programs are built once and
+// shared by every test case). The device comes from $NERFCL_DEVICE, else the default selection.
+#pragma once
+
+#include <cstdint>
+#include <random>
+#include <vector>
+
+#include "nerfcl/cl/context.h"
+
+namespace nerfcl::testing {
+
+Context& test_context();
+
+// Value written into output buffers before a kernel runs, so unwritten elements are caught.
+constexpr float kPoison = 1.2345678e30f;
+
+// Seeded random floats in [lo, hi) (std::mt19937 with a fixed seed per call site).
+std::vector<float> random_floats(std::size_t count, float lo, float hi, std::uint32_t seed);
+
+}  // namespace nerfcl::testing
