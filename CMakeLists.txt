@@ -31,12 +31,17 @@ set(NERFCL_TESTS "")
 set(NERFCL_TEST_AREAS "")  # ctest entries: one per area that has tests
 set(NERFCL_BENCHES "")
 set(NERFCL_APP_SOURCES "")
-set(NERFCL_AREAS cl util data render nn train)
-foreach(area IN LISTS NERFCL_AREAS)
-  if(EXISTS "${CMAKE_SOURCE_DIR}/src/${area}/files.cmake")
-    include("${CMAKE_SOURCE_DIR}/src/${area}/files.cmake")
+# Fragments, each owned by one module: cl, data, render (rays, samplers, compositing), nn (GEMM,
+# layers, MLP, Adam), nn_io (encodings, loss), tune, train (trainer, eval, render commands).
+set(NERFCL_FRAGMENTS src/cl/files.cmake src/data/files.cmake src/render/files.cmake src/nn/files.cmake
+    src/nn/files_io.cmake src/cl/files_tune.cmake src/train/files.cmake src/render/files_occupancy.cmake
+    src/nn/files_hash.cmake)
+foreach(fragment IN LISTS NERFCL_FRAGMENTS)
+  if(EXISTS "${CMAKE_SOURCE_DIR}/${fragment}")
+    include("${CMAKE_SOURCE_DIR}/${fragment}")
   endif()
 endforeach()
+list(REMOVE_DUPLICATES NERFCL_TEST_AREAS)
 
 add_library(nerfcl_core STATIC ${NERFCL_SOURCES})
 target_include_directories(nerfcl_core PUBLIC include)
