@@ -55,6 +55,7 @@ nerfcl_embed_kernels(nerfcl_core ${NERFCL_KERNELS})
 
 add_executable(nerfcl src/app/main.cpp ${NERFCL_APP_SOURCES})
 target_link_libraries(nerfcl PRIVATE nerfcl_core cxxopts::cxxopts)
+target_compile_definitions(nerfcl PRIVATE NERFCL_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 
 if(NERFCL_BUILD_TESTS)
   enable_testing()

@@ -16,7 +16,7 @@ typedef struct {
 } nerfcl_camera;
 
 #ifndef __OPENCL_VERSION__
-static_assert(sizeof(nerfcl_camera) == 20 * 4, "nerfcl_camera must be 20 packed 4-byte scalars");
+static_assert(sizeof(nerfcl_camera) == 18 * 4, "nerfcl_camera must be 18 packed 4-byte scalars");
 #endif
 
 #endif /* NERFCL_SHARED_LAYOUT_H */

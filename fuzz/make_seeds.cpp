@@ -1,0 +1,65 @@
+// Writes small valid seed inputs for the fuzz targets into <out>/<target>/ (default fuzz/corpus).
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "nerfcl/data/image_io.h"
+#include "nerfcl/data/npy.h"
+#include "nerfcl/data/npz.h"
+
+namespace fs = std::filesystem;
+
+namespace {
+void write(const fs::path& path, const std::vector<std::uint8_t>& bytes) {
+  fs::create_directories(path.parent_path());
+  std::ofstream(path, std::ios::binary).write(reinterpret_cast<const char*>(bytes.data()), bytes.size());
+}
+void write(const fs::path& path, const std::string& text) {
+  write(path, std::vector<std::uint8_t>(text.begin(), text.end()));
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  const fs::path out = argc > 1 ? argv[1] : "fuzz/corpus";
+  const std::vector<double> pose = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 4, 0, 0, 0, 1};
+  std::vector<double> poses;
+  for (int i = 0; i < 2; ++i) poses.insert(poses.end(), pose.begin(), pose.end());
+  const std::vector<float> images(2 * 2 * 2 * 3, 0.5f);
+  // npy: float32 and float64, several ranks and versions.
+  write(out / "fuzz_npy" / "f4_2x3.npy", nerfcl::make_npy({2, 3}, std::vector<float>{1, 2, 3, 4, 5, 6}));
+  write(out / "fuzz_npy" / "f8_scalar.npy", nerfcl::make_npy({}, std::vector<double>{138.9}));
+  write(out / "fuzz_npy" / "f8_poses.npy", nerfcl::make_npy({2, 4, 4}, poses));
+  write(out / "fuzz_npy" / "v2_u1.npy", nerfcl::make_npy_raw("|u1", {3}, {1, 2, 3}, 2));
+  write(out / "fuzz_npy" / "v3_i4.npy", nerfcl::make_npy_raw("<i4", {1}, {1, 0, 0, 0}, 3));
+  // npz: a valid 2-image Tiny NeRF archive, stored and deflated.
+  const std::map<std::string, std::vector<std::uint8_t>> members = {
+      {"images", nerfcl::make_npy({2, 2, 2, 3}, images)},
+      {"poses", nerfcl::make_npy({2, 4, 4}, poses)},
+      {"focal", nerfcl::make_npy({}, std::vector<float>{2.0f})}};
+  for (bool deflate : {false, true}) {
+    const fs::path path = out / "fuzz_npz" / (deflate ? "tiny_deflated.npz" : "tiny_stored.npz");
+    fs::create_directories(path.parent_path());
+    nerfcl::write_npz(path.string(), members, deflate);
+  }
+  // Blender JSON.
+  write(out / "fuzz_blender_json" / "two_frames.json",
+        std::string("{\"camera_angle_x\": 0.6911112070083618, \"frames\": [") +
+            "{\"file_path\": \"./train/r_0\", \"rotation\": 0.0125, \"transform_matrix\": "
+            "[[-0.9999, 0.0041, -0.0133, -0.0537], [-0.0139, -0.2996, 0.9539, 3.8454], "
+            "[0.0, 0.9540, 0.2997, 1.2080], [0.0, 0.0, 0.0, 1.0]]},"
+            "{\"file_path\": \"train/r_1.png\", \"transform_matrix\": "
+            "[[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 4], [0, 0, 0, 1]]}]}");
+  write(out / "fuzz_blender_json" / "empty_frames.json", std::string("{\"camera_angle_x\": 0.5, \"frames\": []}"));
+  // PNG: gray, RGB, RGBA, gray+alpha, written by the project's own writer.
+  for (int channels : {1, 2, 3, 4}) {
+    nerfcl::Image image{5, 3, channels, std::vector<float>(5 * 3 * channels)};
+    for (std::size_t i = 0; i < image.data.size(); ++i) image.data[i] = static_cast<float>(i % 7) / 6.0f;
+    const fs::path path = out / "fuzz_png" / ("c" + std::to_string(channels) + ".png");
+    fs::create_directories(path.parent_path());
+    nerfcl::write_image(path.string(), image);
+  }
+  std::cout << "seeds written under " << out << "\n";
+  return 0;
+}

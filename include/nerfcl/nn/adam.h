@@ -1,0 +1,80 @@
+// Adam (Kingma & Ba 2015) as one kernel over a flat parameter arena, with fp32 moments and bias
+// correction, optional per-range parameter groups, and NeRF's exponential learning-rate schedule.
+#pragma once
+
+#include <nlohmann/json.hpp>
+
+#include <cstdint>
+#include <vector>
+
+#include "nerfcl/cl/context.h"
+
+namespace nerfcl {
+
+struct AdamConfig {
+  float beta1 = 0.9f;         // first-moment decay
+  float beta2 = 0.999f;       // second-moment decay
+  float epsilon = 1e-7f;      // added to sqrt(v̂) (bmild/nerf uses the Keras default 1e-7)
+  float weight_decay = 0.0f;  // L2 term added to the gradient (g + wd·p), like torch.optim.Adam
+
+  void validate() const;
+  nlohmann::json to_json() const;
+  static AdamConfig from_json(const nlohmann::json& json);  // missing keys keep defaults
+};
+
+// lr(step) = initial · decay_rate^(step / decay_steps): a pure function of the step (bmild/nerf:
+// 5e-4 decaying by 10x over 250k steps).
+struct LearningRateSchedule {
+  float initial = 5e-4f;       // learning rate at step 0
+  float decay_rate = 0.1f;     // factor reached after decay_steps
+  float decay_steps = 250000;  // steps over which the rate falls by decay_rate
+
+  float at(std::uint64_t step) const;
+  void validate() const;
+  nlohmann::json to_json() const;
+  static LearningRateSchedule from_json(const nlohmann::json& json);
+};
+
+// A range of the arena with its own settings (e.g. a hash grid without weight decay).
+struct AdamParameterGroup {
+  std::size_t offset = 0;       // first parameter
+  std::size_t count = 0;        // parameters in the group
+  float lr_scale = 1.0f;        // the step's learning rate is multiplied by this
+  float epsilon = 1e-7f;
+  float weight_decay = 0.0f;
+};
+
+// Per parameter i of a group, at step t (1-based, counted by step()), with learning rate lr:
+//   g = grad_i + wd·p_i;  m = β1·m + (1-β1)·g;  v = β2·v + (1-β2)·g²
+//   p_i -= lr / (1 - β1^t) · m / (sqrt(v) / sqrt(1 - β2^t) + eps)
+// which is Algorithm 1 of the paper (m̂ / (sqrt(v̂) + eps)), as torch.optim.Adam computes it.
+class Adam {
+ public:
+  Adam(Context& ctx, std::size_t parameter_count, AdamConfig config = {});
+
+  // Replaces the default single group (everything, with the config's epsilon and weight decay).
+  // Groups must not overlap; parameters outside every group are left untouched.
+  void set_groups(std::vector<AdamParameterGroup> groups);
+  const std::vector<AdamParameterGroup>& groups() const { return groups_; }
+
+  // One update of params from grads (one kernel launch per group; one for the default), in queue order.
+  void step(DeviceBuffer<float>& params, const DeviceBuffer<float>& grads, float lr);
+
+  std::uint64_t steps() const { return steps_; }
+  std::size_t parameter_count() const { return count_; }
+  const AdamConfig& config() const { return config_; }
+  // Checkpoint state: [m (parameter_count), v (parameter_count)] and the step count.
+  std::vector<float> download_state() const;
+  void upload_state(const std::vector<float>& state, std::uint64_t steps);
+  void reset();  // zero moments, step 0
+
+ private:
+  Context& ctx_;
+  std::size_t count_;
+  AdamConfig config_;
+  std::vector<AdamParameterGroup> groups_;
+  DeviceBuffer<float> m_, v_;
+  std::uint64_t steps_ = 0;
+};
+
+}  // namespace nerfcl

@@ -1,0 +1,35 @@
+// Photometric loss: target pixels gathered from the image stack, MSE with its gradient, PSNR.
+#pragma once
+
+#include <cstddef>
+
+#include "nerfcl/cl/context.h"
+
+namespace nerfcl {
+
+// target[r*3 + c] = images[pixel_ids[r]*3 + c]; images is [N*H*W*3] (global pixel ids, as rays_generate).
+// Ids past the stack give NaN targets.
+void gather_pixels(Context& context, const DeviceBuffer<float>& images, const DeviceBuffer<cl_uint>& pixel_ids,
+                   std::size_t rays, DeviceBuffer<float>& target);
+
+// Work-group size of the loss reduction (fixed, so the summation order is too).
+constexpr std::size_t kLossGroupSize = 256;
+
+// Scratch of mse_loss: one partial sum per work-group of the first reduction stage.
+struct LossWorkspace {
+  DeviceBuffer<float> partials;  // [kLossGroupSize]
+  LossWorkspace() = default;
+  explicit LossWorkspace(Context& context);
+};
+
+// loss_out[loss_index] = mean over R*3 of (pred - target)^2, reduced on the device by a fixed tree
+// (deterministic, no atomics); grad[i] = grad_scale * 2 (pred - target) / (3R). Shapes: pred, target,
+// grad [R*3]. The host reads loss_out when it wants to (several steps may share one buffer).
+void mse_loss(Context& context, const DeviceBuffer<float>& pred, const DeviceBuffer<float>& target, std::size_t rays,
+              float grad_scale, DeviceBuffer<float>& grad, DeviceBuffer<float>& loss_out, std::size_t loss_index,
+              LossWorkspace& workspace);
+
+// PSNR in dB of an MSE on [0, 1] images: -10 log10(mse); +inf for mse = 0, NaN for mse < 0 or NaN.
+double psnr_from_mse(double mse);
+
+}  // namespace nerfcl

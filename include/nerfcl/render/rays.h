@@ -1,0 +1,37 @@
+// Camera rays for a batch of pixels: origins, (unnormalised) directions and per-ray RNG keys.
+// Conventions (OpenGL camera, pixel centres at +0.5) are those of nerfcl_camera in shared/layout.h.
+#pragma once
+
+#include <cstddef>
+#include <string>
+
+#include "nerfcl/cl/context.h"
+#include "nerfcl/shared/layout.h"
+
+namespace nerfcl {
+
+// One batch of rays. Directions are NOT normalised: |d| scales the sample spacing into deltas.
+struct RayBuffers {
+  DeviceBuffer<float> origins;     // [R*3] world-space ray origins
+  DeviceBuffer<float> directions;  // [R*3] world-space directions, d = R_cam * d_cam
+  DeviceBuffer<cl_uint> keys;      // [R] RNG key of each ray: its global pixel id, so noise is batch-independent
+
+  RayBuffers() = default;
+  // Allocates buffers for up to capacity rays, named "<name>.origins" etc.
+  RayBuffers(Context& context, std::size_t capacity, const std::string& name = "rays");
+  // Number of rays every buffer can hold.
+  std::size_t capacity() const;
+};
+
+// Rays of pixel_ids[0..rays): global pixel id p = image*(W*H) + row*W + col, where W, H are those of
+// cameras[0] (all cameras of a split share them) and image indexes cameras. keys = p.
+// An id past the last image gives a NaN ray, so the error surfaces in the loss.
+void rays_generate(Context& context, const DeviceBuffer<nerfcl_camera>& cameras, const DeviceBuffer<cl_uint>& pixel_ids,
+                   std::size_t rays, RayBuffers& out);
+
+// Rays of the contiguous pixels first_pixel .. first_pixel+rays-1 (row-major) of one camera, for
+// rendering a full image in chunks. keys = camera_index*W*H + pixel. Pixels past W*H give NaN rays.
+void rays_generate_range(Context& context, const DeviceBuffer<nerfcl_camera>& cameras, cl_uint camera_index,
+                         cl_uint first_pixel, std::size_t rays, RayBuffers& out);
+
+}  // namespace nerfcl

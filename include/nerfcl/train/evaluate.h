@@ -1,0 +1,37 @@
+// Rendering whole views with a trained pipeline (in chunks of its capacity) and scoring them.
+#pragma once
+
+#include <vector>
+
+#include "nerfcl/train/pipeline.h"
+#include "nerfcl/train/scene_device.h"
+
+namespace nerfcl {
+
+struct RenderedView {
+  int width = 0, height = 0;
+  std::vector<float> rgb;    // [H*W*3] composited colour (background included)
+  std::vector<float> depth;  // [H*W] expected depth sum w t
+  std::vector<float> acc;    // [H*W] opacity sum w
+  double seconds = 0.0;      // wall time of the render, device work included
+};
+
+// Renders view `index` of cameras (all W x H), deterministically (no jitter, no noise).
+RenderedView render_view(Context& ctx, NerfPipeline& pipeline, const DeviceBuffer<nerfcl_camera>& cameras,
+                         cl_uint index, int width, int height);
+
+struct ViewScore {
+  int index = 0;
+  std::string name;
+  double psnr = 0.0, ssim = 0.0, seconds = 0.0;
+};
+
+// Renders views [0, count) of split and scores them against their images (count <= 0: all).
+std::vector<ViewScore> evaluate_views(Context& ctx, NerfPipeline& pipeline, const std::vector<View>& views,
+                                      const DeviceSplit& split, int count, bool with_ssim,
+                                      std::vector<RenderedView>* renders = nullptr);
+
+// Mean PSNR of scores (identical images count as +inf only if all are).
+double mean_psnr(const std::vector<ViewScore>& scores);
+
+}  // namespace nerfcl

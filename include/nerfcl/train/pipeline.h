@@ -1,0 +1,90 @@
+// The seed's render pipeline for a batch of rays, on the device: stratified samples -> coarse field
+// -> composite -> importance samples -> fine field on the merged samples -> composite; and its
+// backward pass. Shared by the trainer (forward + backward) and by eval/render (forward in chunks).
+#pragma once
+
+#include <array>
+#include <memory>
+#include <string>
+
+#include "nerfcl/nn/field.h"
+#include "nerfcl/nn/loss.h"
+#include "nerfcl/render/composite.h"
+#include "nerfcl/render/rays.h"
+#include "nerfcl/render/samplers.h"
+#include "nerfcl/train/config.h"
+#include "nerfcl/train/step_profiler.h"
+
+namespace nerfcl {
+
+// Buffers of one pass (coarse or fine) over capacity rays with a fixed sample count per ray.
+struct PassBuffers {
+  PassBuffers(Context& ctx, const std::string& name, std::size_t rays, std::size_t samples_per_ray);
+  std::size_t samples_per_ray;
+  SampleLayout layout;             // dense: offset r*n, count n
+  DeviceBuffer<float> t;           // [R*n] sorted depths per ray
+  DeviceBuffer<float> points;      // [R*n*3] x = o + t d
+  DeviceBuffer<float> view_dirs;   // [R*n*3] unit directions
+  DeviceBuffer<float> delta;       // [R*n] (t_{i+1} - t_i)|d|
+  DeviceBuffer<float> raw_sigma;   // [R*n] field output before the density activation
+  DeviceBuffer<float> sample_rgb;  // [R*n*3] field colour in [0, 1]
+  CompositeOutputs composite;      // per-ray colour, depth, acc; per-sample weights
+  DeviceBuffer<float> grad_ray_rgb;     // [R*3] dL/dcolour from the loss
+  DeviceBuffer<float> grad_raw_sigma;   // [R*n]
+  DeviceBuffer<float> grad_sample_rgb;  // [R*n*3]
+  DeviceBuffer<float> loss;             // [1] this pass's MSE, reduced on the device
+  std::size_t layout_rays = 0;          // rays the dense layout was last built for
+};
+
+class NerfPipeline {
+ public:
+  // config must have resolved near/far (>= 0); background is the colour behind every ray;
+  // capacity_rays is the most rays one forward may take (a training batch, or a render chunk).
+  NerfPipeline(Context& ctx, const TrainConfig& config, std::size_t capacity_rays,
+               const std::array<float, 3>& background);
+
+  std::size_t capacity_rays() const { return capacity_; }
+  bool hierarchical() const { return fine_field_ != nullptr; }
+  RayBuffers& rays() { return rays_; }
+  RadianceField& coarse_field() { return *coarse_field_; }
+  RadianceField* fine_field() { return fine_field_.get(); }
+
+  // Renders rays [0, n) of rays(): training adds jitter and density noise and keeps what backward needs.
+  void forward(std::size_t n, bool training, RandomKey key);
+  // Outputs of the last forward: the fine pass when hierarchical, else the coarse one.
+  PassBuffers& final_pass() { return fine_ ? *fine_ : coarse_; }
+  PassBuffers& coarse_pass() { return coarse_; }
+
+  // Loss = MSE(coarse) + MSE(fine) against target [n*3]: each pass's loss buffer and grad_ray_rgb.
+  void loss(std::size_t n, const DeviceBuffer<float>& target);
+  // Backward through both passes into the fields' gradients, then one optimiser step each.
+  void backward_and_step(std::size_t n, std::uint64_t step);
+  // Reads the last loss values (the one host sync of a step): {total, final-pass mse}.
+  std::pair<double, double> read_loss();
+  // Times each phase of forward/loss/backward (synchronising the queue); nullptr turns it off.
+  void set_profiler(StepProfiler* profiler) { profiler_ = profiler; }
+  // Charges the work enqueued since the last mark to phase (no-op without a profiler).
+  void mark(const char* phase) {
+    if (profiler_) profiler_->mark(phase);
+  }
+
+ private:
+  Context& ctx_;
+  TrainConfig config_;
+  std::size_t capacity_;
+  CompositeParams composite_params_;
+  RayBuffers rays_;
+  std::unique_ptr<RadianceField> coarse_field_, fine_field_;
+  PassBuffers coarse_;
+  std::unique_ptr<PassBuffers> fine_;
+  LossWorkspace loss_workspace_;
+  RandomKey last_key_{};
+  bool last_training_ = false;
+  StepProfiler* profiler_ = nullptr;
+
+  CompositeParams params_for(RandomKey key) const;
+  void run_pass(PassBuffers& pass, RadianceField& field, std::size_t n, RandomKey key, const char* name);
+  void backward_pass(PassBuffers& pass, RadianceField& field, std::size_t n);
+};
+
+}  // namespace nerfcl

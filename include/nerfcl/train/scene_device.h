@@ -1,0 +1,26 @@
+// A split of a scene on the device: one camera struct per view and all images in one stack, indexed
+// by the global pixel id p = image*(W*H) + row*W + col that rays_generate and gather_pixels use.
+#pragma once
+
+#include <vector>
+
+#include "nerfcl/cl/context.h"
+#include "nerfcl/data/scene.h"
+#include "nerfcl/shared/layout.h"
+
+namespace nerfcl {
+
+// Camera of a view in the layout the ray kernels read (rotation, origin, fx, fy, cx, cy, W, H).
+nerfcl_camera camera_from_view(const std::array<float, 16>& camera_to_world, const Intrinsics& intrinsics);
+
+struct DeviceSplit {
+  DeviceSplit(Context& ctx, const std::vector<View>& views, const std::string& name, bool upload_images);
+  int width = 0, height = 0;
+  std::size_t views = 0;
+  std::size_t pixels_per_image() const { return static_cast<std::size_t>(width) * height; }
+  std::size_t total_pixels() const { return pixels_per_image() * views; }
+  DeviceBuffer<nerfcl_camera> cameras;  // [views]
+  DeviceBuffer<float> images;           // [views*H*W*3] when uploaded, else empty
+};
+
+}  // namespace nerfcl

@@ -1,0 +1,51 @@
+// One training step on the device, shared by the trainer and `bench step`: draw a batch of pixel ids,
+// generate their rays, gather their colours, forward, loss, backward, optimiser step.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "nerfcl/train/pipeline.h"
+#include "nerfcl/train/scene_device.h"
+
+namespace nerfcl {
+
+// The permutation of [0, count) used for epoch `epoch`: Fisher-Yates driven by Philox keyed by
+// (seed, NERFCL_STREAM_RAY_SHUFFLE, epoch), so it is the same on every device and after resume.
+std::vector<std::uint32_t> epoch_permutation(std::size_t count, std::uint32_t seed, std::uint32_t epoch);
+
+// Pixel ids of each step's batch. "all": consecutive slices of a per-epoch permutation of every
+// training pixel (the seed's shuffled batches; the tail that does not fill a batch is skipped).
+// "image": batch random pixels of one random image per step (Tiny NeRF). Both depend only on
+// (seed, step), so a resumed run draws the same batches.
+class BatchSource {
+ public:
+  BatchSource(Context& ctx, const DeviceSplit& split, const TrainConfig& config);
+  // Writes the batch of `step` into pixel_ids (device copy of a permutation slice, or an upload).
+  void draw(std::int64_t step, DeviceBuffer<cl_uint>& pixel_ids);
+  std::size_t batch() const { return batch_; }
+  std::size_t batches_per_epoch() const { return batches_per_epoch_; }
+
+ private:
+  const DeviceSplit& split_;
+  std::size_t batch_;
+  std::uint32_t seed_;
+  bool per_image_;
+  std::size_t batches_per_epoch_;
+  DeviceBuffer<cl_uint> permutation_;
+  std::int64_t loaded_epoch_ = -1;
+};
+
+struct TrainStepBuffers {
+  TrainStepBuffers(Context& ctx, std::size_t batch)
+      : pixel_ids(ctx, batch, "batch.pixel_ids"), target(ctx, batch * 3, "batch.target") {}
+  DeviceBuffer<cl_uint> pixel_ids;  // [batch]
+  DeviceBuffer<float> target;       // [batch*3]
+};
+
+// Enqueues step `step` (no host sync unless a profiler is attached to the pipeline); read the loss
+// afterwards with pipeline.read_loss().
+void enqueue_train_step(Context& ctx, NerfPipeline& pipeline, const DeviceSplit& split, BatchSource& batches,
+                        TrainStepBuffers& buffers, std::int64_t step, std::uint32_t seed);
+
+}  // namespace nerfcl

@@ -1,0 +1,168 @@
+// Multiresolution hash encoding (Instant-NGP): trilinear interpolation of per-level feature tables
+// at points of [0, 1]^3, and the backward pass into the tables, summed in 64-bit fixed point with
+// integer atomics (order-independent, hence deterministic; OpenCL 1.2 has no float atomics).
+//
+// Level layout (levels[4l .. 4l+3], written by the host, include/nerfcl/nn/hash_grid.h):
+//   N = resolution, offset = first entry of the level, entries = T_l, dense = 1 when (N+1)^3 <= T_l.
+// Entry e of feature f of a level lives at table[table_offset + (offset + e) * F + f].
+// Work-item g handles level l = g / n of point i = g % n, so neighbouring work-items read the same
+// level's table (coarse levels stay in cache).
+
+#ifndef NN_HASH_F
+#define NN_HASH_F 2  // features per level
+#endif
+#ifndef NN_HASH_INT64_ATOMICS
+#define NN_HASH_INT64_ATOMICS 0  // 1: 64-bit atom_add (cl_khr_int64_base_atomics); 0: two 32-bit atomics
+#endif
+
+#if NN_HASH_INT64_ATOMICS
+#pragma OPENCL EXTENSION cl_khr_int64_base_atomics : enable
+#endif
+
+// One axis of the cell containing x (clamped to [0, 1]) on a lattice of resolution N:
+//   cell = min(floor(x N), N - 1),  frac = x N - cell in [0, 1].
+// frac is fma(x, N, -cell): x N - cell rounded once, so it carries the full precision of x even at
+// N = 2048 (x·N rounded to float first would lose 11 bits). When x N rounds up to an integer k
+// that the exact product is below, floor gives k and frac comes out slightly negative: step back a
+// cell. x = 1 lands in the last cell with frac = 1. NaN coordinates are treated as 0 (fmax/fmin).
+inline void hash_grid_axis(const float x, const uint resolution, uint* cell, float* frac) {
+  const float p = fmin(fmax(x, 0.0f), 1.0f);
+  const float n = (float)resolution;
+  float c = fmin(floor(p * n), n - 1.0f);
+  float w = fma(p, n, -c);
+  if (w < 0.0f) {
+    c -= 1.0f;
+    w = fma(p, n, -c);
+  }
+  *cell = (uint)c;
+  *frac = w;
+}
+
+// Entry of lattice vertex (x, y, z) within its level: dense row-major index, or the spatial hash
+// x·1 ⊕ y·2654435761 ⊕ z·805459861 (uint32 arithmetic, wrapping) mod entries (a power of two).
+inline uint hash_grid_entry(const uint x, const uint y, const uint z, const uint resolution, const uint entries,
+                            const uint dense) {
+  if (dense) {
+    const uint s = resolution + 1u;
+    return x + s * (y + s * z);
+  }
+  return (x ^ (y * 2654435761u) ^ (z * 805459861u)) & (entries - 1u);
+}
+
+// Corner c (bit 0: +x, bit 1: +y, bit 2: +z) of the cell: its entry and trilinear weight
+//   w_c = Π_axis (bit ? frac : 1 - frac).
+inline uint hash_grid_corner(const uint c, const uint* cell, const float* frac, const uint resolution,
+                             const uint entries, const uint dense, float* weight) {
+  const uint bx = c & 1u, by = (c >> 1) & 1u, bz = (c >> 2) & 1u;
+  *weight = (bx ? frac[0] : 1.0f - frac[0]) * (by ? frac[1] : 1.0f - frac[1]) * (bz ? frac[2] : 1.0f - frac[2]);
+  return hash_grid_entry(cell[0] + bx, cell[1] + by, cell[2] + bz, resolution, entries, dense);
+}
+
+// hash_grid_forward: out[i*ld + col + l*F + f] = Σ_c w_c(x_i) table[table_offset + (offset_l + e_c)*F + f]
+// for i < n, l < n_levels, f < F. Shapes: points [n*3] (unit cube), levels [n_levels*4],
+// table [≥ table_offset + entries*F], out [≥ (n-1)*ld + col + n_levels*F]. Unitless features.
+__kernel void hash_grid_forward(__global const float* points, const uint n, const uint n_levels,
+                                __global const uint* levels, __global const float* table, const uint table_offset,
+                                __global float* out, const uint ld, const uint col) {
+  const uint g = get_global_id(0);
+  if (g >= n * n_levels) return;
+  const uint l = g / n, i = g - l * n;
+  const uint resolution = levels[4 * l], offset = levels[4 * l + 1], entries = levels[4 * l + 2],
+             dense = levels[4 * l + 3];
+  uint cell[3];
+  float frac[3];
+  for (int a = 0; a < 3; ++a) hash_grid_axis(points[3 * i + a], resolution, &cell[a], &frac[a]);
+  float acc[NN_HASH_F];
+  for (int f = 0; f < NN_HASH_F; ++f) acc[f] = 0.0f;
+  for (uint c = 0; c < 8u; ++c) {
+    float w;
+    const uint e = hash_grid_corner(c, cell, frac, resolution, entries, dense, &w);
+    __global const float* v = table + table_offset + (offset + e) * NN_HASH_F;
+    for (int f = 0; f < NN_HASH_F; ++f) acc[f] = fma(w, v[f], acc[f]);
+  }
+  __global float* dst = out + i * ld + col + l * NN_HASH_F;
+  for (int f = 0; f < NN_HASH_F; ++f) dst[f] = acc[f];
+}
+
+// Adds the fixed-point value q (a multiple of 2^-bits, as a 64-bit integer) to accumulator k and
+// raises *flag when the running sum leaves the signed 64-bit range. Integer addition commutes, so
+// the final sums do not depend on the order in which work-items arrive.
+//   int64 path: one atom_add.
+//   split path: the accumulator is two uint words (low at 2k, high at 2k+1, both paths agree only
+//   through hash_grid_from_fixed, which reads them the same way). atomic_add on the low word returns
+//   its old value, from which the carry out of the low word is known exactly; adding (high part +
+//   carry) to the high word then keeps lo + 2^32·hi equal to the exact sum mod 2^64 in any order.
+inline void hash_grid_accumulate(__global long* accumulator, const uint k, const long q, __global uint* flag) {
+#if NN_HASH_INT64_ATOMICS
+  const long old = atom_add((volatile __global long*)(accumulator + k), q);
+  const long sum = (long)((ulong)old + (ulong)q);
+  if (((old ^ sum) & (q ^ sum)) < 0) atomic_or((volatile __global uint*)flag, 1u);
+#else
+  volatile __global uint* words = (volatile __global uint*)accumulator + 2 * (size_t)k;
+  const ulong u = (ulong)q;
+  const uint lo = (uint)u, hi = (uint)(u >> 32);
+  const uint old_lo = atomic_add(words, lo);
+  const uint carry = (uint)(old_lo + lo) < old_lo ? 1u : 0u;
+  const uint add_hi = hi + carry;  // |q| <= 2^62, so this never wraps past a sign change
+  if (add_hi != 0u) {
+    const int old_hi = (int)atomic_add(words + 1, add_hi);
+    const int sum_hi = (int)((uint)old_hi + add_hi);
+    if (((old_hi ^ sum_hi) & ((int)add_hi ^ sum_hi)) < 0) atomic_or((volatile __global uint*)flag, 1u);
+  }
+#endif
+}
+
+// hash_grid_backward: for each point i, level l, corner c and feature f,
+//   accumulator[(offset_l + e_c)*F + f] += round(w_c(x_i) · grad[i*ld + col + l*F + f] · 2^bits),
+// rounded to nearest even and saturated at ±2^62; zero contributions are skipped. A non-finite
+// contribution raises *flag instead. Shapes: points [n*3], levels [n_levels*4], grad [as forward's
+// out], accumulator long[entries*F] (zeroed by the host), flag uint[1] (zeroed by the host).
+__kernel void hash_grid_backward(__global const float* points, const uint n, const uint n_levels,
+                                 __global const uint* levels, __global const float* grad, const uint ld,
+                                 const uint col, const float scale, __global long* accumulator,
+                                 __global uint* flag) {
+  const uint g = get_global_id(0);
+  if (g >= n * n_levels) return;
+  const uint l = g / n, i = g - l * n;
+  const uint resolution = levels[4 * l], offset = levels[4 * l + 1], entries = levels[4 * l + 2],
+             dense = levels[4 * l + 3];
+  uint cell[3];
+  float frac[3];
+  for (int a = 0; a < 3; ++a) hash_grid_axis(points[3 * i + a], resolution, &cell[a], &frac[a]);
+  float dy[NN_HASH_F];
+  __global const float* src = grad + i * ld + col + l * NN_HASH_F;
+  for (int f = 0; f < NN_HASH_F; ++f) dy[f] = src[f];
+  const long limit = 4611686018427387904L;  // 2^62
+  for (uint c = 0; c < 8u; ++c) {
+    float w;
+    const uint e = hash_grid_corner(c, cell, frac, resolution, entries, dense, &w);
+    for (int f = 0; f < NN_HASH_F; ++f) {
+      const float v = w * dy[f];
+      if (!isfinite(v)) {
+        atomic_or((volatile __global uint*)flag, 1u);
+        continue;
+      }
+      const long q = clamp(convert_long_sat_rte(v * scale), -limit, limit);
+      if (q != 0) hash_grid_accumulate(accumulator, (offset + e) * NN_HASH_F + f, q, flag);
+    }
+  }
+}
+
+// hash_grid_from_fixed: grad[grad_offset + k] = accumulator[k] · inv_scale for k < count (one
+// rounding, the int64 -> float conversion), or NaN everywhere when *flag is set.
+__kernel void hash_grid_from_fixed(__global const long* accumulator, const uint count, __global const uint* flag,
+                                   const float inv_scale, __global float* grad, const uint grad_offset) {
+  const uint k = get_global_id(0);
+  if (k >= count) return;
+  if (*flag) {
+    grad[grad_offset + k] = NAN;
+    return;
+  }
+#if NN_HASH_INT64_ATOMICS
+  const long v = accumulator[k];
+#else
+  __global const uint* words = (__global const uint*)accumulator + 2 * (size_t)k;
+  const long v = (long)(((ulong)words[1] << 32) | (ulong)words[0]);
+#endif
+  grad[grad_offset + k] = convert_float_rte(v) * inv_scale;
+}

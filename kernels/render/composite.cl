@@ -1,0 +1,164 @@
+// Volume rendering over packed samples (Max 1995; NeRF eq. 3), forward and backward, one work-item
+// per ray looping over its samples in depth order. Each device function sits beside its derivative.
+//
+// Forward, for the samples i of a ray (x_i = raw_i + noise_i, sigma_i = act(x_i)):
+//   tau_i = sigma_i delta_i                     (optical depth of the sample; 0 when sigma or delta is 0)
+//   T_i = exp(-sum_{j<i} tau_j)                 (transmittance from an exclusive cumsum, not a product)
+//   alpha_i = 1 - exp(-tau_i) = -expm1(-tau_i),  w_i = T_i alpha_i
+//   C = sum_i w_i c_i + (1 - A) bg,  D = sum_i w_i t_i,  A = sum_i w_i
+// Backward: T_{i+1} = T_i e^{-tau_i}, so dw_i/dtau_i = T_{i+1}, dw_j/dtau_i = -w_j (j > i), 0 (j < i).
+// For any per-sample q_j independent of tau: d(sum_j w_j q_j)/dtau_i = T_{i+1} q_i - sum_{j>i} w_j q_j.
+// With upstream gC = dL/dC, gD = dL/dD, gA = dL/dA and g_j = <gC, c_j - bg> + gD t_j + gA:
+//   dL/dtau_i = T_{i+1} g_i - S_i,  S_i = sum_{j>i} w_j g_j   (suffix sum, accumulated back to front)
+//   dL/draw_i = dL/dtau_i delta_i act'(x_i),  dL/dc_i = w_i gC.
+// Early termination (eps > 0): samples with T_i < eps get w_i = 0 and zero gradients, and every sum runs
+// over the included samples only, which is the exact gradient of the truncated sum.
+// Last-sample delta (1e10 |d|, at most 1e30) is finite and tau = 0 whenever sigma = 0 or delta = 0,
+// so tau is never inf * 0; tau = inf (huge density) gives alpha = 1, T = 0 downstream, no NaN.
+
+#define NERFCL_ACTIVATION_RELU 0
+#define NERFCL_ACTIVATION_SOFTPLUS 1
+
+// Gaussian noise on raw density: std * N(0,1) by Box-Muller from (seed, DENSITY_NOISE, step, key, index, 0);
+// u1 in (0, 1] so log never sees 0, cospi(2 u2) keeps the angle exact.
+inline float composite_noise(const float std, const uint seed, const uint step, const uint key, const uint index) {
+  if (std == 0.0f) return 0.0f;
+  const nerfcl_u32x4 r = nerfcl_random4(seed, NERFCL_STREAM_DENSITY_NOISE, step, key, index, 0u);
+  const float u1 = nerfcl_uniform01_open0(r.x), u2 = nerfcl_uniform01(r.y);
+  return std * sqrt(-2.0f * log(u1)) * cospi(2.0f * u2);
+}
+
+// sigma = relu(x) = max(x, 0) (NaN stays NaN), or softplus(x) = max(x, 0) + log1p(exp(-|x|)) (no overflow).
+inline float density_activation(const float x, const int activation) {
+  if (activation == NERFCL_ACTIVATION_SOFTPLUS) return isnan(x) ? x : fmax(x, 0.0f) + log1p(exp(-fabs(x)));
+  return x < 0.0f ? 0.0f : x;
+}
+// dsigma/dx: relu' = [x > 0]; softplus' = sigmoid(x), in the form that never overflows.
+inline float density_activation_derivative(const float x, const int activation) {
+  if (activation == NERFCL_ACTIVATION_SOFTPLUS) {
+    const float e = exp(-fabs(x));
+    return x >= 0.0f ? 1.0f / (1.0f + e) : e / (1.0f + e);
+  }
+  return x > 0.0f ? 1.0f : 0.0f;
+}
+
+// tau = sigma delta, 0 when either is 0 (so inf * 0 never happens) or delta < 0; NaN propagates.
+inline float optical_depth(const float sigma, const float delta) {
+  if (isnan(sigma) || isnan(delta)) return sigma + delta;
+  return (sigma == 0.0f || delta <= 0.0f) ? 0.0f : sigma * delta;
+}
+// dtau/dsigma = delta where tau = sigma delta is used, else 0.
+inline float optical_depth_derivative(const float sigma, const float delta) {
+  return (sigma == 0.0f || delta <= 0.0f) ? 0.0f : delta;
+}
+
+// True when the ray's samples [first, first + count) lie inside a buffer of n_samples.
+inline int composite_layout_valid(const uint first, const uint count, const uint n_samples) {
+  return first <= n_samples && count <= n_samples - first;
+}
+
+// composite_forward: per ray r, the sums above over its packed samples s = ray_offset[r] + i.
+// Shapes: ray_offset, ray_count, keys [rays]; raw_sigma, delta, t, weights [n_samples]; rgb [n_samples*3];
+// out_rgb [rays*3], out_depth, out_acc [rays]. depth in units of t. Invalid layouts give NaN ray outputs.
+__kernel void composite_forward(__global const uint* ray_offset, __global const uint* ray_count,
+                                __global const uint* keys, const uint rays, const uint n_samples,
+                                __global const float* raw_sigma, __global const float* rgb, __global const float* delta,
+                                __global const float* t, const int activation, const float noise_std, const uint seed,
+                                const uint step, const float bg_r, const float bg_g, const float bg_b,
+                                const float termination, __global float* out_rgb, __global float* out_depth,
+                                __global float* out_acc, __global float* weights) {
+  const uint r = get_global_id(0);
+  if (r >= rays) return;
+  const uint first = ray_offset[r], count = ray_count[r], key = keys[r];
+  if (!composite_layout_valid(first, count, n_samples)) {
+    out_rgb[3 * r] = out_rgb[3 * r + 1] = out_rgb[3 * r + 2] = NAN;
+    out_depth[r] = out_acc[r] = NAN;
+    return;
+  }
+  float optical = 0.0f;  // sum_{j<i} tau_j
+  float acc = 0.0f, depth = 0.0f;
+  float3 colour = (float3)(0.0f);
+  for (uint i = 0; i < count; ++i) {
+    const uint s = first + i;
+    const float transmittance = exp(-optical);
+    if (transmittance < termination) {  // T only decreases: every later sample is dropped too
+      weights[s] = 0.0f;
+      continue;
+    }
+    const float x = raw_sigma[s] + composite_noise(noise_std, seed, step, key, i);
+    const float tau = optical_depth(density_activation(x, activation), delta[s]);
+    const float w = transmittance * -expm1(-tau);
+    weights[s] = w;
+    acc += w;
+    depth += w * t[s];
+    colour += w * (float3)(rgb[3 * s], rgb[3 * s + 1], rgb[3 * s + 2]);
+    optical += tau;
+  }
+  const float behind = 1.0f - acc;
+  out_rgb[3 * r + 0] = colour.x + behind * bg_r;
+  out_rgb[3 * r + 1] = colour.y + behind * bg_g;
+  out_rgb[3 * r + 2] = colour.z + behind * bg_b;
+  out_depth[r] = depth;
+  out_acc[r] = acc;
+}
+
+// composite_backward: per ray, pass 1 (front to back) recomputes x_i, tau_i, T_{i+1}, w_i exactly as the
+// forward and parks T_{i+1} in grad_raw_sigma[s], w_i and delta_i act'(x_i) in grad_sample_rgb[3s..3s+1];
+// pass 2 (back to front) accumulates S_i and writes dL/draw_i, dL/dc_i over them. Shapes: as forward, plus
+// grad_rgb [rays*3], grad_depth, grad_acc [rays] (read only when has_depth / has_acc), grad_raw_sigma
+// [n_samples], grad_sample_rgb [n_samples*3]. Invalid layouts write nothing.
+__kernel void composite_backward(__global const uint* ray_offset, __global const uint* ray_count,
+                                 __global const uint* keys, const uint rays, const uint n_samples,
+                                 __global const float* raw_sigma, __global const float* rgb,
+                                 __global const float* delta, __global const float* t, const int activation,
+                                 const float noise_std, const uint seed, const uint step, const float bg_r,
+                                 const float bg_g, const float bg_b, const float termination,
+                                 __global const float* grad_rgb, __global const float* grad_depth, const int has_depth,
+                                 __global const float* grad_acc, const int has_acc, __global float* grad_raw_sigma,
+                                 __global float* grad_sample_rgb) {
+  const uint r = get_global_id(0);
+  if (r >= rays) return;
+  const uint first = ray_offset[r], count = ray_count[r], key = keys[r];
+  if (!composite_layout_valid(first, count, n_samples)) return;
+
+  // Pass 1: included samples are the first `included` ones (T is non-increasing).
+  float optical = 0.0f;
+  uint included = 0;
+  for (uint i = 0; i < count; ++i) {
+    const uint s = first + i;
+    const float transmittance = exp(-optical);
+    if (transmittance < termination) {
+      grad_raw_sigma[s] = 0.0f;
+      grad_sample_rgb[3 * s] = grad_sample_rgb[3 * s + 1] = grad_sample_rgb[3 * s + 2] = 0.0f;
+      continue;
+    }
+    included = i + 1;
+    const float x = raw_sigma[s] + composite_noise(noise_std, seed, step, key, i);
+    const float sigma = density_activation(x, activation);
+    const float ds = delta[s];
+    const float tau = optical_depth(sigma, ds);
+    optical += tau;
+    grad_raw_sigma[s] = exp(-optical);                      // T_{i+1}
+    grad_sample_rgb[3 * s] = transmittance * -expm1(-tau);  // w_i
+    grad_sample_rgb[3 * s + 1] = optical_depth_derivative(sigma, ds) * density_activation_derivative(x, activation);
+  }
+
+  // Pass 2: g_i = <gC, c_i> + gD t_i + (gA - <gC, bg>).
+  const float3 g_colour = (float3)(grad_rgb[3 * r], grad_rgb[3 * r + 1], grad_rgb[3 * r + 2]);
+  const float g_depth = has_depth ? grad_depth[r] : 0.0f;
+  const float g_constant = (has_acc ? grad_acc[r] : 0.0f) - dot(g_colour, (float3)(bg_r, bg_g, bg_b));
+  float suffix = 0.0f;  // S_i = sum_{j>i} w_j g_j
+  for (uint i = included; i-- > 0;) {
+    const uint s = first + i;
+    const float next_transmittance = grad_raw_sigma[s];
+    const float w = grad_sample_rgb[3 * s];
+    const float chain = grad_sample_rgb[3 * s + 1];
+    const float g = dot(g_colour, (float3)(rgb[3 * s], rgb[3 * s + 1], rgb[3 * s + 2])) + g_depth * t[s] + g_constant;
+    const float grad_tau = next_transmittance * g - suffix;
+    suffix += w * g;
+    grad_raw_sigma[s] = chain == 0.0f ? 0.0f : grad_tau * chain;
+    grad_sample_rgb[3 * s + 0] = w * g_colour.x;
+    grad_sample_rgb[3 * s + 1] = w * g_colour.y;
+    grad_sample_rgb[3 * s + 2] = w * g_colour.z;
+  }
+}

@@ -1,0 +1,319 @@
+// Empty-space skipping: ray/box clipping, ray marching through an occupancy grid into packed samples
+// (count pass, device scan, write pass), and compaction of the samples that stay visible (early ray
+// termination, nerfacc's render_visibility). One work-item per ray; t is in units of the unnormalised d.
+
+#ifndef NERFCL_MARCH_SLACK
+#define NERFCL_MARCH_SLACK 1e-3f /* cells: points this far outside the box still belong to its edge cells */
+#endif
+
+#define NERFCL_ACTIVATION_RELU 0
+#define NERFCL_ACTIVATION_SOFTPLUS 1
+
+// rays_clip_box: slab method. For each axis a with d_a != 0, t0_a = (lo_a - o_a) / d_a, t1_a = (hi_a - o_a) / d_a;
+// an axis with d_a = 0 bounds nothing when lo_a <= o_a <= hi_a and empties the interval otherwise (the
+// guarded division of axis-parallel rays). t_near = max(near, max_a min(t0_a, t1_a)), t_far = min(far,
+// min_a max(t0_a, t1_a)); a miss (t_near >= t_far) gives t_near = t_far = far. A non-finite o or d gives
+// NaN bounds. Shapes: origins, directions [rays*3]; t_near, t_far [rays].
+__kernel void rays_clip_box(__global const float* origins, __global const float* directions, const uint rays,
+                            const float lo_x, const float lo_y, const float lo_z, const float hi_x, const float hi_y,
+                            const float hi_z, const float near, const float far, __global float* t_near,
+                            __global float* t_far) {
+  const uint r = get_global_id(0);
+  if (r >= rays) return;
+  const float lo[3] = {lo_x, lo_y, lo_z}, hi[3] = {hi_x, hi_y, hi_z};
+  float enter = near, leave = far;
+  int finite = 1;
+  for (int a = 0; a < 3; ++a) {
+    const float o = origins[3 * r + a], d = directions[3 * r + a];
+    finite = finite && isfinite(o) && isfinite(d);
+    if (d == 0.0f) {
+      if (o < lo[a] || o > hi[a]) leave = -INFINITY;  // parallel to the slab and outside it
+      continue;
+    }
+    const float t0 = (lo[a] - o) / d, t1 = (hi[a] - o) / d;
+    enter = fmax(enter, fmin(t0, t1));
+    leave = fmin(leave, fmax(t0, t1));
+  }
+  if (!finite) {
+    t_near[r] = t_far[r] = NAN;
+    return;
+  }
+  const int hit = enter < leave;
+  t_near[r] = hit ? enter : far;
+  t_far[r] = hit ? leave : far;
+}
+
+// The grid as the marcher sees it: box corner lo, cell size (hi - lo) / R, R / (hi - lo) cells per unit.
+typedef struct {
+  float lo[3], size[3], scale[3];
+  uint res, coarse_res, factor;
+} march_grid;
+
+inline march_grid march_make_grid(const uint res, const uint coarse_res, const uint factor, const float lo_x,
+                                  const float lo_y, const float lo_z, const float hi_x, const float hi_y,
+                                  const float hi_z) {
+  march_grid g;
+  const float lo[3] = {lo_x, lo_y, lo_z}, hi[3] = {hi_x, hi_y, hi_z};
+  for (int a = 0; a < 3; ++a) {
+    g.lo[a] = lo[a];
+    g.size[a] = (hi[a] - lo[a]) / (float)res;
+    g.scale[a] = (float)res / (hi[a] - lo[a]);
+  }
+  g.res = res;
+  g.coarse_res = coarse_res;
+  g.factor = factor;
+  return g;
+}
+
+// Depth where the ray o + t d leaves the block of cells first_a .. first_a + span - 1 on every axis:
+// min over axes with d_a != 0 of (face_a - o_a) / d_a, face_a = lo_a + (first_a + span [d_a > 0]) size_a.
+// +INFINITY when d = 0.
+inline float march_block_exit(const float o[3], const float d[3], const march_grid* g, const int first[3],
+                              const int span) {
+  float leave = INFINITY;
+  for (int a = 0; a < 3; ++a) {
+    if (d[a] == 0.0f) continue;
+    const float face = g->lo[a] + (float)(d[a] > 0.0f ? first[a] + span : first[a]) * g->size[a];
+    leave = fmin(leave, (face - o[a]) / d[a]);
+  }
+  return leave;
+}
+
+// 1 when o + t d lies in an occupied cell. Otherwise 0 and *exit_t = the depth where the ray leaves the
+// empty cell (or the empty coarse block) around the point, or -INFINITY when the point lies outside the
+// box (beyond the slack), where nothing can be skipped.
+inline int march_lookup(const float o[3], const float d[3], const float t, const march_grid* g,
+                        __global const uchar* occupied, __global const uchar* coarse, float* exit_t) {
+  int cell[3], block[3];
+  for (int a = 0; a < 3; ++a) {
+    const float u = (o[a] + t * d[a] - g->lo[a]) * g->scale[a];
+    if (!(u >= -NERFCL_MARCH_SLACK && u < (float)g->res + NERFCL_MARCH_SLACK)) {
+      *exit_t = -INFINITY;
+      return 0;
+    }
+    cell[a] = clamp((int)floor(u), 0, (int)g->res - 1);
+    block[a] = cell[a] / (int)g->factor;
+  }
+  const uint cr = g->coarse_res;
+  if (!coarse[block[0] + cr * (block[1] + cr * block[2])]) {
+    const int first[3] = {block[0] * (int)g->factor, block[1] * (int)g->factor, block[2] * (int)g->factor};
+    *exit_t = march_block_exit(o, d, g, first, (int)g->factor);
+    return 0;
+  }
+  if (occupied[cell[0] + g->res * (cell[1] + g->res * cell[2])]) return 1;
+  *exit_t = march_block_exit(o, d, g, cell, 1);
+  return 0;
+}
+
+// Step at depth t: dt_min, or clamp(t cone, dt_min, dt_max) when cone > 0.
+inline float march_dt(const float t, const float dt_min, const float dt_max, const float cone) {
+  return cone > 0.0f ? clamp(t * cone, dt_min, dt_max) : dt_min;
+}
+
+// Writes sample index s: depth t, step length delta (world units), point o + t d, unit direction v, ray r.
+inline void march_store(const uint s, const float t, const float delta, const float o[3], const float d[3],
+                        const float inv_norm, const uint r, __global float* out_t, __global float* out_delta,
+                        __global float* points, __global float* view_dirs, __global uint* sample_ray) {
+  out_t[s] = t;
+  out_delta[s] = delta;
+  for (int a = 0; a < 3; ++a) {
+    points[3 * s + a] = o[a] + t * d[a];
+    view_dirs[3 * s + a] = d[a] * inv_norm;
+  }
+  sample_ray[s] = r;
+}
+
+// Marches ray r over [t_near, t_far) (see ray_march in ray_march.h for the candidate depths) and returns
+// its sample count; when store, sample i < limit is written at index first + i. A candidate in an empty
+// cell resumes the march at the last candidate at or before the cell's exit (at least one step on): a
+// candidate past the exit is never skipped, so the emitted set equals a lookup at every candidate.
+inline uint march_ray(const uint r, const float o[3], const float d[3], const float t_near, const float t_far,
+                      const march_grid* g, __global const uchar* occupied, __global const uchar* coarse,
+                      const float dt_min, const float dt_max, const float cone, const float u, const uint max_steps,
+                      const int store, const uint first, const uint limit, __global float* out_t,
+                      __global float* out_delta, __global float* points, __global float* view_dirs,
+                      __global uint* sample_ray) {
+  const float norm = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+  const float inv_norm = safe_div(1.0f, norm, 0.0f);
+  int finite = isfinite(t_near) && isfinite(t_far);
+  for (int a = 0; a < 3; ++a) finite = finite && isfinite(o[a]) && isfinite(d[a]);
+  if (!finite) {  // one NaN sample, so the broken ray shows in the loss instead of rendering background
+    if (store && limit > 0) march_store(first, NAN, NAN, o, d, inv_norm, r, out_t, out_delta, points, view_dirs,
+                                        sample_ray);
+    return 1;
+  }
+  uint count = 0;
+  float exit_t;
+  if (cone > 0.0f) {
+    // t_{k+1} = t_k + dt(t_k): a recurrence, so skipped candidates are stepped over (arithmetic only).
+    float t = t_near + u * march_dt(t_near, dt_min, dt_max, cone);
+    for (uint k = 0; k < max_steps && t < t_far;) {
+      const float dt = march_dt(t, dt_min, dt_max, cone);
+      if (march_lookup(o, d, t, g, occupied, coarse, &exit_t)) {
+        if (store && count < limit)
+          march_store(first + count, t, dt * norm, o, d, inv_norm, r, out_t, out_delta, points, view_dirs,
+                      sample_ray);
+        ++count;
+        t += dt;
+        ++k;
+        continue;
+      }
+      t += dt;
+      ++k;
+      for (; k < max_steps; ++k) {
+        const float next = t + march_dt(t, dt_min, dt_max, cone);
+        if (!(next < exit_t)) break;
+        t = next;
+      }
+    }
+  } else {
+    // t_k = t_near + (k + u) dt in closed form: an empty cell jumps k to floor((exit_t - t_near) / dt - u).
+    for (uint k = 0; k < max_steps;) {
+      const float t = t_near + ((float)k + u) * dt_min;
+      if (!(t < t_far)) break;
+      if (march_lookup(o, d, t, g, occupied, coarse, &exit_t)) {
+        if (store && count < limit)
+          march_store(first + count, t, dt_min * norm, o, d, inv_norm, r, out_t, out_delta, points, view_dirs,
+                      sample_ray);
+        ++count;
+        ++k;
+        continue;
+      }
+      const float last = floor((exit_t - t_near) / dt_min - u);
+      k = last > (float)k + 1.0f ? (last < (float)max_steps ? (uint)last : max_steps) : k + 1;
+    }
+  }
+  return count;
+}
+
+inline float march_u(const int jitter, const uint seed, const uint step, const uint key) {
+  return jitter ? nerfcl_uniform01(nerfcl_random4(seed, NERFCL_STREAM_STRATIFIED, step, key, 0u, 1u).x) : 0.5f;
+}
+
+// march_count: counts[r] = number of samples ray r emits (pass 1). Shapes: origins, directions [rays*3];
+// keys, t_near, t_far, counts [rays]; occupied [R^3]; coarse [C^3].
+__kernel void march_count(__global const float* origins, __global const float* directions,
+                          __global const uint* keys, __global const float* t_near, __global const float* t_far,
+                          const uint rays, __global const uchar* occupied, __global const uchar* coarse,
+                          const uint res, const uint coarse_res, const uint factor, const float lo_x,
+                          const float lo_y, const float lo_z, const float hi_x, const float hi_y, const float hi_z,
+                          const float dt_min, const float dt_max, const float cone, const int jitter,
+                          const uint seed, const uint step, const uint max_steps, __global uint* counts) {
+  const uint r = get_global_id(0);
+  if (r >= rays) return;
+  const march_grid g = march_make_grid(res, coarse_res, factor, lo_x, lo_y, lo_z, hi_x, hi_y, hi_z);
+  const float o[3] = {origins[3 * r], origins[3 * r + 1], origins[3 * r + 2]};
+  const float d[3] = {directions[3 * r], directions[3 * r + 1], directions[3 * r + 2]};
+  counts[r] = march_ray(r, o, d, t_near[r], t_far[r], &g, occupied, coarse, dt_min, dt_max, cone,
+                        march_u(jitter, seed, step, keys[r]), max_steps, 0, 0u, 0u, 0, 0, 0, 0, 0);
+}
+
+// march_write: pass 2. offsets [rays+1] is the exclusive scan of the counts; ray r writes its samples at
+// offsets[r] + i for i < min(count, capacity - offsets[r]) and ray_offset[r] = min(offsets[r], capacity),
+// ray_count[r] = that many. Shapes: as march_count, plus ray_offset, ray_count [rays]; t, delta,
+// sample_ray [capacity]; points, view_dirs [capacity*3].
+__kernel void march_write(__global const float* origins, __global const float* directions,
+                          __global const uint* keys, __global const float* t_near, __global const float* t_far,
+                          const uint rays, __global const uchar* occupied, __global const uchar* coarse,
+                          const uint res, const uint coarse_res, const uint factor, const float lo_x,
+                          const float lo_y, const float lo_z, const float hi_x, const float hi_y, const float hi_z,
+                          const float dt_min, const float dt_max, const float cone, const int jitter,
+                          const uint seed, const uint step, const uint max_steps, __global const uint* offsets,
+                          const uint capacity, __global uint* ray_offset, __global uint* ray_count,
+                          __global float* t, __global float* delta, __global float* points,
+                          __global float* view_dirs, __global uint* sample_ray) {
+  const uint r = get_global_id(0);
+  if (r >= rays) return;
+  const march_grid g = march_make_grid(res, coarse_res, factor, lo_x, lo_y, lo_z, hi_x, hi_y, hi_z);
+  const float o[3] = {origins[3 * r], origins[3 * r + 1], origins[3 * r + 2]};
+  const float d[3] = {directions[3 * r], directions[3 * r + 1], directions[3 * r + 2]};
+  const uint first = min(offsets[r], capacity);
+  // The slot pass 1 reserved, cut at the capacity: pass 2 never writes past it.
+  const uint limit = min(offsets[r + 1] - offsets[r], capacity - first);
+  const uint count = march_ray(r, o, d, t_near[r], t_far[r], &g, occupied, coarse, dt_min, dt_max, cone,
+                               march_u(jitter, seed, step, keys[r]), max_steps, 1, first, limit, t, delta, points,
+                               view_dirs, sample_ray);
+  ray_offset[r] = first;
+  ray_count[r] = min(count, limit);
+}
+
+// sigma = relu(x) or softplus(x), as the compositor applies them; tau = sigma delta with the compositor's
+// guards (0 when sigma = 0 or delta <= 0, NaN propagates).
+inline float visible_sigma(const float x, const int activation) {
+  if (activation == NERFCL_ACTIVATION_SOFTPLUS) return isnan(x) ? x : fmax(x, 0.0f) + log1p(exp(-fabs(x)));
+  return x < 0.0f ? 0.0f : x;
+}
+inline float visible_tau(const float sigma, const float delta) {
+  if (isnan(sigma) || isnan(delta)) return sigma + delta;
+  return (sigma == 0.0f || delta <= 0.0f) ? 0.0f : sigma * delta;
+}
+
+// Visits the samples of a ray that stay visible: T_i = exp(-sum_{j<i} tau_j) over all samples, kept iff
+// T_i >= t_eps and alpha_i = 1 - exp(-tau_i) >= alpha_min; returns how many. When store, the kept ones
+// are copied (t, delta, points, view_dirs, sample_ray) to out + dst, dst = out_first, out_first + 1, ...
+inline uint visible_ray(const uint first, const uint count, __global const float* raw_sigma,
+                        __global const float* delta, const int activation, const float t_eps, const float alpha_min,
+                        const int store, const uint out_first, __global const float* in_t,
+                        __global const float* in_points, __global const float* in_dirs,
+                        __global const uint* in_ray, __global float* out_t, __global float* out_delta,
+                        __global float* out_points, __global float* out_dirs, __global uint* out_ray) {
+  float optical = 0.0f;
+  uint kept = 0;
+  for (uint i = 0; i < count; ++i) {
+    const uint s = first + i;
+    if (exp(-optical) < t_eps) break;  // T only decreases: every later sample is dropped too
+    const float tau = visible_tau(visible_sigma(raw_sigma[s], activation), delta[s]);
+    optical += tau;
+    if (!(-expm1(-tau) >= alpha_min) && !isnan(tau)) continue;
+    if (store) {
+      const uint o = out_first + kept;
+      out_t[o] = in_t[s];
+      out_delta[o] = delta[s];
+      for (int a = 0; a < 3; ++a) {
+        out_points[3 * o + a] = in_points[3 * s + a];
+        out_dirs[3 * o + a] = in_dirs[3 * s + a];
+      }
+      out_ray[o] = in_ray[s];
+    }
+    ++kept;
+  }
+  return kept;
+}
+
+// march_visible_count: counts[r] = visible samples of ray r (0 for a layout outside [0, n_samples)).
+// Shapes: ray_offset, ray_count, counts [rays]; raw_sigma, delta [n_samples].
+__kernel void march_visible_count(__global const uint* ray_offset, __global const uint* ray_count, const uint rays,
+                                  const uint n_samples, __global const float* raw_sigma, __global const float* delta,
+                                  const int activation, const float t_eps, const float alpha_min,
+                                  __global uint* counts) {
+  const uint r = get_global_id(0);
+  if (r >= rays) return;
+  const uint first = ray_offset[r], count = ray_count[r];
+  if (first > n_samples || count > n_samples - first) {
+    counts[r] = 0;
+    return;
+  }
+  counts[r] = visible_ray(first, count, raw_sigma, delta, activation, t_eps, alpha_min, 0, 0u, 0, 0, 0, 0, 0, 0, 0,
+                          0, 0);
+}
+
+// march_visible_write: copies the visible samples of ray r to offsets[r] .. (offsets = exclusive scan of the
+// counts, [rays+1]) and sets out_offset[r] = offsets[r], out_count[r] = the count. Shapes: per-sample
+// inputs [n_samples] (points, view_dirs [n_samples*3]); outputs [offsets[rays]] (x3 for points, dirs).
+__kernel void march_visible_write(__global const uint* ray_offset, __global const uint* ray_count, const uint rays,
+                                  const uint n_samples, __global const float* raw_sigma, __global const float* delta,
+                                  const int activation, const float t_eps, const float alpha_min,
+                                  __global const uint* offsets, __global const float* in_t,
+                                  __global const float* in_points, __global const float* in_dirs,
+                                  __global const uint* in_ray, __global uint* out_offset, __global uint* out_count,
+                                  __global float* out_t, __global float* out_delta, __global float* out_points,
+                                  __global float* out_dirs, __global uint* out_ray) {
+  const uint r = get_global_id(0);
+  if (r >= rays) return;
+  const uint first = ray_offset[r], count = ray_count[r];
+  out_offset[r] = offsets[r];
+  out_count[r] = offsets[r + 1] - offsets[r];
+  if (first > n_samples || count > n_samples - first) return;
+  visible_ray(first, count, raw_sigma, delta, activation, t_eps, alpha_min, 1, offsets[r], in_t, in_points, in_dirs,
+              in_ray, out_t, out_delta, out_points, out_dirs, out_ray);
+}

@@ -1,0 +1,86 @@
+// nerfcl eval: renders every view of a split with a trained model and reports PSNR, SSIM and speed.
+#include <cxxopts.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+
+#include "command.h"
+#include "nerfcl/data/scene.h"
+#include "nerfcl/train/checkpoint.h"
+#include "nerfcl/train/evaluate.h"
+#include "nerfcl/train/model_io.h"
+#include "session.h"
+#include "train_options.h"
+
+namespace {
+
+// JSON has no infinity: a perfect reconstruction is written as a large finite PSNR marker (999).
+double json_psnr(double psnr) { return std::isinf(psnr) ? 999.0 : psnr; }
+
+int run_eval(int argc, char** argv) {
+  cxxopts::Options options(argv[0], "Score a trained model on the views of a split (PSNR, SSIM, speed)");
+  options.add_options()("h,help", "show this help")("model", "model folder written by `nerfcl train`",
+                                                    cxxopts::value<std::string>())(
+      "data", "scene to score against (default: the training scene)", cxxopts::value<std::string>())(
+      "split", "train | val | test", cxxopts::value<std::string>()->default_value("test"))(
+      "max-views", "score only the first N views (0 = all)", cxxopts::value<int>()->default_value("0"))(
+      "json", "write the results as JSON to FILE", cxxopts::value<std::string>())(
+      "device", "OpenCL device: index or name substring", cxxopts::value<std::string>());
+  const auto parsed = options.parse(argc, argv);
+  if (parsed.count("help")) {
+    std::cout << options.help();
+    return 0;
+  }
+  if (!parsed.unmatched().empty()) throw nerfcl::Error("unexpected argument '" + parsed.unmatched().front() + "'");
+  if (!parsed.count("model")) throw nerfcl::Error("--model DIR is required");
+  const std::string model_dir = parsed["model"].as<std::string>();
+  const std::string split = parsed["split"].as<std::string>();
+  const int max_views = parsed["max-views"].as<int>();
+  if (max_views < 0) throw nerfcl::Error("--max-views must be >= 0");
+
+  nerfcl::TrainConfig config = nerfcl::read_model_config(model_dir);
+  const std::string data = parsed.count("data") ? parsed["data"].as<std::string>() : config.data;
+  nerfcl::LoadOptions load = nerfcl::scene_load_options(config, {split});
+  load.max_views_per_split = max_views;
+  const nerfcl::Scene scene = nerfcl::load_scene(nerfcl::app::resolve_project_path(data), load);
+  const std::vector<nerfcl::View>& views = scene.split(split);
+  if (views.empty()) throw nerfcl::Error("split '" + split + "' of '" + data + "' has no views");
+
+  auto ctx = nerfcl::app::open_device(parsed.count("device") ? parsed["device"].as<std::string>() : config.device);
+  nerfcl::LoadedModel model = nerfcl::load_model(*ctx, model_dir, scene.background);
+  nerfcl::DeviceSplit device_split(*ctx, views, split, false);
+  const auto scores = nerfcl::evaluate_views(*ctx, *model.pipeline, views, device_split, 0, true);
+
+  double psnr_sum = 0, ssim_sum = 0, seconds = 0;
+  std::printf("%-6s %-24s %9s %7s %9s\n", "index", "view", "PSNR(dB)", "SSIM", "seconds");
+  for (const auto& s : scores) {
+    std::printf("%-6d %-24s %9.3f %7.4f %9.3f\n", s.index, s.name.c_str(), s.psnr, s.ssim, s.seconds);
+    psnr_sum += s.psnr;
+    ssim_sum += s.ssim;
+    seconds += s.seconds;
+  }
+  const double n = static_cast<double>(scores.size());
+  const double pixels = double(device_split.pixels_per_image()) * n;
+  std::printf("mean   %-24s %9.3f %7.4f %9.3f  (%.0f rays/s, model step %lld)\n", split.c_str(), psnr_sum / n,
+              ssim_sum / n, seconds / n, pixels / seconds, static_cast<long long>(model.progress.step));
+  if (parsed.count("json")) {
+    nlohmann::json json;
+    json["psnr_mean"] = json_psnr(psnr_sum / n);
+    json["ssim_mean"] = ssim_sum / n;
+    json["views"] = nlohmann::json::array();
+    for (const auto& s : scores)
+      json["views"].push_back({{"index", s.index}, {"name", s.name}, {"psnr", json_psnr(s.psnr)}, {"ssim", s.ssim}});
+    json["seconds_per_image"] = seconds / n;
+    json["rays_per_second"] = pixels / seconds;
+    json["device"] = ctx->info().device_name;
+    json["split"] = split;
+    json["data"] = data;
+    json["model_step"] = model.progress.step;
+    nerfcl::write_file_atomic(parsed["json"].as<std::string>(), json.dump(2) + "\n");
+  }
+  return 0;
+}
+
+const nerfcl::app::CommandRegistrar registrar("eval", "score a trained model on a split (PSNR, SSIM)", run_eval);
+}  // namespace

@@ -1,0 +1,53 @@
+// nerfcl export-scene: writes a downscaled Blender-format copy of a Blender scene (how the bundled
+// data/lego_100 was made; see data/README.md).
+#include <cxxopts.hpp>
+
+#include <iostream>
+#include <sstream>
+
+#include "command.h"
+#include "nerfcl/data/scene_export.h"
+#include "nerfcl/util/error.h"
+
+namespace {
+std::vector<std::string> split_list(const std::string& text) {
+  std::vector<std::string> items;
+  std::stringstream stream(text);
+  std::string item;
+  while (std::getline(stream, item, ','))
+    if (!item.empty()) items.push_back(item);
+  return items;
+}
+
+int run_export_scene(int argc, char** argv) {
+  cxxopts::Options options(argv[0], "Export a Blender scene, box-downscaled (premultiplied RGBA average), as a Blender folder");
+  options.add_options()("data", "source Blender scene folder", cxxopts::value<std::string>())(
+      "out", "output folder", cxxopts::value<std::string>())(
+      "downscale", "box-filter factor", cxxopts::value<int>()->default_value("1"))(
+      "splits", "comma-separated splits to write", cxxopts::value<std::string>()->default_value("train,val,test"))(
+      "test-every", "keep every K-th frame of val and test", cxxopts::value<int>()->default_value("1"))(
+      "max-per-split", "keep at most N frames per split (0 = all)", cxxopts::value<int>()->default_value("0"))(
+      "h,help", "show this help");
+  const auto parsed = options.parse(argc, argv);
+  if (parsed.count("help")) {
+    std::cout << options.help() << "\n";
+    return 0;
+  }
+  if (!parsed.unmatched().empty()) throw nerfcl::Error("unexpected argument '" + parsed.unmatched().front() + "'");
+  if (!parsed.count("data") || !parsed.count("out")) throw nerfcl::Error("--data SRC and --out DIR are required");
+  nerfcl::ExportOptions export_options;
+  export_options.out_dir = parsed["out"].as<std::string>();
+  export_options.downscale = parsed["downscale"].as<int>();
+  export_options.splits = split_list(parsed["splits"].as<std::string>());
+  export_options.test_every = parsed["test-every"].as<int>();
+  export_options.max_views_per_split = parsed["max-per-split"].as<int>();
+  const nerfcl::ExportReport report = nerfcl::export_blender_scene(parsed["data"].as<std::string>(), export_options);
+  std::cout << "wrote " << report.views_written << " views (";
+  for (std::size_t i = 0; i < report.splits_written.size(); ++i)
+    std::cout << (i ? ", " : "") << report.splits_written[i];
+  std::cout << ") to " << export_options.out_dir << "\n";
+  return 0;
+}
+const nerfcl::app::CommandRegistrar registrar("export-scene", "write a downscaled Blender-format copy of a scene",
+                                              run_export_scene);
+}  // namespace

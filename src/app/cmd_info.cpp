@@ -1,0 +1,34 @@
+// nerfcl info: prints what a scene holds (format, views per split, image size, focal, near/far,
+// bounds, background) from its metadata and image headers, without decoding any image.
+#include <cxxopts.hpp>
+
+#include <iostream>
+
+#include "command.h"
+#include "nerfcl/data/scene.h"
+#include "nerfcl/util/error.h"
+
+namespace {
+int run_info(int argc, char** argv) {
+  cxxopts::Options options(argv[0], "Describe a scene: .npz (Tiny NeRF), Blender synthetic or LLFF folder");
+  options.add_options()("data", "scene path", cxxopts::value<std::string>())(
+      "downscale", "box-filter factor applied at load", cxxopts::value<int>()->default_value("1"))(
+      "llff-factor", "LLFF: read images_<K>/ (1 = images/)", cxxopts::value<int>()->default_value("8"))(
+      "background", "white | black | gray | r,g,b (default: white for Blender, else black)",
+      cxxopts::value<std::string>())("h,help", "show this help");
+  const auto parsed = options.parse(argc, argv);
+  if (parsed.count("help")) {
+    std::cout << options.help() << "\n";
+    return 0;
+  }
+  if (!parsed.unmatched().empty()) throw nerfcl::Error("unexpected argument '" + parsed.unmatched().front() + "'");
+  if (!parsed.count("data")) throw nerfcl::Error("--data PATH is required");
+  nerfcl::LoadOptions load;
+  load.downscale = parsed["downscale"].as<int>();
+  load.llff_factor = parsed["llff-factor"].as<int>();
+  if (parsed.count("background")) load.background = nerfcl::parse_background(parsed["background"].as<std::string>());
+  std::cout << nerfcl::format_scene_summary(nerfcl::inspect_scene(parsed["data"].as<std::string>(), load));
+  return 0;
+}
+const nerfcl::app::CommandRegistrar registrar("info", "describe a scene (views, sizes, focal, bounds)", run_info);
+}  // namespace

@@ -1,0 +1,82 @@
+// nerfcl train: trains a model on a scene (default: the bundled lego with the CPU preset).
+#include <cxxopts.hpp>
+
+#include <chrono>
+#include <ctime>
+#include <filesystem>
+#include <iostream>
+
+#include "command.h"
+#include "nerfcl/train/model_io.h"
+#include "nerfcl/train/trainer.h"
+#include "session.h"
+#include "train_options.h"
+
+namespace {
+
+std::string fresh_run_folder() {
+  const std::time_t now = std::time(nullptr);
+  char stamp[32];
+  std::strftime(stamp, sizeof(stamp), "%Y%m%d-%H%M%S", std::localtime(&now));
+  std::string base = std::string("runs/") + stamp, path = base;
+  for (int i = 2; std::filesystem::exists(path); ++i) path = base + "-" + std::to_string(i);
+  return path;
+}
+
+int run_train(int argc, char** argv) {
+  cxxopts::Options options(argv[0], "Train a NeRF (coarse + fine networks by default) on a scene");
+  options.add_options()("h,help", "show this help")(
+      "preset", "configs/<NAME>.json to start from: cpu (default), seed, seed-no-hierarchical, ...",
+      cxxopts::value<std::string>()->default_value("cpu"))("config", "JSON config applied over the preset",
+                                                           cxxopts::value<std::string>())(
+      "out", "model folder to write (default: a fresh runs/<date-time>)", cxxopts::value<std::string>())(
+      "resume", "continue the model in --out from its last checkpoint")(
+      "device", "OpenCL device: index or name substring (see `nerfcl devices`)", cxxopts::value<std::string>())(
+      "no-progress", "plain log lines even on a terminal");
+  nerfcl::app::add_train_config_options(options);
+  const auto parsed = options.parse(argc, argv);
+  if (parsed.count("help")) {
+    std::cout << options.help({"", "data", "model", "sampling", "optimisation", "output"});
+    return 0;
+  }
+  if (!parsed.unmatched().empty()) throw nerfcl::Error("unexpected argument '" + parsed.unmatched().front() + "'");
+
+  nerfcl::TrainOptions train_options;
+  train_options.resume = parsed.count("resume") > 0;
+  train_options.progress_bar = parsed.count("no-progress") == 0;
+  if (train_options.resume && !parsed.count("out")) throw nerfcl::Error("--resume needs --out DIR (the model to continue)");
+  train_options.out_dir = parsed.count("out") ? parsed["out"].as<std::string>() : fresh_run_folder();
+
+  nerfcl::TrainConfig config;
+  if (train_options.resume) {
+    config = nerfcl::read_model_config(train_options.out_dir);
+  } else {
+    config = nerfcl::app::load_preset(parsed["preset"].as<std::string>());
+    if (parsed.count("config")) config = nerfcl::TrainConfig::load(parsed["config"].as<std::string>(), config);
+  }
+  nerfcl::app::apply_train_config_options(parsed, config);
+  if (parsed.count("device")) config.device = parsed["device"].as<std::string>();
+  config.data = nerfcl::app::resolve_project_path(config.data);
+  config.validate();
+
+  auto ctx = nerfcl::app::open_device(config.device);
+  std::cerr << "training '" << config.data << "' into " << train_options.out_dir << " ("
+            << (config.hierarchical ? "coarse + fine" : "coarse only") << ", " << config.coarse_samples
+            << (config.hierarchical ? "+" + std::to_string(config.fine_samples) : std::string()) << " samples/ray, "
+            << config.batch_rays << " rays/step)\n";
+  const nerfcl::TrainResult result = nerfcl::train(*ctx, config, train_options);
+  std::cerr << result.message << "\n";
+  switch (result.status) {
+    case nerfcl::TrainStatus::Finished:
+      std::cout << "model: " << train_options.out_dir << "\n";
+      return 0;
+    case nerfcl::TrainStatus::Interrupted:
+      return 130;
+    case nerfcl::TrainStatus::NonFinite:
+      return 3;
+  }
+  return 1;
+}
+
+const nerfcl::app::CommandRegistrar registrar("train", "train a model on a scene", run_train);
+}  // namespace

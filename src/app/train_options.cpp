@@ -1,0 +1,120 @@
+// TrainConfig <-> command-line options.
+#include "train_options.h"
+
+#include <filesystem>
+
+#include "nerfcl/util/error.h"
+
+#ifndef NERFCL_SOURCE_DIR
+#define NERFCL_SOURCE_DIR "."
+#endif
+
+namespace nerfcl::app {
+
+void add_train_config_options(cxxopts::Options& options) {
+  // clang-format off
+  options.add_options("data")
+    ("data", "scene: Blender folder, Tiny NeRF .npz or LLFF folder", cxxopts::value<std::string>())
+    ("downscale", "box-filter the images by K at load (focal / K)", cxxopts::value<int>())
+    ("background", "auto | white | black (for RGBA images)", cxxopts::value<std::string>())
+    ("near", "near bound (default: the scene's)", cxxopts::value<float>())
+    ("far", "far bound (default: the scene's)", cxxopts::value<float>())
+    ("max-test-views", "held-out views loaded (0 = all)", cxxopts::value<int>());
+  options.add_options("model")
+    ("model", "vanilla", cxxopts::value<std::string>())
+    ("depth", "hidden layers of the position MLP", cxxopts::value<int>())
+    ("width", "width of those layers", cxxopts::value<int>())
+    ("skip-layer", "layer after which gamma(x) is concatenated again (-1: none)", cxxopts::value<int>())
+    ("no-view-dirs", "no direction branch (one head, like Tiny NeRF)")
+    ("view-width", "width of the direction layer", cxxopts::value<int>())
+    ("position-levels", "frequencies L of gamma(x)", cxxopts::value<int>())
+    ("direction-levels", "frequencies L of gamma(d)", cxxopts::value<int>())
+    ("no-include-input", "leave the raw input out of the encodings")
+    ("density-activation", "relu | softplus", cxxopts::value<std::string>());
+  options.add_options("sampling")
+    ("samples", "coarse (stratified) samples per ray", cxxopts::value<int>())
+    ("fine-samples", "importance samples per ray", cxxopts::value<int>())
+    ("no-hierarchical", "train the coarse network alone")
+    ("hierarchical", "train coarse + fine networks")
+    ("density-noise", "std of Gaussian noise on raw density while training", cxxopts::value<float>());
+  options.add_options("optimisation")
+    ("batch-rays", "rays per step", cxxopts::value<int>())
+    ("batching", "all (shuffled across images) | image (one image per step)", cxxopts::value<std::string>())
+    ("lr", "Adam learning rate at step 0", cxxopts::value<float>())
+    ("lr-decay-rate", "lr decays by this factor ...", cxxopts::value<float>())
+    ("lr-decay-steps", "... over this many steps", cxxopts::value<float>())
+    ("adam-epsilon", "Adam epsilon", cxxopts::value<float>())
+    ("steps", "training steps (0: from --epochs)", cxxopts::value<std::int64_t>())
+    ("epochs", "passes over all training rays", cxxopts::value<double>())
+    ("time-budget", "stop after this many seconds of training", cxxopts::value<double>())
+    ("seed", "random seed", cxxopts::value<std::uint32_t>());
+  options.add_options("output")
+    ("eval-every", "held-out PSNR every N steps (0: off)", cxxopts::value<std::int64_t>())
+    ("eval-every-seconds", "... and every this many seconds of training (0: off)", cxxopts::value<double>())
+    ("eval-views", "held-out views scored periodically and at the end", cxxopts::value<int>())
+    ("checkpoint-every", "checkpoint every N steps", cxxopts::value<std::int64_t>())
+    ("log-every", "metrics row every N steps", cxxopts::value<std::int64_t>());
+  // clang-format on
+}
+
+void apply_train_config_options(const cxxopts::ParseResult& p, TrainConfig& c) {
+  auto set = [&](const char* name, auto& field) {
+    if (p.count(name)) field = p[name].as<std::decay_t<decltype(field)>>();
+  };
+  set("data", c.data);
+  set("downscale", c.downscale);
+  set("background", c.background);
+  set("near", c.near_plane);
+  set("far", c.far_plane);
+  set("max-test-views", c.max_test_views);
+  set("model", c.model);
+  set("depth", c.depth);
+  set("width", c.width);
+  set("skip-layer", c.skip_layer);
+  if (p.count("no-view-dirs")) c.view_dirs = false;
+  set("view-width", c.view_width);
+  set("position-levels", c.position_levels);
+  set("direction-levels", c.direction_levels);
+  if (p.count("no-include-input")) c.include_input = false;
+  set("density-activation", c.density_activation);
+  set("samples", c.coarse_samples);
+  set("fine-samples", c.fine_samples);
+  if (p.count("no-hierarchical") && p.count("hierarchical"))
+    throw Error("--hierarchical and --no-hierarchical contradict each other");
+  if (p.count("no-hierarchical")) c.hierarchical = false;
+  if (p.count("hierarchical")) c.hierarchical = true;
+  set("density-noise", c.density_noise);
+  set("batch-rays", c.batch_rays);
+  set("batching", c.batching);
+  set("lr", c.learning_rate);
+  set("lr-decay-rate", c.lr_decay_rate);
+  set("lr-decay-steps", c.lr_decay_steps);
+  set("adam-epsilon", c.adam_epsilon);
+  set("steps", c.steps);
+  set("epochs", c.epochs);
+  set("time-budget", c.time_budget);
+  set("seed", c.seed);
+  set("eval-every", c.eval_every);
+  set("eval-every-seconds", c.eval_every_seconds);
+  set("eval-views", c.eval_views);
+  set("checkpoint-every", c.checkpoint_every);
+  set("log-every", c.log_every);
+  if (p.count("epochs") && !p.count("steps")) c.steps = 0;  // --epochs alone means epochs
+}
+
+std::string resolve_project_path(const std::string& path) {
+  namespace fs = std::filesystem;
+  if (path.empty() || fs::path(path).is_absolute() || fs::exists(path)) return path;
+  const fs::path in_tree = fs::path(NERFCL_SOURCE_DIR) / path;
+  return fs::exists(in_tree) ? in_tree.string() : path;
+}
+
+TrainConfig load_preset(const std::string& name_or_path) {
+  namespace fs = std::filesystem;
+  std::string path = name_or_path;
+  if (!fs::exists(path)) path = resolve_project_path("configs/" + name_or_path + ".json");
+  if (!fs::exists(path)) throw Error("no preset or config file '" + name_or_path + "' (see configs/)");
+  return TrainConfig::load(path);
+}
+
+}  // namespace nerfcl::app

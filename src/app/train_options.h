@@ -1,0 +1,22 @@
+// The command-line face of TrainConfig: every field as an option, applied over a preset or --config.
+#pragma once
+
+#include <cxxopts.hpp>
+
+#include "nerfcl/train/config.h"
+
+namespace nerfcl::app {
+
+// Adds one option per TrainConfig field (e.g. --batch-rays, --no-hierarchical) to options.
+void add_train_config_options(cxxopts::Options& options);
+// Applies the options the user actually gave on top of config.
+void apply_train_config_options(const cxxopts::ParseResult& parsed, TrainConfig& config);
+
+// Resolves a path relative to the working directory, else to the source tree (for data/ and configs/
+// when nerfcl runs from elsewhere); returns it unchanged when neither exists.
+std::string resolve_project_path(const std::string& path);
+
+// configs/<name>.json of a preset ("cpu", "seed", "seed-no-hierarchical", ...), or a file path.
+TrainConfig load_preset(const std::string& name_or_path);
+
+}  // namespace nerfcl::app

@@ -1,0 +1,382 @@
+// GEMM timing and verification (shared by the tuner, the benchmark and the tests), OpenBLAS
+// timing where it is available, and the GEMM benchmark report.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <iomanip>
+#include <limits>
+#include <random>
+#include <sstream>
+
+#include "nerfcl/cl/gemm_tuning.h"
+
+#ifdef NERFCL_HAVE_CBLAS
+#include <cblas.h>
+#endif
+
+#ifndef NERFCL_GIT_REVISION
+#define NERFCL_GIT_REVISION "unknown"
+#endif
+
+namespace nerfcl {
+
+namespace {
+
+double now_seconds() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+std::vector<float> uniform_values(std::size_t count, std::uint32_t seed) {
+  std::mt19937 generator(seed);
+  std::uniform_real_distribution<float> distribution(-1.0f, 1.0f);
+  std::vector<float> values(count);
+  for (float& v : values) v = distribution(generator);
+  return values;
+}
+
+// Element (i, p) of op(A) and (p, j) of op(B) in row-major storage with leading dimensions.
+inline double op_a(const std::vector<float>& a, bool trans, std::size_t offset, std::size_t ld, std::size_t i,
+                   std::size_t p) {
+  return trans ? a[offset + p * ld + i] : a[offset + i * ld + p];
+}
+inline double op_b(const std::vector<float>& b, bool trans, std::size_t offset, std::size_t ld, std::size_t p,
+                   std::size_t j) {
+  return trans ? b[offset + j * ld + p] : b[offset + p * ld + j];
+}
+
+GemmTiming summarise(std::vector<double> times) {
+  std::sort(times.begin(), times.end());
+  GemmTiming t;
+  t.repetitions = static_cast<int>(times.size());
+  t.min_s = times.front();
+  const std::size_t h = times.size() / 2;
+  t.median_s = times.size() % 2 ? times[h] : 0.5 * (times[h - 1] + times[h]);
+  return t;
+}
+
+// Repeats run() (synchronous) to about target seconds after one warm-up call.
+template <typename Run>
+GemmTiming time_calls(Run run, double target_seconds, int min_reps, int max_reps) {
+  run();  // warm-up: kernel builds, first-touch allocations
+  double start = now_seconds();
+  run();
+  const double once = std::max(now_seconds() - start, 1e-7);
+  std::vector<double> times = {once};
+  const int reps = std::clamp(static_cast<int>(std::ceil(target_seconds / once)), min_reps, max_reps);
+  for (int r = 1; r < reps; ++r) {
+    start = now_seconds();
+    run();
+    times.push_back(now_seconds() - start);
+  }
+  return summarise(times);
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// Operands, timing, verification
+
+GemmOperands::GemmOperands(Context& ctx, const std::vector<GemmShape>& shapes, std::uint32_t seed) : ctx_(ctx) {
+  std::size_t a = 1, b = 1, c = 1;
+  for (const GemmShape& s : shapes) {
+    a = std::max(a, s.m * s.k);
+    b = std::max(b, s.k * s.n);
+    c = std::max(c, s.m * s.n);
+  }
+  host_a_ = uniform_values(a, seed);
+  host_b_ = uniform_values(b, seed + 1);
+  a_ = DeviceBuffer<float>(ctx, host_a_, "tune.a");
+  b_ = DeviceBuffer<float>(ctx, host_b_, "tune.b");
+  c_ = DeviceBuffer<float>(ctx, c, "tune.c");
+}
+
+void GemmOperands::run(const GemmShape& s) {
+  gemm(ctx_, s.trans_a ? Transpose::Yes : Transpose::No, s.trans_b ? Transpose::Yes : Transpose::No, s.m, s.n, s.k,
+       1.0f, a_, 0, s.trans_a ? s.m : s.k, b_, 0, s.trans_b ? s.k : s.n, 0.0f, c_, 0, s.n);
+}
+
+double GemmOperands::max_error(const GemmShape& s, std::size_t samples, std::uint32_t seed) {
+  std::vector<float> c(s.m * s.n);
+  c_.download(c.data(), c.size());
+  const std::size_t lda = s.trans_a ? s.m : s.k, ldb = s.trans_b ? s.k : s.n;
+  auto error_at = [&](std::size_t i, std::size_t j) {
+    double sum = 0.0, magnitude = 0.0;
+    for (std::size_t p = 0; p < s.k; ++p) {
+      const double term = op_a(host_a_, s.trans_a, 0, lda, i, p) * op_b(host_b_, s.trans_b, 0, ldb, p, j);
+      sum += term;
+      magnitude += std::fabs(term);
+    }
+    const double got = c[i * s.n + j];
+    if (!std::isfinite(got)) return std::numeric_limits<double>::infinity();
+    return std::fabs(got - sum) / (magnitude + 1e-30);
+  };
+  double worst = 0.0;
+  if (samples == 0 || samples >= s.m * s.n) {
+    for (std::size_t i = 0; i < s.m; ++i)
+      for (std::size_t j = 0; j < s.n; ++j) worst = std::max(worst, error_at(i, j));
+    return worst;
+  }
+  // The last row and column sit in partial tiles, where wrong kernels fail first.
+  worst = std::max({error_at(0, 0), error_at(s.m - 1, s.n - 1), error_at(s.m - 1, 0), error_at(0, s.n - 1)});
+  std::mt19937 generator(seed);
+  for (std::size_t t = 0; t < samples; ++t) {
+    const std::size_t i = generator() % s.m, j = generator() % s.n;
+    worst = std::max(worst, error_at(i, j));
+  }
+  return worst;
+}
+
+GemmTiming time_gemm(GemmOperands& operands, const GemmShape& shape, double target_seconds, int min_reps,
+                     int max_reps) {
+  return time_calls(
+      [&] {
+        operands.run(shape);
+        operands.context().finish();
+      },
+      target_seconds, min_reps, max_reps);
+}
+
+std::string verify_gemm_small_shapes(Context& ctx, std::uint32_t seed) {
+  struct Case {
+    std::size_t m, n, k;
+    bool ta, tb;
+    std::size_t a_offset, b_offset, c_offset, lda_pad, ldb_pad, ldc_pad;
+    float alpha, beta;
+  };
+  // Primes and off-by-one sizes so no dimension is a multiple of a tile; the three transpose
+  // combinations of the network (forward NT, dX NN, dW TN); offsets and padded leading dimensions
+  // as the column sub-blocks of the skip layers use; accumulation (beta = 1) as they do.
+  const std::vector<Case> cases = {
+      {1, 1, 1, false, true, 0, 0, 0, 0, 0, 0, 1.0f, 0.0f},
+      {67, 129, 45, false, true, 3, 5, 7, 2, 1, 3, 0.75f, 0.0f},
+      {130, 70, 33, false, false, 0, 9, 1, 0, 4, 0, 1.0f, 1.0f},
+      {45, 67, 131, true, false, 2, 0, 0, 1, 0, 2, 1.0f, 0.5f},
+      {129, 3, 63, false, true, 0, 0, 0, 0, 0, 0, 1.0f, 0.0f},
+      {3, 128, 97, true, false, 0, 0, 0, 0, 0, 0, 1.0f, 0.0f},
+      {200, 1, 65, false, true, 1, 1, 1, 0, 0, 0, -1.0f, 0.0f},
+  };
+  constexpr float kPoison = 1.2345678e30f;
+  constexpr std::size_t kGuard = 17;
+  std::uint32_t case_seed = seed;
+  for (const Case& t : cases) {
+    const std::size_t lda = (t.ta ? t.m : t.k) + t.lda_pad, ldb = (t.tb ? t.k : t.n) + t.ldb_pad, ldc = t.n + t.ldc_pad;
+    const std::size_t a_rows = t.ta ? t.k : t.m, b_rows = t.tb ? t.n : t.k;
+    const std::vector<float> a = uniform_values(t.a_offset + a_rows * lda, case_seed++);
+    const std::vector<float> b = uniform_values(t.b_offset + b_rows * ldb, case_seed++);
+    const std::size_t c_size = t.c_offset + t.m * ldc + kGuard;
+    // beta = 0 must overwrite: poison shows entries left unwritten. beta != 0 reads real values.
+    std::vector<float> c0 = uniform_values(c_size, case_seed++);
+    if (t.beta == 0.0f)
+      for (std::size_t i = 0; i < t.m; ++i)
+        for (std::size_t j = 0; j < t.n; ++j) c0[t.c_offset + i * ldc + j] = kPoison;
+    DeviceBuffer<float> da(ctx, a, "verify.a"), db(ctx, b, "verify.b"), dc(ctx, c0, "verify.c");
+    gemm(ctx, t.ta ? Transpose::Yes : Transpose::No, t.tb ? Transpose::Yes : Transpose::No, t.m, t.n, t.k, t.alpha, da,
+         t.a_offset, lda, db, t.b_offset, ldb, t.beta, dc, t.c_offset, ldc);
+    const std::vector<float> c = dc.download();
+    const GemmShape shape{t.m, t.n, t.k, t.ta, t.tb};
+    for (std::size_t index = 0; index < c_size; ++index) {
+      const bool inside = index >= t.c_offset && index < t.c_offset + t.m * ldc && (index - t.c_offset) % ldc < t.n;
+      if (!inside) {
+        if (c[index] != c0[index] && !(std::isnan(c[index]) && std::isnan(c0[index])))
+          return shape.to_string() + ": element " + std::to_string(index) + " outside C was overwritten";
+        continue;
+      }
+      const std::size_t i = (index - t.c_offset) / ldc, j = (index - t.c_offset) % ldc;
+      double sum = 0.0, magnitude = 0.0;
+      for (std::size_t p = 0; p < t.k; ++p) {
+        const double term = op_a(a, t.ta, t.a_offset, lda, i, p) * op_b(b, t.tb, t.b_offset, ldb, p, j);
+        sum += term;
+        magnitude += std::fabs(term);
+      }
+      const double old = t.beta == 0.0f ? 0.0 : double(c0[index]);
+      const double ref = double(t.alpha) * sum + double(t.beta) * old;
+      const double scale = std::fabs(double(t.alpha)) * magnitude + std::fabs(double(t.beta) * old) + 1e-30;
+      const double error = std::fabs(double(c[index]) - ref) / scale;
+      // fp32 rounding over k ≤ 131 terms is ~1e-7 of the scale; 1e-5 leaves a wide margin.
+      if (!(error <= 1e-5))
+        return shape.to_string() + " (alpha " + std::to_string(t.alpha) + ", beta " + std::to_string(t.beta) +
+               "): C[" + std::to_string(i) + "," + std::to_string(j) + "] = " + std::to_string(c[index]) +
+               ", expected " + std::to_string(ref);
+    }
+  }
+  return "";
+}
+
+// ---------------------------------------------------------------------------------------------
+// OpenBLAS
+
+bool have_openblas() {
+#ifdef NERFCL_HAVE_CBLAS
+  return true;
+#else
+  return false;
+#endif
+}
+
+GemmTiming time_openblas_gemm(const GemmShape& s, double target_seconds) {
+#ifdef NERFCL_HAVE_CBLAS
+  const std::vector<float> a = uniform_values(s.m * s.k, 1), b = uniform_values(s.k * s.n, 2);
+  std::vector<float> c(s.m * s.n);
+  return time_calls(
+      [&] {
+        cblas_sgemm(CblasRowMajor, s.trans_a ? CblasTrans : CblasNoTrans, s.trans_b ? CblasTrans : CblasNoTrans,
+                    static_cast<int>(s.m), static_cast<int>(s.n), static_cast<int>(s.k), 1.0f, a.data(),
+                    static_cast<int>(s.trans_a ? s.m : s.k), b.data(), static_cast<int>(s.trans_b ? s.k : s.n), 0.0f,
+                    c.data(), static_cast<int>(s.n));
+      },
+      target_seconds, 3, 1000);
+#else
+  (void)s;
+  (void)target_seconds;
+  return GemmTiming{};
+#endif
+}
+
+// ---------------------------------------------------------------------------------------------
+// The benchmark
+
+std::string nerfcl_git_revision() { return NERFCL_GIT_REVISION; }
+
+namespace {
+std::string pocl_version(const DeviceInfo& info) {
+  const std::size_t at = info.platform_version.find("PoCL ");
+  if (at == std::string::npos) return "";
+  std::istringstream words(info.platform_version.substr(at + 5));
+  std::string version;
+  words >> version;
+  return version;
+}
+}  // namespace
+
+GemmBenchReport run_gemm_bench(Context& ctx, const GemmBenchOptions& options) {
+  const std::vector<WeightedGemmShape> shapes =
+      options.shapes.empty() ? vanilla_gemm_shapes(options.rows) : options.shapes;
+  GemmBenchReport report;
+  report.device = ctx.info().device_name;
+  report.driver = ctx.info().driver_version;
+  report.clblast = clblast_version_string();
+  report.pocl = pocl_version(ctx.info());
+  report.git_revision = nerfcl_git_revision();
+  report.date = utc_timestamp();
+
+  GemmParameterGuard guard(ctx);
+  std::vector<GemmShape> plain;
+  for (const WeightedGemmShape& s : shapes) plain.push_back(s.shape);
+  GemmOperands operands(ctx, plain);
+  std::vector<double> openblas(shapes.size(), 0.0);
+  if (options.openblas && have_openblas())
+    for (std::size_t i = 0; i < shapes.size(); ++i) {
+      const GemmTiming t = time_openblas_gemm(shapes[i].shape, options.target_s);
+      openblas[i] = shapes[i].shape.flops() / t.min_s * 1e-9;
+      if (options.progress)
+        options.progress("openblas " + shapes[i].shape.to_string() + ": " + std::to_string(openblas[i]) + " GFLOP/s");
+    }
+
+  auto measure = [&](bool tuned) {
+    for (std::size_t i = 0; i < shapes.size(); ++i) {
+      GemmBenchRow row;
+      row.shape = shapes[i].shape;
+      row.count = shapes[i].count;
+      row.tuned = tuned;
+      row.timing = time_gemm(operands, row.shape, options.target_s);
+      row.gflops = row.shape.flops() / row.timing.min_s * 1e-9;
+      row.openblas_gflops = openblas[i];
+      const double error = operands.max_error(row.shape, 64);
+      if (!(error <= kGemmCheckTolerance))
+        throw Error("GEMM " + row.shape.to_string() + (tuned ? " (tuned)" : " (CLBlast defaults)") +
+                    " gives wrong results: normalised error " + std::to_string(error));
+      if (options.progress)
+        options.progress(std::string(tuned ? "tuned   " : "untuned ") + row.shape.to_string() + ": " +
+                         std::to_string(row.gflops) + " GFLOP/s");
+      report.rows.push_back(row);
+    }
+  };
+  if (options.untuned) {
+    restore_default_gemm_parameters(ctx);
+    measure(false);
+  }
+  std::optional<GemmTuning> record;
+  try {
+    record = find_gemm_tuning(ctx.info());
+  } catch (const Error&) {
+    record.reset();  // a corrupt file: report untuned only (apply_gemm_tuning warns elsewhere)
+  }
+  report.have_tuning = record && record->clblast_version == clblast_version_string();
+  if (options.tuned && report.have_tuning) {
+    restore_default_gemm_parameters(ctx);
+    override_gemm_parameters(ctx, record->parameters);
+    measure(true);
+  }
+  return report;
+}
+
+nlohmann::json GemmBenchReport::to_json() const {
+  nlohmann::json list = nlohmann::json::array();
+  for (const GemmBenchRow& r : rows)
+    list.push_back({{"m", r.shape.m},
+                    {"n", r.shape.n},
+                    {"k", r.shape.k},
+                    {"trans_a", r.shape.trans_a},
+                    {"trans_b", r.shape.trans_b},
+                    {"count", r.count},
+                    {"tuned", r.tuned},
+                    {"gflops", r.gflops},
+                    {"min_ms", r.timing.min_s * 1e3},
+                    {"median_ms", r.timing.median_s * 1e3},
+                    {"repetitions", r.timing.repetitions},
+                    {"openblas_gflops", r.openblas_gflops > 0 ? nlohmann::json(r.openblas_gflops) : nlohmann::json()}});
+  return {{"device", device},
+          {"driver", driver},
+          {"clblast", clblast},
+          {"pocl", pocl.empty() ? nlohmann::json() : nlohmann::json(pocl)},
+          {"git_revision", git_revision},
+          {"date", date},
+          {"rows", list}};
+}
+
+std::string GemmBenchReport::format_table() const {
+  // One line per shape: untuned / tuned / OpenBLAS GFLOP/s (from minimum times) and tuned/OpenBLAS.
+  struct Line {
+    GemmShape shape;
+    double count = 0, untuned = 0, tuned = 0, openblas = 0;
+  };
+  std::vector<Line> lines;
+  for (const GemmBenchRow& r : rows) {
+    auto it = std::find_if(lines.begin(), lines.end(), [&](const Line& l) { return l.shape == r.shape; });
+    if (it == lines.end()) it = lines.insert(lines.end(), Line{r.shape, r.count});
+    (r.tuned ? it->tuned : it->untuned) = r.gflops;
+    it->openblas = r.openblas_gflops;
+  }
+  std::ostringstream out;
+  out << "device: " << device << " (driver " << driver << ", CLBlast " << clblast << ")\n";
+  out << std::left << std::setw(34) << "shape (row-major)" << std::right << std::setw(6) << "calls" << std::setw(10)
+      << "untuned" << std::setw(10) << "tuned" << std::setw(10) << "OpenBLAS" << std::setw(14) << "tuned/OpenBLAS"
+      << "   (GFLOP/s)\n";
+  auto cell = [](double v) {
+    std::ostringstream s;
+    if (v > 0) s << std::fixed << std::setprecision(1) << v;
+    else s << "-";
+    return s.str();
+  };
+  double flops = 0, t_untuned = 0, t_tuned = 0, t_openblas = 0;
+  for (const Line& l : lines) {
+    out << std::left << std::setw(34) << l.shape.to_string() << std::right << std::setw(6) << l.count << std::setw(10)
+        << cell(l.untuned) << std::setw(10) << cell(l.tuned) << std::setw(10) << cell(l.openblas) << std::setw(14)
+        << (l.tuned > 0 && l.openblas > 0 ? cell(100.0 * l.tuned / l.openblas) + "%" : "-") << "\n";
+    const double f = l.shape.flops() * l.count;
+    flops += f;
+    t_untuned += l.untuned > 0 ? f / (l.untuned * 1e9) : 0;
+    t_tuned += l.tuned > 0 ? f / (l.tuned * 1e9) : 0;
+    t_openblas += l.openblas > 0 ? f / (l.openblas * 1e9) : 0;
+  }
+  auto total = [&](double t) { return t > 0 ? cell(flops / t * 1e-9) : std::string("-"); };
+  out << std::left << std::setw(34) << "one training step (weighted)" << std::right << std::setw(6) << ""
+      << std::setw(10) << total(t_untuned) << std::setw(10) << total(t_tuned) << std::setw(10) << total(t_openblas)
+      << std::setw(14)
+      << (t_tuned > 0 && t_openblas > 0 ? cell(100.0 * t_openblas / t_tuned) + "%" : "-") << "\n";
+  out << "GEMM seconds per step: untuned " << cell(t_untuned) << ", tuned " << cell(t_tuned) << ", OpenBLAS "
+      << cell(t_openblas) << "\n";
+  return out.str();
+}
+
+}  // namespace nerfcl

@@ -1,0 +1,152 @@
+// Shared loader machinery: view selection, a small parallel-for for image decoding, View assembly
+// (composite -> downscale -> intrinsics -> validate) and whole-file reads with clear errors.
+#include "loader_common.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <exception>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <limits>
+#include <thread>
+
+#include "nerfcl/data/conventions.h"
+#include "nerfcl/data/image_ops.h"
+#include "nerfcl/util/error.h"
+
+namespace nerfcl::detail {
+
+bool split_requested(const LoadOptions& options, const std::string& split) {
+  return std::find(options.splits.begin(), options.splits.end(), split) != options.splits.end();
+}
+
+std::size_t views_to_keep(const LoadOptions& options, std::size_t available) {
+  if (options.max_views_per_split <= 0) return available;
+  return std::min(available, static_cast<std::size_t>(options.max_views_per_split));
+}
+
+void parallel_for(std::size_t count, int threads, const std::function<void(std::size_t)>& fn) {
+  if (count == 0) return;
+  std::size_t workers = threads > 0 ? static_cast<std::size_t>(threads)
+                                    : std::min<std::size_t>(8, std::max(1u, std::thread::hardware_concurrency()));
+  workers = std::min(workers, count);
+  std::vector<std::exception_ptr> errors(count);
+  std::atomic<std::size_t> next{0};
+  auto work = [&] {
+    for (std::size_t i = next++; i < count; i = next++) {
+      try {
+        fn(i);
+      } catch (...) {
+        errors[i] = std::current_exception();
+      }
+    }
+  };
+  if (workers <= 1) {
+    work();
+  } else {
+    std::vector<std::thread> pool;
+    for (std::size_t t = 0; t < workers; ++t) pool.emplace_back(work);
+    for (std::thread& thread : pool) thread.join();
+  }
+  for (const std::exception_ptr& error : errors)
+    if (error) std::rethrow_exception(error);
+}
+
+Intrinsics centered_intrinsics(int width, int height, double focal) {
+  Intrinsics intrinsics;
+  intrinsics.width = width;
+  intrinsics.height = height;
+  intrinsics.fx = static_cast<float>(focal);
+  intrinsics.fy = static_cast<float>(focal);
+  intrinsics.cx = 0.5f * static_cast<float>(width);
+  intrinsics.cy = 0.5f * static_cast<float>(height);
+  return intrinsics;
+}
+
+Intrinsics downscaled_intrinsics(const Intrinsics& full, int factor, const std::string& what) {
+  if (factor < 1 || factor > kMaxDownscale)
+    throw Error("downscale must be in [1, " + std::to_string(kMaxDownscale) + "], got " + std::to_string(factor));
+  if (factor > full.width || factor > full.height)
+    throw Error(what + ": downscale " + std::to_string(factor) + " is larger than the image size " +
+                std::to_string(full.width) + "x" + std::to_string(full.height));
+  if (full.width % factor != 0 || full.height % factor != 0)
+    throw Error(what + ": downscale " + std::to_string(factor) + " does not divide the image size " +
+                std::to_string(full.width) + "x" + std::to_string(full.height));
+  // With pixel centres (conventions.h) continuous coordinates simply divide by the factor.
+  Intrinsics out = full;
+  out.width = full.width / factor;
+  out.height = full.height / factor;
+  out.fx = full.fx / static_cast<float>(factor);
+  out.fy = full.fy / static_cast<float>(factor);
+  out.cx = full.cx / static_cast<float>(factor);
+  out.cy = full.cy / static_cast<float>(factor);
+  return out;
+}
+
+void require_same_size(const std::string& name, int width, int height, const std::string& reference_name,
+                       int reference_width, int reference_height) {
+  if (width != reference_width || height != reference_height)
+    throw Error("frames with different image sizes: '" + name + "' is " + std::to_string(width) + "x" +
+                std::to_string(height) + " but '" + reference_name + "' is " + std::to_string(reference_width) + "x" +
+                std::to_string(reference_height));
+}
+
+View make_view(const std::string& name, const std::array<float, 16>& camera_to_world, const Intrinsics& full,
+               const Image& image, const std::array<float, 3>& background, int downscale,
+               const std::string& reference_name) {
+  require_same_size(name, image.width, image.height, reference_name, full.width, full.height);
+  View view;
+  view.name = name;
+  view.camera_to_world = camera_to_world;
+  view.intrinsics = downscaled_intrinsics(full, downscale, "view '" + name + "'");
+  Image rgb;
+  rgb.width = image.width;
+  rgb.height = image.height;
+  rgb.channels = 3;
+  rgb.data = composite_to_rgb(image, background);
+  // Compositing first and averaging RGB equals averaging premultiplied RGBA and compositing after.
+  view.rgb = downscale_box(rgb, downscale, "view '" + name + "'").data;
+  validate_view(view);
+  return view;
+}
+
+Aabb bounds_of_centers(const std::vector<std::array<float, 16>>& poses) {
+  require(!poses.empty(), "camera bounds of a scene without views");
+  Aabb box;
+  box.lo.fill(std::numeric_limits<float>::infinity());
+  box.hi.fill(-std::numeric_limits<float>::infinity());
+  for (const auto& pose : poses) {
+    const std::array<float, 3> c = camera_center(pose);
+    for (int k = 0; k < 3; ++k) {
+      box.lo[k] = std::min(box.lo[k], c[k]);
+      box.hi[k] = std::max(box.hi[k], c[k]);
+    }
+  }
+  return box;
+}
+
+std::array<float, 3> resolve_background(const LoadOptions& options, SceneFormat format) {
+  return options.background ? *options.background : default_background(format);
+}
+
+std::vector<std::uint8_t> read_file_bytes(const std::string& path, const std::string& what) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) throw Error(what + " '" + path + "' does not exist");
+  if (std::filesystem::is_directory(path, ec)) throw Error(what + " '" + path + "' is a folder, not a file");
+  std::ifstream file(path, std::ios::binary);
+  if (!file) throw Error("cannot open " + what + " '" + path + "': " + std::strerror(errno));
+  std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(file)), std::istreambuf_iterator<char>());
+  if (file.bad()) throw Error("cannot read " + what + " '" + path + "'");
+  return bytes;
+}
+
+std::string read_file_text(const std::string& path, const std::string& what) {
+  const std::vector<std::uint8_t> bytes = read_file_bytes(path, what);
+  return std::string(bytes.begin(), bytes.end());
+}
+
+}  // namespace nerfcl::detail

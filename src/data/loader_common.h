@@ -1,0 +1,50 @@
+// Internal helpers shared by the three loaders: view selection, parallel decoding, turning a decoded
+// image into a validated View (composite, downscale, scale intrinsics) and pose checks.
+#pragma once
+
+#include <array>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "nerfcl/data/image_io.h"
+#include "nerfcl/data/scene.h"
+
+namespace nerfcl::detail {
+
+// True when `split` is listed in options.splits.
+bool split_requested(const LoadOptions& options, const std::string& split);
+// The number of views of a split of `available` views that options keep (max_views_per_split).
+std::size_t views_to_keep(const LoadOptions& options, std::size_t available);
+
+// Runs fn(i) for i in [0, count) on up to `threads` threads (0 = hardware concurrency, at most 8).
+// If any call throws, the exception of the lowest index is rethrown after all threads have joined.
+void parallel_for(std::size_t count, int threads, const std::function<void(std::size_t)>& fn);
+
+// Full-resolution intrinsics with the principal point at the image centre and fx = fy = focal.
+Intrinsics centered_intrinsics(int width, int height, double focal);
+// Intrinsics after a box downscale by `factor` (checks divisibility; names `what` in errors).
+Intrinsics downscaled_intrinsics(const Intrinsics& full, int factor, const std::string& what);
+
+// Builds a View from a decoded image: checks the image size equals full.width x full.height (else
+// "different image sizes" error naming `reference_name`), composites over background, box-downscales,
+// sets intrinsics and runs validate_view.
+View make_view(const std::string& name, const std::array<float, 16>& camera_to_world, const Intrinsics& full,
+               const Image& image, const std::array<float, 3>& background, int downscale,
+               const std::string& reference_name);
+
+// Throws the "different image sizes" error when header does not match width x height.
+void require_same_size(const std::string& name, int width, int height, const std::string& reference_name,
+                       int reference_width, int reference_height);
+
+// Fills the summary's camera_bounds from camera-to-world matrices (throws when there are none).
+Aabb bounds_of_centers(const std::vector<std::array<float, 16>>& poses);
+
+// The background used for a format, checked: options.background or default_background(format).
+std::array<float, 3> resolve_background(const LoadOptions& options, SceneFormat format);
+
+// Whole file as bytes / text; throws Error "cannot read <what> '<path>': <reason>".
+std::vector<std::uint8_t> read_file_bytes(const std::string& path, const std::string& what);
+std::string read_file_text(const std::string& path, const std::string& what);
+
+}  // namespace nerfcl::detail

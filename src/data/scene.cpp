@@ -1,0 +1,186 @@
+// Scene model helpers, validation shared by every loader, and load_scene()/inspect_scene(), which pick
+// the loader from what the path holds.
+#include "nerfcl/data/scene.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+
+#include "loader_common.h"
+#include "nerfcl/data/blender_loader.h"
+#include "nerfcl/data/llff_loader.h"
+#include "nerfcl/data/tiny_npz_loader.h"
+#include "nerfcl/util/error.h"
+
+namespace nerfcl {
+namespace {
+
+namespace fs = std::filesystem;
+
+enum class PathKind { TinyNpz, Blender, Llff };
+
+PathKind classify(const std::string& path) {
+  std::error_code ec;
+  if (path.empty()) throw Error("no scene path given");
+  if (!fs::exists(path, ec)) throw Error("scene path '" + path + "' does not exist");
+  if (fs::is_directory(path, ec)) {
+    if (is_blender_scene(path)) return PathKind::Blender;
+    if (is_llff_scene(path)) return PathKind::Llff;
+    throw Error("'" + path +
+                "' is not a scene folder: expected transforms_train.json (Blender synthetic) or poses_bounds.npy (LLFF)");
+  }
+  std::string ext = fs::path(path).extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (ext == ".npz") return PathKind::TinyNpz;
+  throw Error("'" + path + "' is not a scene: expected an .npz file or a Blender/LLFF scene folder");
+}
+
+}  // namespace
+
+const char* scene_format_name(SceneFormat format) {
+  switch (format) {
+    case SceneFormat::TinyNpz:
+      return "tiny-npz";
+    case SceneFormat::Blender:
+      return "blender";
+    case SceneFormat::Llff:
+      return "llff";
+  }
+  return "unknown";
+}
+
+const std::vector<View>& Scene::split(const std::string& name) const {
+  if (name == "train") return train;
+  if (name == "val") return val;
+  if (name == "test") return test;
+  throw Error("unknown split '" + name + "' (train, val or test)");
+}
+
+std::vector<View>& Scene::split(const std::string& name) {
+  return const_cast<std::vector<View>&>(static_cast<const Scene&>(*this).split(name));
+}
+
+std::array<float, 3> default_background(SceneFormat format) {
+  // NeRF trains the Blender scenes on white; the tiny npz already has a black background baked in.
+  return format == SceneFormat::Blender ? std::array<float, 3>{1, 1, 1} : std::array<float, 3>{0, 0, 0};
+}
+
+std::array<float, 3> parse_background(const std::string& text) {
+  if (text == "white") return {1, 1, 1};
+  if (text == "black") return {0, 0, 0};
+  std::vector<float> values;
+  std::size_t begin = 0;
+  while (begin <= text.size()) {
+    const std::size_t end = std::min(text.find(',', begin), text.size());
+    const std::string item = text.substr(begin, end - begin);
+    char* stop = nullptr;
+    const float v = std::strtof(item.c_str(), &stop);
+    if (item.empty() || stop != item.c_str() + item.size() || !(v >= 0.0f && v <= 1.0f))
+      throw Error("background '" + text + "': expected white, black, a gray level or r,g,b with values in [0, 1]");
+    values.push_back(v);
+    begin = end + 1;
+  }
+  if (values.size() == 1) return {values[0], values[0], values[0]};
+  if (values.size() == 3) return {values[0], values[1], values[2]};
+  throw Error("background '" + text + "': expected white, black, a gray level or r,g,b with values in [0, 1]");
+}
+
+void validate_load_options(const LoadOptions& options) {
+  if (options.downscale < 1 || options.downscale > kMaxDownscale)
+    throw Error("downscale must be in [1, " + std::to_string(kMaxDownscale) + "], got " +
+                std::to_string(options.downscale));
+  if (options.splits.empty()) throw Error("no splits requested (train, val, test)");
+  for (const std::string& split : options.splits)
+    if (split != "train" && split != "val" && split != "test")
+      throw Error("unknown split '" + split + "' (train, val or test)");
+  if (options.max_views_per_split < 0)
+    throw Error("max_views_per_split must be >= 0, got " + std::to_string(options.max_views_per_split));
+  if (options.llff_factor < 1 || options.llff_factor > 64)
+    throw Error("llff_factor must be in [1, 64], got " + std::to_string(options.llff_factor));
+  if (options.threads < 0) throw Error("threads must be >= 0, got " + std::to_string(options.threads));
+  if (options.background)
+    for (float v : *options.background)
+      if (!(v >= 0.0f && v <= 1.0f)) throw Error("background components must lie in [0, 1]");
+}
+
+void validate_camera_to_world(const std::array<float, 16>& m, const std::string& view_name) {
+  for (float v : m)
+    if (!std::isfinite(v)) throw Error("view '" + view_name + "': camera_to_world has a non-finite entry");
+  const float kTolerance = 1e-5f;
+  if (std::fabs(m[12]) > kTolerance || std::fabs(m[13]) > kTolerance || std::fabs(m[14]) > kTolerance ||
+      std::fabs(m[15] - 1.0f) > kTolerance)
+    throw Error("view '" + view_name + "': camera_to_world's last row is [" + std::to_string(m[12]) + ", " +
+                std::to_string(m[13]) + ", " + std::to_string(m[14]) + ", " + std::to_string(m[15]) +
+                "], expected [0, 0, 0, 1]");
+  const double det = static_cast<double>(m[0]) * (static_cast<double>(m[5]) * m[10] - static_cast<double>(m[6]) * m[9]) -
+                     static_cast<double>(m[1]) * (static_cast<double>(m[4]) * m[10] - static_cast<double>(m[6]) * m[8]) +
+                     static_cast<double>(m[2]) * (static_cast<double>(m[4]) * m[9] - static_cast<double>(m[5]) * m[8]);
+  if (!(std::fabs(det) > 1e-6))
+    throw Error("view '" + view_name + "': camera_to_world is singular (rotation determinant " + std::to_string(det) +
+                ")");
+}
+
+void validate_view(const View& view) {
+  if (view.name.empty()) throw Error("a view has no name");
+  const Intrinsics& k = view.intrinsics;
+  if (k.width < 1 || k.height < 1)
+    throw Error("view '" + view.name + "': invalid image size " + std::to_string(k.width) + "x" +
+                std::to_string(k.height));
+  if (!(std::isfinite(k.fx) && k.fx > 0.0f && std::isfinite(k.fy) && k.fy > 0.0f))
+    throw Error("view '" + view.name + "': focal length must be positive and finite (fx " + std::to_string(k.fx) +
+                ", fy " + std::to_string(k.fy) + ")");
+  if (!std::isfinite(k.cx) || !std::isfinite(k.cy))
+    throw Error("view '" + view.name + "': principal point is not finite");
+  const std::size_t expected = static_cast<std::size_t>(k.width) * k.height * 3;
+  if (view.rgb.size() != expected)
+    throw Error("view '" + view.name + "': rgb holds " + std::to_string(view.rgb.size()) + " values, " +
+                std::to_string(expected) + " expected");
+  for (std::size_t i = 0; i < view.rgb.size(); ++i)
+    if (!(view.rgb[i] >= 0.0f && view.rgb[i] <= 1.0f))
+      throw Error("view '" + view.name + "': pixel value " + std::to_string(view.rgb[i]) + " at index " +
+                  std::to_string(i) + " is not a finite value in [0, 1]");
+  validate_camera_to_world(view.camera_to_world, view.name);
+}
+
+Aabb camera_bounds(const Scene& scene) {
+  std::vector<std::array<float, 16>> poses;
+  for (const auto* split : {&scene.train, &scene.val, &scene.test})
+    for (const View& view : *split) poses.push_back(view.camera_to_world);
+  if (poses.empty()) throw Error("camera bounds of scene '" + scene.path + "': it has no views");
+  return detail::bounds_of_centers(poses);
+}
+
+Scene load_scene(const std::string& path, const LoadOptions& options) {
+  validate_load_options(options);
+  Scene scene;
+  switch (classify(path)) {
+    case PathKind::TinyNpz:
+      scene = load_tiny_npz_scene(path, options);
+      break;
+    case PathKind::Blender:
+      scene = load_blender_scene(path, options);
+      break;
+    case PathKind::Llff:
+      scene = load_llff_scene(path, options);
+      break;
+  }
+  if (detail::split_requested(options, "train") && scene.train.empty())
+    throw Error("scene '" + path + "': the train split is empty");
+  return scene;
+}
+
+SceneSummary inspect_scene(const std::string& path, const LoadOptions& options) {
+  validate_load_options(options);
+  switch (classify(path)) {
+    case PathKind::TinyNpz:
+      return inspect_tiny_npz_scene(path, options);
+    case PathKind::Blender:
+      return inspect_blender_scene(path, options);
+    case PathKind::Llff:
+      return inspect_llff_scene(path, options);
+  }
+  throw Error("unreachable");
+}
+
+}  // namespace nerfcl

@@ -1,0 +1,50 @@
+// Host routines of kernels/render/rays.cl: shape checks and launches.
+#include "nerfcl/render/rays.h"
+
+#include <algorithm>
+
+#include "render_checks.h"
+
+namespace nerfcl {
+
+RayBuffers::RayBuffers(Context& context, std::size_t capacity, const std::string& name)
+    : origins(context, capacity * 3, name + ".origins"),
+      directions(context, capacity * 3, name + ".directions"),
+      keys(context, capacity, name + ".keys") {}
+
+std::size_t RayBuffers::capacity() const { return std::min({origins.size() / 3, directions.size() / 3, keys.size()}); }
+
+namespace {
+void check_ray_outputs(const char* routine, const RayBuffers& out, std::size_t rays) {
+  detail::require_size(routine, out.origins, rays * 3);
+  detail::require_size(routine, out.directions, rays * 3);
+  detail::require_size(routine, out.keys, rays);
+}
+}  // namespace
+
+void rays_generate(Context& context, const DeviceBuffer<nerfcl_camera>& cameras, const DeviceBuffer<cl_uint>& pixel_ids,
+                   std::size_t rays, RayBuffers& out) {
+  const char* routine = "rays_generate";
+  const cl_uint n = detail::to_uint(routine, "rays", rays);
+  require(!cameras.empty(), std::string(routine) + ": buffer '" + cameras.name() + "' holds no camera");
+  detail::require_size(routine, pixel_ids, rays);
+  check_ray_outputs(routine, out, rays);
+  const cl_uint n_cameras = detail::to_uint(routine, "cameras", cameras.size());
+  context.run(context.kernel("render/rays.cl", "rays_generate"), {rays, context.default_local_size()}, cameras,
+              n_cameras, pixel_ids, n, out.origins, out.directions, out.keys);
+}
+
+void rays_generate_range(Context& context, const DeviceBuffer<nerfcl_camera>& cameras, cl_uint camera_index,
+                         cl_uint first_pixel, std::size_t rays, RayBuffers& out) {
+  const char* routine = "rays_generate_range";
+  const cl_uint n = detail::to_uint(routine, "rays", rays);
+  require(camera_index < cameras.size(), std::string(routine) + ": camera " + std::to_string(camera_index) +
+                                             " is past buffer '" + cameras.name() + "' of " +
+                                             std::to_string(cameras.size()) + " cameras");
+  check_ray_outputs(routine, out, rays);
+  const cl_uint n_cameras = detail::to_uint(routine, "cameras", cameras.size());
+  context.run(context.kernel("render/rays.cl", "rays_generate_range"), {rays, context.default_local_size()}, cameras,
+              n_cameras, camera_index, first_pixel, n, out.origins, out.directions, out.keys);
+}
+
+}  // namespace nerfcl

@@ -1,0 +1,144 @@
+// Checkpoint serialisation with a checksum, and atomic file writes.
+#include "nerfcl/train/checkpoint.h"
+
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+
+#include "nerfcl/util/error.h"
+
+namespace nerfcl {
+namespace {
+
+constexpr char kMagic[8] = {'N', 'E', 'R', 'F', 'C', 'L', 'C', 'K'};
+constexpr std::uint32_t kVersion = 1;
+
+// FNV-1a 64-bit: detects truncation and bit rot; not a cryptographic hash.
+std::uint64_t fnv1a(const std::string& data) {
+  std::uint64_t hash = 1469598103934665603ull;
+  for (unsigned char c : data) {
+    hash ^= c;
+    hash *= 1099511628211ull;
+  }
+  return hash;
+}
+
+template <typename T>
+void put(std::string& out, const T& value) {
+  out.append(reinterpret_cast<const char*>(&value), sizeof(T));
+}
+
+template <typename T>
+T get(const std::string& in, std::size_t& pos, const std::string& path) {
+  if (pos + sizeof(T) > in.size()) throw Error("checkpoint '" + path + "' is truncated");
+  T value;
+  std::memcpy(&value, in.data() + pos, sizeof(T));
+  pos += sizeof(T);
+  return value;
+}
+
+}  // namespace
+
+const std::vector<float>& Checkpoint::array(const std::string& name) const {
+  auto it = arrays.find(name);
+  if (it == arrays.end()) throw Error("checkpoint has no array '" + name + "'");
+  return it->second;
+}
+
+void write_file_atomic(const std::string& path, const std::string& contents) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream file(tmp, std::ios::binary | std::ios::trunc);
+    if (!file) throw Error("cannot write '" + tmp + "'");
+    file.write(contents.data(), static_cast<std::streamsize>(contents.size()));
+    file.flush();
+    if (!file) throw Error("writing '" + tmp + "' failed (disk full?)");
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    std::remove(tmp.c_str());
+    throw Error("cannot rename '" + tmp + "' to '" + path + "'");
+  }
+}
+
+void save_checkpoint(const std::string& path, const Checkpoint& checkpoint) {
+  nlohmann::json header;
+  header["meta"] = checkpoint.meta;
+  header["arrays"] = nlohmann::json::array();
+  for (const auto& [name, values] : checkpoint.arrays)
+    header["arrays"].push_back({{"name", name}, {"dtype", "f32"}, {"count", values.size()}});
+  for (const auto& [name, values] : checkpoint.bytes)
+    header["arrays"].push_back({{"name", name}, {"dtype", "u8"}, {"count", values.size()}});
+  const std::string header_text = header.dump();
+
+  std::string payload;
+  put<std::uint64_t>(payload, header_text.size());
+  payload += header_text;
+  for (const auto& entry : checkpoint.arrays)
+    payload.append(reinterpret_cast<const char*>(entry.second.data()), entry.second.size() * sizeof(float));
+  for (const auto& entry : checkpoint.bytes)
+    payload.append(reinterpret_cast<const char*>(entry.second.data()), entry.second.size());
+
+  std::string file(kMagic, sizeof(kMagic));
+  put<std::uint32_t>(file, kVersion);
+  put<std::uint64_t>(file, payload.size());
+  put<std::uint64_t>(file, fnv1a(payload));
+  file += payload;
+  write_file_atomic(path, file);
+}
+
+Checkpoint load_checkpoint(const std::string& path) {
+  std::ifstream stream(path, std::ios::binary);
+  if (!stream) throw Error("cannot open checkpoint '" + path + "'");
+  std::ostringstream buffer;
+  buffer << stream.rdbuf();
+  const std::string file = buffer.str();
+  if (file.size() < sizeof(kMagic) || std::memcmp(file.data(), kMagic, sizeof(kMagic)) != 0)
+    throw Error("'" + path + "' is not a nerfcl checkpoint (bad magic)");
+  std::size_t pos = sizeof(kMagic);
+  const auto version = get<std::uint32_t>(file, pos, path);
+  if (version != kVersion)
+    throw Error("checkpoint '" + path + "' has version " + std::to_string(version) + ", expected " +
+                std::to_string(kVersion));
+  const auto payload_size = get<std::uint64_t>(file, pos, path);
+  const auto checksum = get<std::uint64_t>(file, pos, path);
+  if (file.size() - pos != payload_size)
+    throw Error("checkpoint '" + path + "' is truncated (" + std::to_string(file.size() - pos) + " of " +
+                std::to_string(payload_size) + " payload bytes)");
+  const std::string payload = file.substr(pos);
+  if (fnv1a(payload) != checksum) throw Error("checkpoint '" + path + "' is corrupt (checksum mismatch)");
+
+  std::size_t p = 0;
+  const auto header_size = get<std::uint64_t>(payload, p, path);
+  if (header_size > payload.size() - p) throw Error("checkpoint '" + path + "' has a bad header length");
+  nlohmann::json header;
+  try {
+    header = nlohmann::json::parse(payload.substr(p, header_size));
+  } catch (const nlohmann::json::exception& error) {
+    throw Error("checkpoint '" + path + "' has a corrupt header: " + error.what());
+  }
+  p += header_size;
+  Checkpoint checkpoint;
+  checkpoint.meta = header.at("meta");
+  for (const auto& entry : header.at("arrays")) {
+    const std::string name = entry.at("name");
+    const std::string dtype = entry.at("dtype");
+    const std::size_t count = entry.at("count");
+    const std::size_t element = dtype == "f32" ? sizeof(float) : 1;
+    if (count > (payload.size() - p) / element) throw Error("checkpoint '" + path + "' array '" + name + "' is truncated");
+    if (dtype == "f32") {
+      std::vector<float> values(count);
+      std::memcpy(values.data(), payload.data() + p, count * sizeof(float));
+      checkpoint.arrays[name] = std::move(values);
+    } else if (dtype == "u8") {
+      checkpoint.bytes[name] = std::vector<std::uint8_t>(payload.begin() + static_cast<std::ptrdiff_t>(p),
+                                                         payload.begin() + static_cast<std::ptrdiff_t>(p + count));
+    } else {
+      throw Error("checkpoint '" + path + "' array '" + name + "' has unknown dtype '" + dtype + "'");
+    }
+    p += count * element;
+  }
+  return checkpoint;
+}
+
+}  // namespace nerfcl

@@ -1,0 +1,122 @@
+// TrainConfig validation and JSON round-trip (one field table drives both directions).
+#include "nerfcl/train/config.h"
+
+#include <cmath>
+#include <fstream>
+#include <set>
+
+#include "nerfcl/util/error.h"
+
+namespace nerfcl {
+
+// X-macro of every serialised field: the JSON key is the member name.
+#define NERFCL_TRAIN_CONFIG_FIELDS(X)                                                                              \
+  X(data) X(downscale) X(background) X(near_plane) X(far_plane) X(max_test_views) X(model) X(depth) X(width)     \
+      X(skip_layer) X(view_dirs) X(view_width) X(position_levels) X(direction_levels) X(include_input)           \
+          X(density_activation) X(coarse_samples) X(fine_samples) X(hierarchical) X(density_noise) X(batch_rays) \
+              X(batching) X(learning_rate) X(lr_decay_rate) X(lr_decay_steps) X(adam_epsilon) X(steps) X(epochs) \
+                  X(time_budget) X(seed) X(eval_every) X(eval_every_seconds) X(eval_views) X(checkpoint_every)  \
+                      X(log_every) X(device)
+
+nlohmann::json TrainConfig::to_json() const {
+  nlohmann::json json;
+#define NERFCL_WRITE(name) json[#name] = name;
+  NERFCL_TRAIN_CONFIG_FIELDS(NERFCL_WRITE)
+#undef NERFCL_WRITE
+  return json;
+}
+
+TrainConfig TrainConfig::from_json(const nlohmann::json& json, const TrainConfig& base) {
+  require(json.is_object(), "config must be a JSON object");
+  static const std::set<std::string> known = {
+#define NERFCL_NAME(name) #name,
+      NERFCL_TRAIN_CONFIG_FIELDS(NERFCL_NAME)
+#undef NERFCL_NAME
+  };
+  for (const auto& item : json.items())
+    if (!known.count(item.key())) throw Error("unknown config field '" + item.key() + "'");
+  TrainConfig config = base;
+#define NERFCL_READ(name)                                                                                     \
+  if (json.contains(#name)) {                                                                                 \
+    try {                                                                                                     \
+      json.at(#name).get_to(config.name);                                                                     \
+    } catch (const nlohmann::json::exception& error) {                                                        \
+      throw Error(std::string("config field '" #name "' has the wrong type (") + json.at(#name).type_name() + \
+                  "): " + error.what());                                                                      \
+    }                                                                                                         \
+  }
+  NERFCL_TRAIN_CONFIG_FIELDS(NERFCL_READ)
+#undef NERFCL_READ
+  return config;
+}
+
+TrainConfig TrainConfig::load(const std::string& path, const TrainConfig& base) {
+  std::ifstream file(path);
+  if (!file) throw Error("cannot open config file '" + path + "'");
+  nlohmann::json json;
+  try {
+    json = nlohmann::json::parse(file);
+  } catch (const nlohmann::json::exception& error) {
+    throw Error("config file '" + path + "' is not valid JSON: " + error.what());
+  }
+  try {
+    return from_json(json, base);
+  } catch (const Error& error) {
+    throw Error("config file '" + path + "': " + error.what());
+  }
+}
+
+namespace {
+template <typename T>
+void check_range(const char* name, T value, T lo, T hi) {
+  if (!(value >= lo && value <= hi))
+    throw Error(std::string("option ") + name + " = " + std::to_string(value) + " is out of range [" +
+                std::to_string(lo) + ", " + std::to_string(hi) + "]");
+}
+void check_choice(const char* name, const std::string& value, const std::set<std::string>& choices) {
+  if (choices.count(value)) return;
+  std::string list;
+  for (const auto& c : choices) list += (list.empty() ? "" : ", ") + c;
+  throw Error(std::string("option ") + name + " = '" + value + "' must be one of: " + list);
+}
+}  // namespace
+
+void TrainConfig::validate() const {
+  require(!data.empty(), "option data must name a scene");
+  check_range("downscale", downscale, 1, 64);
+  check_choice("background", background, {"auto", "white", "black"});
+  require(std::isfinite(near_plane) && std::isfinite(far_plane), "near/far must be finite");
+  if (near_plane >= 0 && far_plane >= 0)
+    require(far_plane > near_plane, "option far_plane must be greater than near_plane");
+  check_range("max_test_views", max_test_views, 0, 100000);
+  check_choice("model", model, {"vanilla"});
+  check_range("depth", depth, 1, 32);
+  check_range("width", width, 1, 4096);
+  check_range("skip_layer", skip_layer, -1, depth - 2);
+  check_range("view_width", view_width, 1, 4096);
+  check_range("position_levels", position_levels, 0, 24);
+  check_range("direction_levels", direction_levels, 0, 24);
+  require(position_dim() > 0, "the position encoding has no values: set position_levels > 0 or include_input");
+  require(!view_dirs || direction_dim() > 0, "the direction encoding has no values: set direction_levels > 0");
+  check_choice("density_activation", density_activation, {"relu", "softplus"});
+  check_range("coarse_samples", coarse_samples, hierarchical ? 3 : 1, 4096);
+  if (hierarchical) check_range("fine_samples", fine_samples, 1, 4096);
+  check_range("density_noise", density_noise, 0.0f, 1e4f);
+  check_range("batch_rays", batch_rays, 1, 1 << 20);
+  check_choice("batching", batching, {"all", "image"});
+  check_range("learning_rate", learning_rate, 1e-8f, 1.0f);
+  check_range("lr_decay_rate", lr_decay_rate, 1e-6f, 1.0f);
+  check_range("lr_decay_steps", lr_decay_steps, 1.0f, 1e12f);
+  check_range("adam_epsilon", adam_epsilon, 1e-20f, 1.0f);
+  check_range<std::int64_t>("steps", steps, 0, std::int64_t(1) << 40);
+  check_range("epochs", epochs, 0.0, 1e6);
+  require(steps > 0 || epochs > 0 || time_budget > 0, "set steps, epochs or time_budget: the run has no length");
+  check_range("time_budget", time_budget, 0.0, 1e8);
+  check_range<std::int64_t>("eval_every", eval_every, 0, std::int64_t(1) << 40);
+  check_range("eval_every_seconds", eval_every_seconds, 0.0, 1e8);
+  check_range("eval_views", eval_views, 0, 100000);
+  check_range<std::int64_t>("checkpoint_every", checkpoint_every, 1, std::int64_t(1) << 40);
+  check_range<std::int64_t>("log_every", log_every, 1, std::int64_t(1) << 40);
+}
+
+}  // namespace nerfcl

@@ -1,0 +1,61 @@
+// Full-view rendering in chunks, and per-view PSNR / SSIM.
+#include "nerfcl/train/evaluate.h"
+
+#include <chrono>
+#include <cmath>
+
+#include "nerfcl/train/image_metrics.h"
+
+namespace nerfcl {
+
+RenderedView render_view(Context& ctx, NerfPipeline& pipeline, const DeviceBuffer<nerfcl_camera>& cameras,
+                         cl_uint index, int width, int height) {
+  const auto start = std::chrono::steady_clock::now();
+  RenderedView view;
+  view.width = width;
+  view.height = height;
+  const std::size_t pixels = static_cast<std::size_t>(width) * height;
+  view.rgb.resize(pixels * 3);
+  view.depth.resize(pixels);
+  view.acc.resize(pixels);
+  const std::size_t chunk = pipeline.capacity_rays();
+  for (std::size_t first = 0; first < pixels; first += chunk) {
+    const std::size_t n = std::min(chunk, pixels - first);
+    rays_generate_range(ctx, cameras, index, static_cast<cl_uint>(first), n, pipeline.rays());
+    pipeline.forward(n, /*training=*/false, RandomKey{});
+    CompositeOutputs& out = pipeline.final_pass().composite;
+    out.rgb.download(view.rgb.data() + first * 3, n * 3);
+    out.depth.download(view.depth.data() + first, n);
+    out.acc.download(view.acc.data() + first, n);
+  }
+  view.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return view;
+}
+
+std::vector<ViewScore> evaluate_views(Context& ctx, NerfPipeline& pipeline, const std::vector<View>& views,
+                                      const DeviceSplit& split, int count, bool with_ssim,
+                                      std::vector<RenderedView>* renders) {
+  const std::size_t n = count <= 0 ? views.size() : std::min(views.size(), static_cast<std::size_t>(count));
+  std::vector<ViewScore> scores;
+  for (std::size_t i = 0; i < n; ++i) {
+    RenderedView render = render_view(ctx, pipeline, split.cameras, static_cast<cl_uint>(i), split.width, split.height);
+    ViewScore score;
+    score.index = static_cast<int>(i);
+    score.name = views[i].name;
+    score.psnr = psnr_from_mse_value(mean_squared_error(render.rgb, views[i].rgb));
+    score.ssim = with_ssim ? ssim(render.rgb, views[i].rgb, split.width, split.height, 3) : 0.0;
+    score.seconds = render.seconds;
+    scores.push_back(score);
+    if (renders) renders->push_back(std::move(render));
+  }
+  return scores;
+}
+
+double mean_psnr(const std::vector<ViewScore>& scores) {
+  if (scores.empty()) return std::nan("");
+  double sum = 0.0;
+  for (const ViewScore& s : scores) sum += s.psnr;
+  return sum / static_cast<double>(scores.size());
+}
+
+}  // namespace nerfcl

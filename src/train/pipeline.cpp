@@ -1,0 +1,121 @@
+// The coarse + fine render pipeline on the device (see pipeline.h).
+#include "nerfcl/train/pipeline.h"
+
+#include "nerfcl/render/importance.h"
+#include "nerfcl/train/field_factory.h"
+
+namespace nerfcl {
+
+PassBuffers::PassBuffers(Context& ctx, const std::string& name, std::size_t rays, std::size_t n)
+    : samples_per_ray(n),
+      layout(ctx, rays, name + ".layout"),
+      t(ctx, rays * n, name + ".t"),
+      points(ctx, rays * n * 3, name + ".points"),
+      view_dirs(ctx, rays * n * 3, name + ".view_dirs"),
+      delta(ctx, rays * n, name + ".delta"),
+      raw_sigma(ctx, rays * n, name + ".raw_sigma"),
+      sample_rgb(ctx, rays * n * 3, name + ".sample_rgb"),
+      composite(ctx, rays, rays * n, name + ".composite"),
+      grad_ray_rgb(ctx, rays * 3, name + ".grad_ray_rgb"),
+      grad_raw_sigma(ctx, rays * n, name + ".grad_raw_sigma"),
+      grad_sample_rgb(ctx, rays * n * 3, name + ".grad_sample_rgb"),
+      loss(ctx, 1, name + ".loss") {}
+
+namespace {
+// Initialisation seeds of the two networks: distinct, both functions of the run seed.
+constexpr cl_uint kFineSeedSalt = 0x5bd1e995u;
+}  // namespace
+
+NerfPipeline::NerfPipeline(Context& ctx, const TrainConfig& config, std::size_t capacity_rays,
+                           const std::array<float, 3>& background)
+    : ctx_(ctx),
+      config_(config),
+      capacity_(capacity_rays),
+      rays_(ctx, capacity_rays, "rays"),
+      coarse_field_(make_field(ctx, config, capacity_rays * static_cast<std::size_t>(config.coarse_samples), config.seed)),
+      coarse_(ctx, "coarse", capacity_rays, static_cast<std::size_t>(config.coarse_samples)),
+      loss_workspace_(ctx) {
+  config.validate();
+  require(config.near_plane >= 0 && config.far_plane >= config.near_plane, "pipeline needs resolved near/far bounds");
+  composite_params_.activation =
+      config.density_activation == "softplus" ? DensityActivation::Softplus : DensityActivation::Relu;
+  composite_params_.background = background;
+  if (config.hierarchical) {
+    const std::size_t n_fine = static_cast<std::size_t>(config.samples_per_ray_fine());
+    fine_field_ = make_field(ctx, config, capacity_rays * n_fine, config.seed ^ kFineSeedSalt);
+    fine_ = std::make_unique<PassBuffers>(ctx, "fine", capacity_rays, n_fine);
+  }
+}
+
+CompositeParams NerfPipeline::params_for(RandomKey key) const {
+  CompositeParams params = composite_params_;
+  params.key = key;
+  params.noise_std = last_training_ ? config_.density_noise : 0.0f;
+  return params;
+}
+
+void NerfPipeline::run_pass(PassBuffers& pass, RadianceField& field, std::size_t n, RandomKey key, const char* name) {
+  if (pass.layout_rays != n) {
+    layout_dense(ctx_, n, pass.samples_per_ray, pass.layout);
+    pass.layout_rays = n;
+  }
+  samples_points(ctx_, rays_, pass.layout, n, pass.t, pass.points, pass.view_dirs, pass.delta);
+  mark("sampling");
+  field.forward(pass.points, pass.view_dirs, n * pass.samples_per_ray, pass.raw_sigma, pass.sample_rgb);
+  mark(name);
+  composite_forward(ctx_, pass.layout, rays_, n, pass.raw_sigma, pass.sample_rgb, pass.delta, pass.t, params_for(key),
+                    pass.composite);
+  mark("composite");
+}
+
+void NerfPipeline::forward(std::size_t n, bool training, RandomKey key) {
+  require(n <= capacity_, "pipeline forward of " + std::to_string(n) + " rays exceeds its capacity of " +
+                              std::to_string(capacity_));
+  last_key_ = key;
+  last_training_ = training;
+  samples_stratified(ctx_, rays_, n, coarse_.samples_per_ray, config_.near_plane, config_.far_plane, training, key,
+                     coarse_.t);
+  run_pass(coarse_, *coarse_field_, n, key, "coarse field forward");
+  if (fine_) {
+    // Importance samples from the coarse weights; deterministic (linspace u) when not training.
+    samples_importance(ctx_, rays_, n, coarse_.t, coarse_.composite.weights, coarse_.samples_per_ray,
+                       static_cast<std::size_t>(config_.fine_samples), !training, key, fine_->t);
+    mark("importance sampling");
+    run_pass(*fine_, *fine_field_, n, key, "fine field forward");
+  }
+}
+
+void NerfPipeline::loss(std::size_t n, const DeviceBuffer<float>& target) {
+  mse_loss(ctx_, coarse_.composite.rgb, target, n, 1.0f, coarse_.grad_ray_rgb, coarse_.loss, 0, loss_workspace_);
+  if (fine_)
+    mse_loss(ctx_, fine_->composite.rgb, target, n, 1.0f, fine_->grad_ray_rgb, fine_->loss, 0, loss_workspace_);
+  mark("loss");
+}
+
+void NerfPipeline::backward_pass(PassBuffers& pass, RadianceField& field, std::size_t n) {
+  composite_backward(ctx_, pass.layout, rays_, n, pass.raw_sigma, pass.sample_rgb, pass.delta, pass.t,
+                     params_for(last_key_), pass.grad_ray_rgb, nullptr, nullptr, pass.grad_raw_sigma,
+                     pass.grad_sample_rgb);
+  mark("composite backward");
+  field.backward(pass.grad_raw_sigma, pass.grad_sample_rgb, n * pass.samples_per_ray);
+  mark("field backward");
+}
+
+void NerfPipeline::backward_and_step(std::size_t n, std::uint64_t step) {
+  require(last_training_, "backward needs a training forward");
+  if (fine_) backward_pass(*fine_, *fine_field_, n);
+  backward_pass(coarse_, *coarse_field_, n);
+  coarse_field_->optimizer_step(step);
+  if (fine_field_) fine_field_->optimizer_step(step);
+  mark("optimizer");
+}
+
+std::pair<double, double> NerfPipeline::read_loss() {
+  float coarse = 0, fine = 0;
+  coarse_.loss.download(&coarse, 1);
+  if (!fine_) return {coarse, coarse};
+  fine_->loss.download(&fine, 1);
+  return {double(coarse) + double(fine), fine};
+}
+
+}  // namespace nerfcl

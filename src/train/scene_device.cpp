@@ -1,0 +1,39 @@
+// Uploading a split's cameras and images.
+#include "nerfcl/train/scene_device.h"
+
+namespace nerfcl {
+
+nerfcl_camera camera_from_view(const std::array<float, 16>& c2w, const Intrinsics& intrinsics) {
+  nerfcl_camera camera{};
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) camera.rotation[r * 3 + c] = c2w[static_cast<std::size_t>(r * 4 + c)];
+    camera.origin[r] = c2w[static_cast<std::size_t>(r * 4 + 3)];
+  }
+  camera.fx = intrinsics.fx;
+  camera.fy = intrinsics.fy;
+  camera.cx = intrinsics.cx;
+  camera.cy = intrinsics.cy;
+  camera.width = intrinsics.width;
+  camera.height = intrinsics.height;
+  return camera;
+}
+
+DeviceSplit::DeviceSplit(Context& ctx, const std::vector<View>& split, const std::string& name, bool upload_images) {
+  require(!split.empty(), "split '" + name + "' has no views");
+  width = split.front().intrinsics.width;
+  height = split.front().intrinsics.height;
+  views = split.size();
+  std::vector<nerfcl_camera> host_cameras;
+  for (const View& view : split) {
+    require(view.intrinsics.width == width && view.intrinsics.height == height,
+            "view '" + view.name + "' differs in size from the first view of split '" + name + "'");
+    host_cameras.push_back(camera_from_view(view.camera_to_world, view.intrinsics));
+  }
+  cameras = DeviceBuffer<nerfcl_camera>(ctx, host_cameras, name + ".cameras");
+  if (upload_images) {
+    images = DeviceBuffer<float>(ctx, total_pixels() * 3, name + ".images");
+    for (std::size_t i = 0; i < views; ++i) images.upload(split[i].rgb, i * pixels_per_image() * 3);
+  }
+}
+
+}  // namespace nerfcl

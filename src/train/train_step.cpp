@@ -1,0 +1,68 @@
+// Batches of rays and one enqueued training step.
+#include "nerfcl/train/train_step.h"
+
+#include "nerfcl/shared/philox.h"
+
+namespace nerfcl {
+
+std::vector<std::uint32_t> epoch_permutation(std::size_t count, std::uint32_t seed, std::uint32_t epoch) {
+  std::vector<std::uint32_t> order(count);
+  for (std::size_t i = 0; i < count; ++i) order[i] = static_cast<std::uint32_t>(i);
+  // Fisher-Yates from the back: j uniform in [0, i) from 64 random bits (bias < 2^-32 for count < 2^32).
+  for (std::size_t i = count; i > 1; --i) {
+    const nerfcl_u32x4 r = nerfcl_random4(seed, NERFCL_STREAM_RAY_SHUFFLE, epoch, static_cast<nerfcl_uint>(i), 0, 0);
+    const std::uint64_t bits = (std::uint64_t(r.x) << 32) | r.y;
+    std::swap(order[i - 1], order[static_cast<std::size_t>(bits % i)]);
+  }
+  return order;
+}
+
+BatchSource::BatchSource(Context& ctx, const DeviceSplit& split, const TrainConfig& config)
+    : split_(split),
+      batch_(static_cast<std::size_t>(config.batch_rays)),
+      seed_(config.seed),
+      per_image_(config.batching == "image"),
+      batches_per_epoch_(0),
+      permutation_(ctx, per_image_ ? 0 : split.total_pixels(), "batch.permutation") {
+  const std::size_t pool = per_image_ ? split.pixels_per_image() : split.total_pixels();
+  if (batch_ > pool)
+    throw Error("batch_rays = " + std::to_string(batch_) + " exceeds the " + std::to_string(pool) +
+                " pixels a batch is drawn from");
+  batches_per_epoch_ = split.total_pixels() / batch_;
+}
+
+void BatchSource::draw(std::int64_t step, DeviceBuffer<cl_uint>& pixel_ids) {
+  if (!per_image_) {
+    const std::int64_t epoch = step / static_cast<std::int64_t>(batches_per_epoch_);
+    if (epoch != loaded_epoch_) {  // one upload per epoch, not per step
+      permutation_.upload(epoch_permutation(split_.total_pixels(), seed_, static_cast<std::uint32_t>(epoch)));
+      loaded_epoch_ = epoch;
+    }
+    const std::size_t slice = static_cast<std::size_t>(step % static_cast<std::int64_t>(batches_per_epoch_)) * batch_;
+    pixel_ids.copy_from(permutation_, batch_, slice, 0);
+    return;
+  }
+  const nerfcl_uint s = static_cast<nerfcl_uint>(step);
+  const std::size_t image = nerfcl_random4(seed_, NERFCL_STREAM_RAY_SHUFFLE, s, 0xffffffffu, 0, 1).x % split_.views;
+  const std::size_t pixels = split_.pixels_per_image();
+  std::vector<cl_uint> ids(batch_);
+  for (std::size_t r = 0; r < batch_; ++r) {
+    const nerfcl_uint bits = nerfcl_random4(seed_, NERFCL_STREAM_RAY_SHUFFLE, s, static_cast<nerfcl_uint>(r), 1, 1).x;
+    ids[r] = static_cast<cl_uint>(image * pixels + bits % pixels);
+  }
+  pixel_ids.upload(ids);
+}
+
+void enqueue_train_step(Context& ctx, NerfPipeline& pipeline, const DeviceSplit& split, BatchSource& batches,
+                        TrainStepBuffers& buffers, std::int64_t step, std::uint32_t seed) {
+  const std::size_t batch = batches.batch();
+  batches.draw(step, buffers.pixel_ids);
+  rays_generate(ctx, split.cameras, buffers.pixel_ids, batch, pipeline.rays());
+  gather_pixels(ctx, split.images, buffers.pixel_ids, batch, buffers.target);
+  pipeline.mark("rays + batch");
+  pipeline.forward(batch, /*training=*/true, RandomKey{seed, static_cast<cl_uint>(step)});
+  pipeline.loss(batch, buffers.target);
+  pipeline.backward_and_step(batch, static_cast<std::uint64_t>(step));
+}
+
+}  // namespace nerfcl

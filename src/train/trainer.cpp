@@ -1,0 +1,221 @@
+// The training loop (see trainer.h). Per step, everything runs on the device; the host schedules
+// kernels and reads one loss value back to detect NaN and to log.
+#include "nerfcl/train/trainer.h"
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <csignal>
+#include <filesystem>
+#include <sstream>
+
+#include "nerfcl/data/image_io.h"
+#include "nerfcl/data/scene.h"
+#include "nerfcl/nn/loss.h"
+#include "nerfcl/train/evaluate.h"
+#include "nerfcl/train/metrics_log.h"
+#include "nerfcl/train/model_io.h"
+#include "nerfcl/train/progress.h"
+#include "nerfcl/train/train_step.h"
+
+namespace nerfcl {
+namespace {
+
+std::atomic<int> g_stop_signal{0};
+extern "C" void on_stop_signal(int signal) { g_stop_signal.store(signal); }
+
+// Installs SIGINT/SIGTERM handlers for the lifetime of a training run, restoring the old ones after.
+class StopSignals {
+ public:
+  StopSignals() {
+    g_stop_signal.store(0);
+    old_int_ = std::signal(SIGINT, on_stop_signal);
+    old_term_ = std::signal(SIGTERM, on_stop_signal);
+  }
+  ~StopSignals() {
+    std::signal(SIGINT, old_int_);
+    std::signal(SIGTERM, old_term_);
+  }
+
+ private:
+  void (*old_int_)(int) = SIG_DFL;
+  void (*old_term_)(int) = SIG_DFL;
+};
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
+
+std::string step_name(std::int64_t step) {
+  char text[32];
+  std::snprintf(text, sizeof(text), "step_%08lld", static_cast<long long>(step));
+  return text;
+}
+
+Image to_image(const std::vector<float>& rgb, int width, int height) {
+  Image image;
+  image.width = width;
+  image.height = height;
+  image.channels = 3;
+  image.data = rgb;
+  return image;
+}
+
+// Test hook: replaces the field's weights by NaN, as a diverging run would.
+void inject_nan(RadianceField& field) {
+  auto arrays = field.state(false);
+  for (auto& entry : arrays) std::fill(entry.second.begin(), entry.second.end(), std::nanf(""));
+  field.load_state(arrays, {}, false);
+}
+
+}  // namespace
+
+TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options) {
+  require(!options.out_dir.empty(), "train needs an output folder");
+  namespace fs = std::filesystem;
+  const fs::path out(options.out_dir);
+  const fs::path checkpoint_path = out / kCheckpointFile;
+  if (!options.resume && fs::exists(checkpoint_path))
+    throw Error("'" + options.out_dir + "' already holds a trained model; pass --resume to continue it or choose another --out");
+  if (options.resume && !fs::exists(checkpoint_path))
+    throw Error("cannot resume: '" + checkpoint_path.string() + "' does not exist");
+
+  // Scene: train split decoded fully, held-out views as configured.
+  Scene scene = load_scene(config.data, scene_load_options(config, {"train", "test"}));
+  require(!scene.train.empty(), "scene '" + config.data + "' has no training views");
+  if (config.max_test_views > 0 && scene.test.size() > static_cast<std::size_t>(config.max_test_views))
+    scene.test.resize(static_cast<std::size_t>(config.max_test_views));
+  if (config.near_plane < 0) config.near_plane = scene.near_plane;
+  if (config.far_plane < 0) config.far_plane = scene.far_plane;
+  config.validate();
+
+  fs::create_directories(out / "renders");
+  write_file_atomic((out / kConfigFile).string(), config.to_json().dump(2) + "\n");
+
+  DeviceSplit train_split(ctx, scene.train, "train", true);
+  std::unique_ptr<DeviceSplit> test_split;
+  if (!scene.test.empty()) test_split = std::make_unique<DeviceSplit>(ctx, scene.test, "test", false);
+  const std::size_t batch = static_cast<std::size_t>(config.batch_rays);
+  BatchSource batches(ctx, train_split, config);
+  const std::int64_t total_steps =
+      config.steps > 0 ? config.steps
+      : config.epochs > 0 ? static_cast<std::int64_t>(std::ceil(config.epochs * double(batches.batches_per_epoch())))
+                          : std::int64_t(1) << 40;  // only the time budget ends the run
+
+  NerfPipeline pipeline(ctx, config, batch, scene.background);
+
+  TrainingProgress progress;
+  MetricsLog metrics((out / kMetricsFile).string());
+  if (options.resume) {
+    progress = restore_checkpoint(load_checkpoint(checkpoint_path.string()), pipeline, true);
+    metrics.load_existing(progress.step);
+  }
+
+  TrainStepBuffers step_buffers(ctx, batch);
+
+  auto evaluate = [&](std::int64_t step, bool save_render) -> double {
+    if (!test_split || config.eval_views == 0) return std::nan("");
+    std::vector<RenderedView> renders;
+    const auto scores = evaluate_views(ctx, pipeline, scene.test, *test_split, config.eval_views, false, &renders);
+    if (save_render && !renders.empty())
+      write_image((out / "renders" / (step_name(step) + ".png")).string(),
+                  to_image(renders.front().rgb, renders.front().width, renders.front().height));
+    return mean_psnr(scores);
+  };
+  auto save = [&]() { save_checkpoint(checkpoint_path.string(), make_checkpoint(pipeline, config, progress, true)); };
+
+  StopSignals signals;
+  ProgressDisplay display(config.steps > 0 || config.epochs > 0 ? total_steps : 0, config.time_budget,
+                          options.progress_bar);
+  TrainResult result;
+  double last_loss = 0, last_psnr = 0, last_eval_time = progress.elapsed_seconds;
+  std::int64_t last_checkpoint_step = progress.step;
+  auto window_start = Clock::now();
+  std::int64_t window_steps = 0;
+
+  while (progress.step < total_steps) {
+    if (g_stop_signal.load() != 0 || (options.interrupt_after >= 0 && progress.step >= options.interrupt_after)) {
+      result.status = TrainStatus::Interrupted;
+      break;
+    }
+    if (config.time_budget > 0 && progress.elapsed_seconds >= config.time_budget) break;
+    const auto step_start = Clock::now();
+    const std::int64_t step = progress.step;
+
+    if (step == options.inject_nan_at) inject_nan(pipeline.coarse_field());
+    enqueue_train_step(ctx, pipeline, train_split, batches, step_buffers, step, config.seed);
+    const auto [loss, mse] = pipeline.read_loss();  // the step's one host sync
+
+    if (!std::isfinite(loss)) {
+      result.status = TrainStatus::NonFinite;
+      result.message = "loss became " + std::string(std::isnan(loss) ? "NaN" : "inf") + " at step " +
+                       std::to_string(step) + "; stopped. The last good checkpoint (step " +
+                       std::to_string(last_checkpoint_step) + ") is kept in " + checkpoint_path.string();
+      break;
+    }
+    progress.step = step + 1;
+    progress.elapsed_seconds += seconds_since(step_start);
+    last_loss = loss;
+    last_psnr = psnr_from_mse(mse);
+    ++window_steps;
+    const double window_seconds = seconds_since(window_start);
+    const double rays_per_second = window_seconds > 0 ? double(window_steps * static_cast<std::int64_t>(batch)) / window_seconds : 0;
+    if (window_seconds > 5.0) {
+      window_start = Clock::now();
+      window_steps = 0;
+    }
+    display.update(progress.step, progress.elapsed_seconds, rays_per_second, loss, last_psnr, config.log_every);
+
+    const bool eval_due = (config.eval_every > 0 && progress.step % config.eval_every == 0) ||
+                          (config.eval_every_seconds > 0 && progress.elapsed_seconds - last_eval_time >= config.eval_every_seconds);
+    const bool log_due = progress.step % config.log_every == 0;
+    if (eval_due || log_due) {
+      MetricsRow row{progress.step, progress.elapsed_seconds, loss, last_psnr, -1.0};
+      if (eval_due) {
+        row.test_psnr = evaluate(progress.step, true);
+        last_eval_time = progress.elapsed_seconds;
+        if (std::isfinite(row.test_psnr)) {
+          std::ostringstream text;
+          text.precision(4);
+          text << "step " << progress.step << ": held-out PSNR " << row.test_psnr << " dB";
+          display.message(text.str());
+        }
+        if (!std::isfinite(row.test_psnr)) row.test_psnr = -1.0;
+      }
+      metrics.upsert(row);
+      metrics.write();
+    }
+    if (progress.step % config.checkpoint_every == 0) {
+      save();
+      last_checkpoint_step = progress.step;
+    }
+  }
+  display.finish();
+
+  result.steps = progress.step;
+  result.elapsed_seconds = progress.elapsed_seconds;
+  result.final_train_psnr = last_psnr;
+  if (result.status == TrainStatus::NonFinite) {
+    metrics.write();
+    return result;
+  }
+  save();
+  if (result.status == TrainStatus::Interrupted) {
+    result.test_psnr = std::nan("");
+    result.message = "interrupted at step " + std::to_string(progress.step) + "; checkpoint saved to " +
+                     checkpoint_path.string() + " (continue with --resume)";
+    metrics.write();
+    return result;
+  }
+  result.test_psnr = evaluate(progress.step, true);
+  metrics.upsert(MetricsRow{progress.step, progress.elapsed_seconds, last_loss, last_psnr,
+                            std::isfinite(result.test_psnr) ? result.test_psnr : -1.0});
+  metrics.write();
+  std::ostringstream text;
+  text.precision(4);
+  text << "trained " << progress.step << " steps in " << format_duration(progress.elapsed_seconds)
+       << "; held-out PSNR " << result.test_psnr << " dB over " << config.eval_views << " view(s)";
+  result.message = text.str();
+  return result;
+}
+
+}  // namespace nerfcl

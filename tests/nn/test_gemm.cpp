@@ -1,0 +1,128 @@
+// The CLBlast GEMM wrapper against a double-precision host GEMM: every transpose combination,
+// offsets and padded leading dimensions, guard regions, beta = 0 over NaN, shape errors, the
+// reusable workspace and the shape recorder.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <cstring>
+
+#include "nerfcl/cl/gemm.h"
+#include "nn_reference.h"
+#include "support/test_context.h"
+
+using namespace nerfcl;
+
+namespace {
+
+// C = alpha·op(A)·op(B) + beta·C over row-major storage, as documented in gemm.h.
+void host_gemm(bool ta, bool tb, std::size_t m, std::size_t n, std::size_t k, double alpha, const std::vector<float>& a,
+               std::size_t ao, std::size_t lda, const std::vector<float>& b, std::size_t bo, std::size_t ldb,
+               double beta, std::vector<double>& c, std::size_t co, std::size_t ldc) {
+  for (std::size_t i = 0; i < m; ++i)
+    for (std::size_t j = 0; j < n; ++j) {
+      double s = 0.0;
+      for (std::size_t p = 0; p < k; ++p) {
+        const double av = ta ? a[ao + p * lda + i] : a[ao + i * lda + p];
+        const double bv = tb ? b[bo + j * ldb + p] : b[bo + p * ldb + j];
+        s += av * bv;
+      }
+      double& cv = c[co + i * ldc + j];
+      cv = alpha * s + (beta == 0.0 ? 0.0 : beta * cv);
+    }
+}
+
+struct Case {
+  std::size_t m, n, k;
+};
+
+void check_gemm(bool ta, bool tb, Case s, float alpha, float beta, std::uint32_t seed) {
+  Context& ctx = testing::test_context();
+  INFO("m=" << s.m << " n=" << s.n << " k=" << s.k << " ta=" << ta << " tb=" << tb << " beta=" << beta);
+  // Padded leading dimensions and non-zero offsets exercise CLBlast's offset/ld handling.
+  const std::size_t a_rows = ta ? s.k : s.m, a_cols = ta ? s.m : s.k;
+  const std::size_t b_rows = tb ? s.n : s.k, b_cols = tb ? s.k : s.n;
+  const std::size_t lda = a_cols + 3, ldb = b_cols + 1, ldc = s.n + 5;
+  const std::size_t ao = 7, bo = 2, co = 11, guard = 33;
+  const std::vector<float> a = testing::random_floats(ao + a_rows * lda, -1, 1, seed);
+  const std::vector<float> b = testing::random_floats(bo + b_rows * ldb, -1, 1, seed + 1);
+  std::vector<float> c0 = testing::random_floats(co + s.m * ldc + guard, -1, 1, seed + 2);
+  if (beta == 0.0f)
+    for (float& v : c0) v = std::nanf("");  // beta = 0 must not read C
+  DeviceBuffer<float> da(ctx, a, "gemm.a"), db(ctx, b, "gemm.b"), dc(ctx, c0, "gemm.c");
+  gemm(ctx, ta ? Transpose::Yes : Transpose::No, tb ? Transpose::Yes : Transpose::No, s.m, s.n, s.k, alpha, da, ao,
+       lda, db, bo, ldb, beta, dc, co, ldc);
+  const std::vector<float> got = dc.download();
+  std::vector<double> want(c0.begin(), c0.end());
+  host_gemm(ta, tb, s.m, s.n, s.k, alpha, a, ao, lda, b, bo, ldb, beta, want, co, ldc);
+  // Inner products of k fp32 terms in [-1, 1]: error ≲ k·2^-24 relative to Σ|terms| ≤ k.
+  const double tol = 1e-6 * double(s.k) + 1e-6;
+  std::size_t bad = 0, touched = 0;
+  for (std::size_t i = 0; i < got.size(); ++i) {
+    const bool inside = i >= co && i < co + s.m * ldc && (i - co) % ldc < s.n;
+    if (inside) {
+      if (!(std::fabs(got[i] - want[i]) <= tol)) ++bad;
+    } else if (!(std::memcmp(&got[i], &c0[i], sizeof(float)) == 0)) {
+      ++touched;  // padding columns, the offset prefix and the guard region stay bit-identical
+    }
+  }
+  CHECK(bad == 0);
+  CHECK(touched == 0);
+}
+
+}  // namespace
+
+TEST_CASE("gemm matches a double host GEMM for every transpose combination", "[nn][gemm]") {
+  const std::vector<Case> cases = {{1, 1, 1}, {7, 5, 3}, {33, 17, 65}, {257, 63, 129}};
+  std::uint32_t seed = 100;
+  for (const Case& s : cases)
+    for (int ta = 0; ta < 2; ++ta)
+      for (int tb = 0; tb < 2; ++tb) {
+        check_gemm(ta, tb, s, 1.0f, 0.0f, seed++);
+        check_gemm(ta, tb, s, 0.5f, 1.5f, seed++);
+      }
+}
+
+TEST_CASE("gemm takes CLBlast's indirect path with the reused workspace", "[nn][gemm]") {
+  Context& ctx = testing::test_context();
+  // Large enough for the indirect (padded, temp-buffer) kernel on the default tuning; the shape of
+  // the MLP's big layers.
+  check_gemm(false, true, {1031, 300, 450}, 1.0f, 0.0f, 7);
+  const std::size_t bytes = gemm_workspace_bytes(ctx);
+  CHECK(bytes > 0);
+  check_gemm(false, true, {1031, 300, 450}, 1.0f, 1.0f, 8);
+  CHECK(gemm_workspace_bytes(ctx) == bytes);  // reused, not grown, for the same shape
+}
+
+TEST_CASE("gemm rejects shapes that do not fit their buffers", "[nn][gemm]") {
+  Context& ctx = testing::test_context();
+  DeviceBuffer<float> a(ctx, 6 * 4, "gemm.small_a"), b(ctx, 4 * 5, "gemm.small_b"), c(ctx, 6 * 5, "gemm.small_c");
+  CHECK_NOTHROW(gemm(ctx, Transpose::No, Transpose::No, 6, 5, 4, 1.0f, a, 0, 4, b, 0, 5, 0.0f, c, 0, 5));
+  CHECK_THROWS_WITH(gemm(ctx, Transpose::No, Transpose::No, 6, 5, 4, 1.0f, a, 1, 4, b, 0, 5, 0.0f, c, 0, 5),
+                    Catch::Contains("m=6 n=5 k=4") && Catch::Contains("gemm.small_a"));
+  CHECK_THROWS_WITH(gemm(ctx, Transpose::No, Transpose::No, 7, 5, 4, 1.0f, a, 0, 4, b, 0, 5, 0.0f, c, 0, 5),
+                    Catch::Contains("m=7"));
+  CHECK_THROWS_WITH(gemm(ctx, Transpose::No, Transpose::No, 6, 5, 4, 1.0f, a, 0, 3, b, 0, 5, 0.0f, c, 0, 5),
+                    Catch::Contains("leading dimension of A"));
+  CHECK_THROWS_WITH(gemm(ctx, Transpose::Yes, Transpose::No, 6, 5, 4, 1.0f, a, 0, 4, b, 0, 5, 0.0f, c, 0, 5),
+                    Catch::Contains("A^T"));  // stored 4x6 needs ld >= 6
+  CHECK_THROWS_WITH(gemm(ctx, Transpose::No, Transpose::No, 6, 5, 0, 1.0f, a, 0, 4, b, 0, 5, 0.0f, c, 0, 5),
+                    Catch::Contains("k must be positive"));
+  CHECK_NOTHROW(gemm(ctx, Transpose::No, Transpose::No, 0, 5, 4, 1.0f, a, 0, 4, b, 0, 5, 0.0f, c, 0, 5));
+}
+
+TEST_CASE("GemmShapeRecorder lists each shape once in call order", "[nn][gemm]") {
+  Context& ctx = testing::test_context();
+  DeviceBuffer<float> a(ctx, 64, "gemm.rec_a"), b(ctx, 64, "gemm.rec_b"), c(ctx, 64, "gemm.rec_c");
+  std::vector<GemmShape> shapes;
+  {
+    GemmShapeRecorder recorder;
+    gemm(ctx, Transpose::No, Transpose::Yes, 4, 3, 2, 1.0f, a, 0, 2, b, 0, 2, 0.0f, c, 0, 3);
+    gemm(ctx, Transpose::Yes, Transpose::No, 3, 2, 4, 1.0f, a, 0, 3, b, 0, 2, 0.0f, c, 0, 2);
+    gemm(ctx, Transpose::No, Transpose::Yes, 4, 3, 2, 1.0f, a, 0, 2, b, 0, 2, 1.0f, c, 0, 3);
+    shapes = recorder.shapes();
+    CHECK_THROWS_AS(GemmShapeRecorder(), Error);
+  }
+  REQUIRE(shapes.size() == 2);
+  CHECK(shapes[0] == GemmShape{4, 3, 2, false, true});
+  CHECK(shapes[1] == GemmShape{3, 2, 4, true, false});
+}

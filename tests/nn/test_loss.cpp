@@ -1,0 +1,87 @@
+// gather_pixels, mse_loss (value reduced on the device, gradient) and psnr_from_mse.
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <cstring>
+#include <random>
+
+#include "nerfcl/nn/loss.h"
+#include "support/test_context.h"
+
+using namespace nerfcl;
+using namespace nerfcl::testing;
+
+TEST_CASE("gather_pixels picks the target colours of global pixel ids", "[nn_io][loss]") {
+  Context& ctx = test_context();
+  const std::size_t images = 3, pixels = images * 17 * 11;
+  const std::vector<float> stack = random_floats(pixels * 3, 0.0f, 1.0f, 1);
+  DeviceBuffer<float> stack_dev(ctx, stack, "test.images");
+  for (std::size_t rays : {std::size_t(1), std::size_t(77), std::size_t(4096)}) {
+    std::mt19937 gen(static_cast<std::uint32_t>(rays));
+    std::uniform_int_distribution<cl_uint> pick(0, static_cast<cl_uint>(pixels - 1));
+    std::vector<cl_uint> ids(rays);
+    for (cl_uint& p : ids) p = pick(gen);
+    ids[0] = static_cast<cl_uint>(pixels - 1);
+    DeviceBuffer<cl_uint> ids_dev(ctx, ids, "test.ids");
+    DeviceBuffer<float> target(ctx, 3 * rays + 9, "test.target");
+    target.fill(kPoison);
+    gather_pixels(ctx, stack_dev, ids_dev, rays, target);
+    const std::vector<float> got = target.download();
+    for (std::size_t r = 0; r < rays; ++r)
+      for (int c = 0; c < 3; ++c) REQUIRE(got[3 * r + c] == stack[3 * ids[r] + c]);
+    for (std::size_t i = 3 * rays; i < got.size(); ++i) REQUIRE(got[i] == kPoison);
+  }
+  DeviceBuffer<cl_uint> bad(ctx, std::vector<cl_uint>{static_cast<cl_uint>(pixels)}, "test.bad_ids");
+  DeviceBuffer<float> target(ctx, 3, "test.target");
+  gather_pixels(ctx, stack_dev, bad, 1, target);
+  CHECK(std::isnan(target.download()[0]));
+  CHECK_THROWS_WITH(gather_pixels(ctx, stack_dev, bad, 2, target), Catch::Contains("test.bad_ids"));
+}
+
+TEST_CASE("mse_loss: mean squared error on the device, its gradient, deterministic", "[nn_io][loss]") {
+  Context& ctx = test_context();
+  LossWorkspace workspace(ctx);
+  for (std::size_t rays : {std::size_t(1), std::size_t(85), std::size_t(4096), std::size_t(40000)}) {
+    INFO("rays " << rays);
+    const std::size_t n = 3 * rays;
+    const std::vector<float> pred = random_floats(n, -0.2f, 1.2f, 2), target = random_floats(n, 0.0f, 1.0f, 3);
+    DeviceBuffer<float> pred_dev(ctx, pred, "test.pred"), target_dev(ctx, target, "test.target");
+    DeviceBuffer<float> grad(ctx, n + 5, "test.grad");
+    DeviceBuffer<float> losses(ctx, 4, "test.losses");
+    grad.fill(kPoison);
+    losses.fill(kPoison);
+    const float scale = 0.5f;
+    mse_loss(ctx, pred_dev, target_dev, rays, scale, grad, losses, 2, workspace);
+    const std::vector<float> g = grad.download(), l = losses.download();
+    double sum = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      const double d = double(pred[i]) - target[i];
+      sum += d * d;
+      const double want = scale * 2.0 * d / double(n);
+      REQUIRE(std::fabs(g[i] - want) <= 1e-6 * std::fabs(want) + 1e-30);
+    }
+    for (std::size_t i = n; i < g.size(); ++i) REQUIRE(g[i] == kPoison);
+    // Tree sum of n fp32 squares: error ~log2(n) ulps plus the per-thread strided sums; 1e-5 relative.
+    CHECK(std::fabs(l[2] - sum / n) <= 1e-5 * (sum / n));
+    CHECK(l[0] == kPoison);
+    CHECK(l[1] == kPoison);
+    CHECK(l[3] == kPoison);
+    // The same inputs give the same bits (fixed reduction order, no atomics).
+    mse_loss(ctx, pred_dev, target_dev, rays, scale, grad, losses, 0, workspace);
+    const std::vector<float> again = losses.download();
+    CHECK(std::memcmp(&again[0], &l[2], sizeof(float)) == 0);
+  }
+  DeviceBuffer<float> small(ctx, 5, "test.small"), losses(ctx, 1, "test.losses");
+  DeviceBuffer<float> six(ctx, 6, "test.six");
+  CHECK_THROWS_WITH(mse_loss(ctx, six, six, 2, 1.0f, small, losses, 0, workspace), Catch::Contains("test.small"));
+  CHECK_THROWS_WITH(mse_loss(ctx, six, six, 2, 1.0f, six, losses, 1, workspace), Catch::Contains("test.losses"));
+}
+
+TEST_CASE("psnr_from_mse", "[nn_io][loss]") {
+  CHECK(psnr_from_mse(0.01) == Approx(20.0));
+  CHECK(psnr_from_mse(1.0) == 0.0);
+  CHECK(psnr_from_mse(1e-3) == Approx(30.0));
+  CHECK(std::isinf(psnr_from_mse(0.0)));
+  CHECK(psnr_from_mse(0.0) > 0);
+  CHECK(std::isnan(psnr_from_mse(-1.0)));
+  CHECK(std::isnan(psnr_from_mse(std::nan(""))));
+}

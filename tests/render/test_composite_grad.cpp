@@ -1,0 +1,198 @@
+// composite_backward against central finite differences of the double-precision forward reference.
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <random>
+
+#include "nerfcl/render/composite.h"
+#include "render/reference.h"
+
+using namespace nerfcl;
+using namespace nerfcl::testing;
+
+namespace {
+
+struct Upstream {
+  std::vector<double> colour, depth, acc;  // [R*3], [R], [R]
+};
+
+Upstream random_upstream(std::size_t rays, bool with_depth_acc, std::uint32_t seed) {
+  Upstream u;
+  const std::vector<float> c = random_floats(3 * rays, -1.0f, 1.0f, seed);
+  const std::vector<float> d = random_floats(rays, -0.3f, 0.3f, seed + 1);
+  const std::vector<float> a = random_floats(rays, -1.0f, 1.0f, seed + 2);
+  u.colour.assign(c.begin(), c.end());
+  u.depth.assign(rays, 0.0);
+  u.acc.assign(rays, 0.0);
+  if (with_depth_acc) {
+    u.depth.assign(d.begin(), d.end());
+    u.acc.assign(a.begin(), a.end());
+  }
+  return u;
+}
+
+struct BackwardRun {
+  std::vector<float> grad_raw, grad_rgb;
+};
+
+BackwardRun run_backward(Context& ctx, const ref::PackedRays& p, const ref::CompositeSettings& s, const Upstream& u,
+                         bool with_depth_acc) {
+  DevicePacked d = upload_packed(ctx, p);
+  DeviceBuffer<float> g_colour(ctx, to_floats(u.colour), "test.grad_rgb");
+  DeviceBuffer<float> g_depth(ctx, to_floats(u.depth), "test.grad_depth");
+  DeviceBuffer<float> g_acc(ctx, to_floats(u.acc), "test.grad_acc");
+  DeviceBuffer<float> grad_raw = poisoned_floats(ctx, p.samples, "test.grad_raw_sigma");
+  DeviceBuffer<float> grad_rgb = poisoned_floats(ctx, 3 * p.samples, "test.grad_sample_rgb");
+  composite_backward(ctx, d.layout, d.rays, p.rays(), d.raw_sigma, d.rgb, d.delta, d.t, composite_params(s), g_colour,
+                     with_depth_acc ? &g_depth : nullptr, with_depth_acc ? &g_acc : nullptr, grad_raw, grad_rgb);
+  BackwardRun run{grad_raw.download(), grad_rgb.download()};
+  CHECK(guard_damage(run.grad_raw, p.samples) == 0);
+  CHECK(guard_damage(run.grad_rgb, 3 * p.samples) == 0);
+  return run;
+}
+
+}  // namespace
+
+TEST_CASE("composite_backward matches central finite differences per sample", "[render][composite][grad]") {
+  Context& ctx = test_context();
+  struct Case {
+    bool softplus;
+    double noise;
+    bool depth_acc;
+    double termination;
+  };
+  const Case cases[] = {{false, 0, true, 0}, {true, 0, true, 0},   {false, 1, true, 0},
+                        {true, 1, true, 0},  {false, 0, false, 0}, {true, 0.5, true, 1e-2}};
+  std::uint32_t seed = 100;
+  for (const Case& c : cases) {
+    INFO("softplus " << c.softplus << " noise " << c.noise << " depth+acc " << c.depth_acc << " termination "
+                     << c.termination);
+    ref::RandomPackedSpec spec;
+    spec.rays = 23;
+    spec.max_count = 24;
+    spec.raw_lo = c.softplus ? -6 : -2;
+    spec.raw_hi = 6;
+    spec.last_delta = (seed % 2) ? 1e10 : 0;
+    ref::PackedRays p = ref::random_packed(spec, seed);
+    ref::CompositeSettings s;
+    s.softplus = c.softplus;
+    s.noise_std = c.noise;
+    s.seed = 3;
+    s.step = seed;
+    s.background[0] = 1.0;
+    s.background[1] = 0.5;
+    s.background[2] = 0.25;
+    s.termination = c.termination;
+    const Upstream u = random_upstream(p.rays(), c.depth_acc, seed++);
+    const BackwardRun got = run_backward(ctx, p, s, u, c.depth_acc);
+    // Reference magnitudes |dtau/draw| (T_{i+1}|g_i| + sum_{j>i} w_j|g_j|) bound the fp32 rounding.
+    ref::CompositeResult mags = ref::composite(p, s);
+    std::size_t checked = 0;
+    for (std::size_t r = 0; r < p.rays(); ++r) {
+      const double* gc = &u.colour[3 * r];
+      ref::composite_ray(p, s, r, mags, gc, u.depth[r], u.acc[r]);
+      for (std::size_t i = 0; i < p.count[r]; ++i) {
+        const std::size_t k = p.offset[r] + i;
+        INFO("ray " << r << " sample " << i << " raw " << p.raw_sigma[k] << " delta " << p.delta[k]);
+        const double x = p.raw_sigma[k] + s.noise_std * ref::density_noise_unit(s.seed, s.step, p.keys[r], cl_uint(i));
+        if (!c.softplus && std::fabs(x) < 1e-3) continue;  // ReLU kink
+        const double h = 1e-5;
+        ref::PackedRays q = p;
+        q.raw_sigma[k] = p.raw_sigma[k] + h;
+        const double up = ref::composite_ray_loss(q, s, r, gc, u.depth[r], u.acc[r]);
+        q.raw_sigma[k] = p.raw_sigma[k] - h;
+        const double down = ref::composite_ray_loss(q, s, r, gc, u.depth[r], u.acc[r]);
+        const double fd = (up - down) / (2 * h);
+        // 24-term fp32 sums: ~1e-6 of the magnitude; 3e-5 leaves room for noise computed in fp32.
+        REQUIRE(std::fabs(got.grad_raw[k] - fd) <= 3e-5 * mags.grad_scale[k] + 1e-6 * std::fabs(fd) + 1e-9);
+        for (int ch = 0; ch < 3; ++ch) {
+          q = p;
+          const double hc = 1e-3;  // the loss is linear in the colours
+          q.rgb[3 * k + ch] = p.rgb[3 * k + ch] + hc;
+          const double cu = ref::composite_ray_loss(q, s, r, gc, u.depth[r], u.acc[r]);
+          q.rgb[3 * k + ch] = p.rgb[3 * k + ch] - hc;
+          const double cd = ref::composite_ray_loss(q, s, r, gc, u.depth[r], u.acc[r]);
+          const double fdc = (cu - cd) / (2 * hc);
+          REQUIRE(std::fabs(got.grad_rgb[3 * k + ch] - fdc) <= 1e-5 * std::fabs(fdc) + 1e-7);
+        }
+        ++checked;
+      }
+    }
+    CHECK(checked > 100);
+  }
+}
+
+TEST_CASE("composite_backward directional derivative at the seed's sizes", "[render][composite][grad]") {
+  Context& ctx = test_context();
+  const std::size_t rays = 4096;
+  for (std::size_t n : {std::size_t(64), std::size_t(192)}) {
+    for (bool softplus : {false, true}) {
+      INFO("samples " << n << " softplus " << softplus);
+      // Dense rays like the seed's: stratified depths in [2, 6], deltas from the spacing, last 1e10.
+      ref::PackedRays p;
+      p.samples = rays * n;
+      p.offset.resize(rays);
+      p.count.assign(rays, static_cast<cl_uint>(n));
+      p.keys.resize(rays);
+      const std::vector<float> jitter = random_floats(p.samples, 0.0f, 1.0f, 5);
+      const std::vector<float> raw = random_floats(p.samples, -1.0f, 5.0f, 6);
+      const std::vector<float> colour = random_floats(3 * p.samples, 0.0f, 1.0f, 7);
+      p.raw_sigma.assign(raw.begin(), raw.end());
+      p.rgb.assign(colour.begin(), colour.end());
+      p.t.resize(p.samples);
+      p.delta.resize(p.samples);
+      for (std::size_t r = 0; r < rays; ++r) {
+        p.offset[r] = static_cast<cl_uint>(r * n);
+        p.keys[r] = static_cast<cl_uint>(r * 31 + 7);
+        for (std::size_t k = 0; k < n; ++k) p.t[r * n + k] = 2.0f + 4.0f * float((k + jitter[r * n + k]) / n);
+        for (std::size_t k = 0; k < n; ++k)
+          p.delta[r * n + k] = k + 1 < n ? float(p.t[r * n + k + 1] - p.t[r * n + k]) : 1e10f;
+      }
+      ref::CompositeSettings s;
+      s.softplus = softplus;
+      s.noise_std = softplus ? 0.0 : 1.0;
+      s.seed = 11;
+      s.step = 2;
+      // Upstream like an MSE gradient 2 (pred - target) / (3R), plus depth and acc terms.
+      Upstream u = random_upstream(rays, true, 9);
+      for (double& g : u.colour) g *= 2.0 / (3.0 * rays);
+      for (double& g : u.depth) g *= 1.0 / rays;
+      for (double& g : u.acc) g *= 1.0 / rays;
+      const BackwardRun got = run_backward(ctx, p, s, u, true);
+      const std::vector<float> v_raw = random_floats(p.samples, -1.0f, 1.0f, 12);
+      const std::vector<float> v_rgb = random_floats(3 * p.samples, -1.0f, 1.0f, 13);
+      double device = 0, magnitude = 0, fd = 0;
+      const double h = 1e-6;
+      ref::CompositeResult mags = ref::composite(p, s);
+      ref::PackedRays plus = p, minus = p;
+      for (std::size_t k = 0; k < p.samples; ++k) {
+        plus.raw_sigma[k] += h * v_raw[k];
+        minus.raw_sigma[k] -= h * v_raw[k];
+        for (int c = 0; c < 3; ++c) {
+          plus.rgb[3 * k + c] += h * v_rgb[3 * k + c];
+          minus.rgb[3 * k + c] -= h * v_rgb[3 * k + c];
+        }
+      }
+      for (std::size_t r = 0; r < rays; ++r) {
+        const double* gc = &u.colour[3 * r];
+        fd += (ref::composite_ray_loss(plus, s, r, gc, u.depth[r], u.acc[r]) -
+               ref::composite_ray_loss(minus, s, r, gc, u.depth[r], u.acc[r])) /
+              (2 * h);
+        ref::composite_ray(p, s, r, mags, gc, u.depth[r], u.acc[r]);
+      }
+      for (std::size_t k = 0; k < p.samples; ++k) {
+        REQUIRE(std::isfinite(got.grad_raw[k]));
+        device += double(got.grad_raw[k]) * v_raw[k];
+        magnitude += mags.grad_scale[k] * std::fabs(v_raw[k]);
+        for (int c = 0; c < 3; ++c) {
+          device += double(got.grad_rgb[3 * k + c]) * v_rgb[3 * k + c];
+          magnitude += std::fabs(got.grad_rgb[3 * k + c] * v_rgb[3 * k + c]);
+        }
+      }
+      INFO("device " << device << " finite differences " << fd << " magnitude " << magnitude);
+      // Measured on PoCL: relative error 1e-6 (ReLU + noise, noise drawn in fp32) to 2e-8, and below
+      // 3e-10 of the sum of |terms| (random directions cancel, so both bounds are checked).
+      CHECK(std::fabs(device - fd) <= 1e-7 * magnitude);
+      CHECK(std::fabs(device - fd) <= 2e-5 * std::fabs(fd));
+    }
+  }
+}

@@ -1,0 +1,168 @@
+// rays_generate / rays_generate_range against a double-precision pinhole reference.
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <random>
+
+#include "nerfcl/render/rays.h"
+#include "render/reference.h"
+
+using namespace nerfcl;
+using namespace nerfcl::testing;
+
+namespace {
+
+std::vector<nerfcl_camera> random_cameras(std::size_t n, int width, int height, std::uint32_t seed) {
+  std::mt19937 gen(seed);
+  std::uniform_real_distribution<float> unit(-1.0f, 1.0f);
+  std::vector<nerfcl_camera> cameras(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    nerfcl_camera& c = cameras[i];
+    ref::random_rotation(seed * 100 + static_cast<std::uint32_t>(i), c.rotation);
+    for (float& o : c.origin) o = 4.0f * unit(gen);
+    c.fx = 400.0f + 100.0f * unit(gen);
+    c.fy = c.fx * (1.0f + 0.1f * unit(gen));
+    c.cx = 0.5f * width + 3.0f * unit(gen);
+    c.cy = 0.5f * height + 3.0f * unit(gen);
+    c.width = width;
+    c.height = height;
+  }
+  return cameras;
+}
+
+// |device - reference| <= 1e-6 |reference| + 1e-6 per component: fp32 of 3-term dot products of O(1) values.
+void check_ray(const std::vector<float>& o, const std::vector<float>& d, std::size_t i, const double ro[3],
+               const double rd[3]) {
+  for (int a = 0; a < 3; ++a) {
+    INFO("ray " << i << " axis " << a);
+    REQUIRE(std::fabs(o[3 * i + a] - ro[a]) <= 1e-6 * std::fabs(ro[a]) + 1e-6);
+    REQUIRE(std::fabs(d[3 * i + a] - rd[a]) <= 1e-6 * std::fabs(rd[a]) + 1e-6);
+  }
+}
+
+RayBuffers poisoned_rays(Context& ctx, std::size_t n) {
+  RayBuffers rays;
+  rays.origins = poisoned_floats(ctx, 3 * n, "test.origins");
+  rays.directions = poisoned_floats(ctx, 3 * n, "test.directions");
+  rays.keys = poisoned_uints(ctx, n, "test.keys");
+  return rays;
+}
+
+}  // namespace
+
+TEST_CASE("rays_generate matches the pinhole reference for random pixels of random cameras", "[render][rays]") {
+  Context& ctx = test_context();
+  const int width = 37, height = 23;
+  const std::vector<nerfcl_camera> cameras = random_cameras(5, width, height, 11);
+  DeviceBuffer<nerfcl_camera> cameras_dev(ctx, cameras, "test.cameras");
+  for (std::size_t n : {std::size_t(1), std::size_t(63), std::size_t(1000), std::size_t(4097)}) {
+    INFO("rays " << n);
+    std::mt19937 gen(static_cast<std::uint32_t>(n));
+    std::uniform_int_distribution<cl_uint> pick(0, 5 * width * height - 1);
+    std::vector<cl_uint> ids(n);
+    for (cl_uint& p : ids) p = pick(gen);
+    ids[0] = 5 * width * height - 1;  // the last pixel of the last image
+    DeviceBuffer<cl_uint> ids_dev(ctx, ids, "test.pixel_ids");
+    RayBuffers rays = poisoned_rays(ctx, n);
+    rays_generate(ctx, cameras_dev, ids_dev, n, rays);
+    const std::vector<float> o = rays.origins.download(), d = rays.directions.download();
+    const std::vector<cl_uint> keys = rays.keys.download();
+    for (std::size_t i = 0; i < n; ++i) {
+      const cl_uint image = ids[i] / (width * height), pixel = ids[i] % (width * height);
+      double ro[3], rd[3];
+      ref::camera_ray(cameras[image], pixel / width, pixel % width, ro, rd);
+      check_ray(o, d, i, ro, rd);
+      REQUIRE(keys[i] == ids[i]);
+    }
+    CHECK(guard_damage(o, 3 * n) == 0);
+    CHECK(guard_damage(d, 3 * n) == 0);
+    CHECK(guard_damage(keys, n) == 0);
+  }
+}
+
+TEST_CASE("rays_generate_range covers contiguous pixels of one camera", "[render][rays]") {
+  Context& ctx = test_context();
+  const int width = 19, height = 13;
+  const std::vector<nerfcl_camera> cameras = random_cameras(3, width, height, 5);
+  DeviceBuffer<nerfcl_camera> cameras_dev(ctx, cameras, "test.cameras");
+  struct Case {
+    cl_uint camera, first;
+    std::size_t n;
+  };
+  for (const Case& c : {Case{0, 0, 1}, Case{2, 7, 100}, Case{1, 0, std::size_t(width * height)}}) {
+    INFO("camera " << c.camera << " first " << c.first << " rays " << c.n);
+    RayBuffers rays = poisoned_rays(ctx, c.n);
+    rays_generate_range(ctx, cameras_dev, c.camera, c.first, c.n, rays);
+    const std::vector<float> o = rays.origins.download(), d = rays.directions.download();
+    const std::vector<cl_uint> keys = rays.keys.download();
+    for (std::size_t i = 0; i < c.n; ++i) {
+      const cl_uint pixel = c.first + static_cast<cl_uint>(i);
+      double ro[3], rd[3];
+      ref::camera_ray(cameras[c.camera], pixel / width, pixel % width, ro, rd);
+      check_ray(o, d, i, ro, rd);
+      REQUIRE(keys[i] == c.camera * width * height + pixel);
+    }
+    CHECK(guard_damage(o, 3 * c.n) == 0);
+    CHECK(guard_damage(keys, c.n) == 0);
+  }
+}
+
+TEST_CASE("the ray through the image centre points down the camera's -z axis", "[render][rays]") {
+  Context& ctx = test_context();
+  // Odd image with the principal point at the centre of the middle pixel: d_cam = (0, 0, -1) exactly.
+  nerfcl_camera camera{};
+  ref::random_rotation(3, camera.rotation);
+  camera.origin[0] = 1.5f;
+  camera.origin[1] = -2.0f;
+  camera.origin[2] = 0.25f;
+  camera.fx = camera.fy = 555.0f;
+  camera.width = 5;
+  camera.height = 3;
+  camera.cx = 2.5f;
+  camera.cy = 1.5f;
+  DeviceBuffer<nerfcl_camera> cameras_dev(ctx, std::vector<nerfcl_camera>{camera}, "test.camera");
+  RayBuffers rays = poisoned_rays(ctx, 1);
+  rays_generate_range(ctx, cameras_dev, 0, 1 * 5 + 2, 1, rays);
+  const std::vector<float> d = rays.directions.download(), o = rays.origins.download();
+  for (int a = 0; a < 3; ++a) {
+    CHECK(d[a] == Approx(-camera.rotation[3 * a + 2]).margin(1e-7));  // -(third column of R)
+    CHECK(o[a] == camera.origin[a]);
+  }
+  // An identity camera looks down world -z; the pixel left of centre goes to -x, the one above to +y.
+  nerfcl_camera identity = camera;
+  for (int i = 0; i < 9; ++i) identity.rotation[i] = (i % 4 == 0) ? 1.0f : 0.0f;
+  DeviceBuffer<nerfcl_camera> identity_dev(ctx, std::vector<nerfcl_camera>{identity}, "test.identity");
+  RayBuffers three = poisoned_rays(ctx, 3);
+  rays_generate_range(ctx, identity_dev, 0, 1 * 5 + 1, 3, three);  // row 1, columns 1..3
+  const std::vector<float> dd = three.directions.download();
+  CHECK(dd[0] < 0.0f);
+  CHECK(dd[3 * 1 + 0] == 0.0f);
+  CHECK(dd[3 * 1 + 1] == 0.0f);
+  CHECK(dd[3 * 1 + 2] == -1.0f);
+  CHECK(dd[3 * 2 + 0] > 0.0f);
+  RayBuffers above = poisoned_rays(ctx, 1);
+  rays_generate_range(ctx, identity_dev, 0, 0 * 5 + 2, 1, above);  // row 0 is the top row
+  CHECK(above.directions.download()[1] > 0.0f);
+}
+
+TEST_CASE("invalid pixels give NaN rays and undersized buffers are named", "[render][rays]") {
+  Context& ctx = test_context();
+  const std::vector<nerfcl_camera> cameras = random_cameras(2, 4, 4, 9);
+  DeviceBuffer<nerfcl_camera> cameras_dev(ctx, cameras, "test.cameras");
+  DeviceBuffer<cl_uint> ids(ctx, std::vector<cl_uint>{31, 32, 0xFFFFFFFFu}, "test.pixel_ids");
+  RayBuffers rays = poisoned_rays(ctx, 3);
+  rays_generate(ctx, cameras_dev, ids, 3, rays);
+  const std::vector<float> d = rays.directions.download();
+  CHECK(std::isfinite(d[0]));
+  CHECK(std::isnan(d[3]));
+  CHECK(std::isnan(d[6]));
+  RayBuffers range = poisoned_rays(ctx, 4);
+  rays_generate_range(ctx, cameras_dev, 1, 14, 4, range);  // pixels 14, 15 valid; 16, 17 past the image
+  const std::vector<float> rd = range.directions.download();
+  CHECK(std::isfinite(rd[3]));
+  CHECK(std::isnan(rd[6]));
+  CHECK(std::isnan(rd[9]));
+  RayBuffers small(ctx, 2, "test.small");
+  CHECK_THROWS_WITH(rays_generate(ctx, cameras_dev, ids, 3, small), Catch::Contains("test.small.origins"));
+  CHECK_THROWS_WITH(rays_generate(ctx, cameras_dev, ids, 4, rays), Catch::Contains("test.pixel_ids"));
+  CHECK_THROWS_WITH(rays_generate_range(ctx, cameras_dev, 2, 0, 1, rays), Catch::Contains("test.cameras"));
+}

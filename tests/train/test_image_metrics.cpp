@@ -1,0 +1,65 @@
+// PSNR and SSIM against independent double-precision references.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <random>
+
+#include "nerfcl/train/image_metrics.h"
+
+using namespace nerfcl;
+
+namespace {
+// Direct (non-separable) SSIM over the valid region with an 11x11 Gaussian, sigma 1.5.
+double reference_ssim(const std::vector<float>& a, const std::vector<float>& b, int w, int h, int ch) {
+  double g[11][11], total = 0;
+  for (int y = 0; y < 11; ++y)
+    for (int x = 0; x < 11; ++x) total += g[y][x] = std::exp(-((x - 5) * (x - 5) + (y - 5) * (y - 5)) / (2 * 2.25));
+  double sum = 0;
+  for (int c = 0; c < ch; ++c) {
+    double channel = 0;
+    for (int oy = 0; oy + 11 <= h; ++oy)
+      for (int ox = 0; ox + 11 <= w; ++ox) {
+        double ma = 0, mb = 0, saa = 0, sbb = 0, sab = 0;
+        for (int y = 0; y < 11; ++y)
+          for (int x = 0; x < 11; ++x) {
+            const double wgt = g[y][x] / total;
+            const double va = a[((oy + y) * w + ox + x) * ch + c], vb = b[((oy + y) * w + ox + x) * ch + c];
+            ma += wgt * va;
+            mb += wgt * vb;
+            saa += wgt * va * va;
+            sbb += wgt * vb * vb;
+            sab += wgt * va * vb;
+          }
+        const double c1 = 1e-4, c2 = 9e-4;
+        channel += (2 * ma * mb + c1) * (2 * (sab - ma * mb) + c2) /
+                   ((ma * ma + mb * mb + c1) * (saa - ma * ma + sbb - mb * mb + c2));
+      }
+    sum += channel / ((w - 10) * (h - 10));
+  }
+  return sum / ch;
+}
+}  // namespace
+
+TEST_CASE("PSNR of known errors and of identical images", "[train][metrics]") {
+  std::vector<float> a(300, 0.5f), b(300, 0.6f);
+  CHECK(mean_squared_error(a, b) == Approx(0.01).epsilon(1e-6));
+  CHECK(psnr_from_mse_value(0.01) == Approx(20.0));
+  CHECK(std::isinf(psnr_from_mse_value(mean_squared_error(a, a))));
+  CHECK(std::isnan(psnr_from_mse_value(-1.0)));
+}
+
+TEST_CASE("SSIM matches a direct reference and is 1 for identical images", "[train][metrics]") {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(0, 1);
+  const int w = 23, h = 17, ch = 3;
+  std::vector<float> a(w * h * ch), b(w * h * ch);
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    a[i] = u(rng);
+    b[i] = std::min(1.0f, std::max(0.0f, a[i] + 0.2f * (u(rng) - 0.5f)));
+  }
+  CHECK(ssim(a, a, w, h, ch) == Approx(1.0).epsilon(1e-12));
+  const double got = ssim(a, b, w, h, ch);
+  CHECK(got == Approx(reference_ssim(a, b, w, h, ch)).epsilon(1e-9));
+  CHECK(got < 0.99);
+  CHECK(got > 0.0);
+}

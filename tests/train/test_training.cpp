@@ -1,0 +1,125 @@
+// End-to-end training on the bundled lego (downscaled): a quality threshold, bit-exact resume, and
+// the NaN stop that keeps the last good checkpoint.
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+
+#include "nerfcl/train/checkpoint.h"
+#include "nerfcl/train/model_io.h"
+#include "nerfcl/train/trainer.h"
+#include "support/test_context.h"
+
+using namespace nerfcl;
+namespace fs = std::filesystem;
+
+namespace {
+// Measured: see the test below (PSNR after 300 steps, seed 3); the threshold keeps a margin.
+constexpr double kE2eThresholdPsnr = 15.0;
+
+fs::path fresh_dir(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("nerfcl_train_" + name);
+  fs::remove_all(dir);
+  return dir;
+}
+
+// A network small enough for CI on two CPU cores, with the seed's topology (skip, view branch, coarse + fine).
+TrainConfig small_config() {
+  TrainConfig c;
+  c.data = std::string(NERFCL_SOURCE_DIR) + "/data/lego_100";
+  c.downscale = 4;  // 25 x 25
+  c.depth = 4;
+  c.width = 64;
+  c.skip_layer = 2;
+  c.view_width = 32;
+  c.coarse_samples = 32;
+  c.fine_samples = 32;
+  c.batch_rays = 512;
+  c.learning_rate = 5e-3f;
+  c.eval_views = 2;
+  c.max_test_views = 2;
+  c.eval_every_seconds = 0;
+  c.log_every = 10;
+  c.checkpoint_every = 100000;
+  c.seed = 3;
+  return c;
+}
+
+TrainOptions quiet(const fs::path& dir) {
+  TrainOptions options;
+  options.out_dir = dir.string();
+  options.progress_bar = false;
+  return options;
+}
+}  // namespace
+
+TEST_CASE("a small coarse + fine model learns the lego past a measured PSNR", "[train][e2e]") {
+  TrainConfig config = small_config();
+  config.steps = 300;
+  const fs::path dir = fresh_dir("quality");
+  const TrainResult result = train(testing::test_context(), config, quiet(dir));
+  REQUIRE(result.status == TrainStatus::Finished);
+  CHECK(result.steps == 300);
+  INFO("held-out PSNR " << result.test_psnr << ", train PSNR " << result.final_train_psnr);
+  CHECK(result.test_psnr > kE2eThresholdPsnr);
+  CHECK(fs::exists(dir / "metrics.csv"));
+  CHECK(fs::exists(dir / "config.json"));
+  CHECK(fs::exists(dir / "renders" / "step_00000300.png"));
+}
+
+TEST_CASE("resume after an interruption ends with the same weights as an uninterrupted run", "[train][resume]") {
+  TrainConfig config = small_config();
+  config.width = 32;
+  config.depth = 2;
+  config.skip_layer = 0;
+  config.batch_rays = 128;
+  config.coarse_samples = 8;
+  config.fine_samples = 8;
+  config.steps = 12;
+  config.eval_views = 0;
+  const fs::path straight = fresh_dir("straight"), resumed = fresh_dir("resumed");
+  Context& ctx = testing::test_context();
+  REQUIRE(train(ctx, config, quiet(straight)).status == TrainStatus::Finished);
+
+  TrainOptions interrupted = quiet(resumed);
+  interrupted.interrupt_after = 5;
+  const TrainResult first = train(ctx, config, interrupted);
+  REQUIRE(first.status == TrainStatus::Interrupted);
+  CHECK(first.steps == 5);
+  CHECK(load_checkpoint((resumed / kCheckpointFile).string()).meta.at("step") == 5);
+  TrainOptions resume = quiet(resumed);
+  resume.resume = true;
+  REQUIRE(train(ctx, read_model_config(resumed.string()), resume).status == TrainStatus::Finished);
+
+  const Checkpoint a = load_checkpoint((straight / kCheckpointFile).string());
+  const Checkpoint b = load_checkpoint((resumed / kCheckpointFile).string());
+  CHECK(b.meta.at("step") == 12);
+  REQUIRE(a.arrays.size() == b.arrays.size());
+  for (const auto& [name, values] : a.arrays) {
+    INFO(name);
+    CHECK(values == b.array(name));  // bit-exact
+  }
+  // Starting over into a folder that holds a model is refused.
+  CHECK_THROWS_WITH(train(ctx, config, quiet(straight)), Catch::Contains("--resume"));
+}
+
+TEST_CASE("a NaN loss stops training and keeps the last good checkpoint", "[train][nan]") {
+  TrainConfig config = small_config();
+  config.width = 16;
+  config.depth = 2;
+  config.skip_layer = -1;
+  config.batch_rays = 64;
+  config.coarse_samples = 8;
+  config.fine_samples = 8;
+  config.steps = 10;
+  config.checkpoint_every = 3;
+  config.eval_views = 0;
+  const fs::path dir = fresh_dir("nan");
+  TrainOptions options = quiet(dir);
+  options.inject_nan_at = 7;
+  const TrainResult result = train(testing::test_context(), config, options);
+  CHECK(result.status == TrainStatus::NonFinite);
+  CHECK_THAT(result.message, Catch::Contains("at step 7") && Catch::Contains("step 6"));
+  const Checkpoint kept = load_checkpoint((dir / kCheckpointFile).string());
+  CHECK(kept.meta.at("step") == 6);
+  for (float v : kept.array("coarse.parameters")) REQUIRE(std::isfinite(v));
+}
