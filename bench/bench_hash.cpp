@@ -9,11 +9,10 @@
 #include <fstream>
 #include <functional>
 #include <iostream>
+#include <nlohmann/json.hpp>
 #include <random>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "nerfcl/cl/gemm.h"
 #include "nerfcl/nn/encode_sh.h"
@@ -59,8 +58,9 @@ int main(int argc, char** argv) {
   try {
     for (int i = 1; i < argc; ++i)
       if (std::string(argv[i]) == "--help" || std::string(argv[i]) == "-h") {
-        std::cout << "bench_hash [--rays R (4096)] [--samples S (64)] [--device SEL] [--seconds T (2)] [--json FILE]\n"
-                     "           [--levels L (16)] [--log2-table T (19)] [--finest N (512)] [--atomics auto|int64|split32]\n";
+        std::cout
+            << "bench_hash [--rays R (4096)] [--samples S (64)] [--device SEL] [--seconds T (2)] [--json FILE]\n"
+               "           [--levels L (16)] [--log2-table T (19)] [--finest N (512)] [--atomics auto|int64|split32]\n";
         return 0;
       }
     const std::size_t rays = std::stoull(arg(argc, argv, "--rays", "4096"));
@@ -107,9 +107,11 @@ int main(int argc, char** argv) {
     std::vector<float> unit(3 * n);
     for (std::size_t i = 0; i < n; ++i)
       for (int a = 0; a < 3; ++a) unit[3 * i + a] = (points[3 * i + a] - lo[a]) / (hi[a] - lo[a]);
-    DeviceBuffer<float> pts(ctx, points, "bench.points"), dir(ctx, dirs, "bench.dirs"), unit_pts(ctx, unit, "bench.unit");
+    DeviceBuffer<float> pts(ctx, points, "bench.points"), dir(ctx, dirs, "bench.dirs"),
+        unit_pts(ctx, unit, "bench.unit");
     const std::size_t width = config.grid.output_dim();
-    DeviceBuffer<float> features(ctx, n * width, "bench.features"), grad_features(ctx, n * width, "bench.grad_features");
+    DeviceBuffer<float> features(ctx, n * width, "bench.features"),
+        grad_features(ctx, n * width, "bench.grad_features");
     grad_features.fill(1e-6f);
     DeviceBuffer<float> sh(ctx, n * 16, "bench.sh");
     DeviceBuffer<float> raw(ctx, n, "bench.raw"), rgb(ctx, 3 * n, "bench.rgb");
@@ -117,19 +119,26 @@ int main(int argc, char** argv) {
     graw.fill(1e-5f);
     grgb.fill(1e-5f);
 
-    const Timing enc_f = measure(ctx, [&] { grid.forward(unit_pts, n, field.parameters(), 0, features, width, 0); }, seconds);
-    const Timing enc_b = measure(ctx, [&] {
-      grid.backward(unit_pts, n, grad_features, width, 0, field.gradients(), 0);
-    }, seconds);
-    const Timing sh_t = measure(ctx, [&] { encode_sh(ctx, 4, dir, n, sh, 16, 0); }, seconds);
-    const Timing fwd = measure(ctx, [&] { field.forward(pts, dir, n, raw, rgb); }, seconds);
-    const Timing dens = measure(ctx, [&] { field.density(pts, n, raw); }, seconds);
-    const Timing both = measure(ctx, [&] {
-      field.forward(pts, dir, n, raw, rgb);
-      field.backward(graw, grgb, n);
-    }, seconds);
+    const Timing enc_f = measure(
+        ctx, [&] { grid.forward(unit_pts, n, field.parameters(), 0, features, width, 0); }, seconds);
+    const Timing enc_b = measure(
+        ctx, [&] { grid.backward(unit_pts, n, grad_features, width, 0, field.gradients(), 0); }, seconds);
+    const Timing sh_t = measure(
+        ctx, [&] { encode_sh(ctx, 4, dir, n, sh, 16, 0); }, seconds);
+    const Timing fwd = measure(
+        ctx, [&] { field.forward(pts, dir, n, raw, rgb); }, seconds);
+    const Timing dens = measure(
+        ctx, [&] { field.density(pts, n, raw); }, seconds);
+    const Timing both = measure(
+        ctx,
+        [&] {
+          field.forward(pts, dir, n, raw, rgb);
+          field.backward(graw, grgb, n);
+        },
+        seconds);
     std::uint64_t step = 0;
-    const Timing adam = measure(ctx, [&] { field.optimizer_step(step++); }, seconds);
+    const Timing adam = measure(
+        ctx, [&] { field.optimizer_step(step++); }, seconds);
 
     const double mlp_f = field.mlp_flops_per_sample_forward(), mlp_b = field.mlp_flops_per_sample_backward();
     // Encoding arithmetic: per level 8 corners × (2 multiplies for the weight + F fma) + axis setup.
@@ -142,8 +151,8 @@ int main(int argc, char** argv) {
       if (bytes > 0) std::cout << ", " << bytes << " B/sample -> " << sps * bytes / 1e9 << " GB/s";
       if (flops > 0) std::cout << ", " << flops << " FLOP/sample -> " << sps * flops / 1e9 << " GFLOP/s";
       std::cout << "\n";
-      return nlohmann::json{{"min_s", t.min}, {"median_s", t.median}, {"reps", t.reps}, {"samples_per_s", sps},
-                            {"bytes_per_sample", bytes}, {"flops_per_sample", flops}};
+      return nlohmann::json{{"min_s", t.min},       {"median_s", t.median},      {"reps", t.reps},
+                            {"samples_per_s", sps}, {"bytes_per_sample", bytes}, {"flops_per_sample", flops}};
     };
     std::cout << "\n";
     nlohmann::json results;
@@ -164,11 +173,16 @@ int main(int argc, char** argv) {
               << "  training step (forward+backward+Adam): " << (both.min + adam.min) * 1e3 << " ms\n";
 
     if (!json_path.empty()) {
-      nlohmann::json out = {{"device", info.device_name},   {"platform", info.platform_name},
-                            {"driver", info.driver_version}, {"rays", rays},
-                            {"samples_per_ray", per_ray},    {"config", config.to_json()},
-                            {"int64_atomics", grid.uses_int64_atomics()}, {"results", results},
-                            {"mlp_share_forward", mlp_share_f}, {"mlp_share_forward_backward", mlp_share_b}};
+      nlohmann::json out = {{"device", info.device_name},
+                            {"platform", info.platform_name},
+                            {"driver", info.driver_version},
+                            {"rays", rays},
+                            {"samples_per_ray", per_ray},
+                            {"config", config.to_json()},
+                            {"int64_atomics", grid.uses_int64_atomics()},
+                            {"results", results},
+                            {"mlp_share_forward", mlp_share_f},
+                            {"mlp_share_forward_backward", mlp_share_b}};
       std::ofstream(json_path) << out.dump(2) << "\n";
     }
     return 0;

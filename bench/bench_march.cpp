@@ -30,9 +30,15 @@ RayBuffers orbit_rays(Context& ctx, std::size_t n) {
   std::vector<cl_uint> keys(n);
   for (std::size_t i = 0; i < n; ++i) {
     double c[3], t[3], len = 0, dl = 0;
-    for (double& v : c) len += (v = normal(gen)) * v;
+    for (double& v : c) {
+      v = normal(gen);
+      len += v * v;
+    }
     for (int a = 0; a < 3; ++a) c[a] *= 4 / std::sqrt(len);
-    for (int a = 0; a < 3; ++a) dl += (t[a] = unit(gen) - c[a]) * t[a];
+    for (int a = 0; a < 3; ++a) {
+      t[a] = unit(gen) - c[a];
+      dl += t[a] * t[a];
+    }
     const double s = scale(gen) / std::sqrt(dl);
     for (int a = 0; a < 3; ++a) {
       o[3 * i + a] = static_cast<float>(c[a]);
@@ -68,7 +74,8 @@ std::vector<double> time_runs(Context& ctx, double seconds, Fn fn) {
   ctx.finish();
   std::vector<double> times;
   const auto start = Clock::now();
-  while (times.size() < 3 || (std::chrono::duration<double>(Clock::now() - start).count() < seconds && times.size() < 1000)) {
+  while (times.size() < 3 ||
+         (std::chrono::duration<double>(Clock::now() - start).count() < seconds && times.size() < 1000)) {
     const auto t0 = Clock::now();
     fn();
     ctx.finish();
@@ -100,8 +107,8 @@ int main(int argc, char** argv) {
     std::vector<float> raw(n * 1100, 20.0f);  // constant density: rays terminate after ~9.2 / (20 dt) samples
     DeviceBuffer<float> raw_sigma(*ctx, raw, "bench.raw_sigma");
     VisibilityParams visibility;
-    std::printf("%9s %12s %12s %14s %12s %14s %12s\n", "occupied", "march ms", "Mrays/s", "samples/ray",
-                "compact ms", "kept/ray", "Mrays/s");
+    std::printf("%9s %12s %12s %14s %12s %14s %12s\n", "occupied", "march ms", "Mrays/s", "samples/ray", "compact ms",
+                "kept/ray", "Mrays/s");
     std::vector<std::string> csv;
     for (double fraction : {1.0, 0.25, 0.05, 0.01, 0.0}) {
       grid.set_occupancy(ball(res, fraction));
@@ -110,8 +117,8 @@ int main(int argc, char** argv) {
         rays_clip_box(*ctx, rays, n, box, 2.0f, 6.0f, t_near, t_far);
         ray_march(*ctx, rays, n, t_near, t_far, grid, params, marched);
       });
-      const std::vector<double> compact = time_runs(
-          *ctx, seconds, [&] { samples_compact_visible(*ctx, marched, n, raw_sigma, visibility, kept); });
+      const std::vector<double> compact =
+          time_runs(*ctx, seconds, [&] { samples_compact_visible(*ctx, marched, n, raw_sigma, visibility, kept); });
       const double march_ms = march[march.size() / 2] * 1e3, compact_ms = compact[compact.size() / 2] * 1e3;
       std::printf("%9.4f %12.3f %12.3f %14.2f %12.3f %14.2f %12.3f\n", actual, march_ms, n / march_ms * 1e-3,
                   double(marched.samples) / n, compact_ms, double(kept.samples) / n, n / compact_ms * 1e-3);

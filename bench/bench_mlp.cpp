@@ -1,6 +1,6 @@
 // bench_mlp: GEMM rates of the vanilla NeRF MLP's forward and backward at 4096·64 rows, and the
 // whole network's samples/s for forward and forward+backward, on the selected device.
-// Usage: bench_mlp [--rows N] [--device SEL] [--seconds S] [--json FILE] [--width W]
+// Usage: bench_mlp [--rows N] [--device SEL] [--seconds S] [--reps R] [--json FILE] [--width W]
 #include <algorithm>
 #include <chrono>
 #include <cstdlib>
@@ -8,10 +8,9 @@
 #include <functional>
 #include <iostream>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "nerfcl/cl/gemm.h"
 #include "nerfcl/nn/mlp.h"
@@ -57,11 +56,14 @@ int main(int argc, char** argv) {
   try {
     for (int i = 1; i < argc; ++i)
       if (std::string(argv[i]) == "--help" || std::string(argv[i]) == "-h") {
-        std::cout << "bench_mlp [--rows N (4096*64)] [--device SEL] [--seconds S (2)] [--json FILE] [--width W (256)]\n";
+        std::cout << "bench_mlp [--rows N (4096*64)] [--device SEL] [--seconds S (2)] [--reps R (2)] [--json FILE] "
+                     "[--width W (256)]\n"
+                     "  each measurement: one warm-up run, then at least R timed runs and at least S seconds\n";
         return 0;
       }
     const std::size_t rows = std::stoull(arg(argc, argv, "--rows", std::to_string(4096 * 64)));
     const double seconds = std::stod(arg(argc, argv, "--seconds", "2"));
+    const int reps = std::max(1, std::stoi(arg(argc, argv, "--reps", "2")));
     const std::string json_path = arg(argc, argv, "--json", "");
     MlpConfig config;
     config.width = std::stoi(arg(argc, argv, "--width", "256"));
@@ -88,10 +90,13 @@ int main(int argc, char** argv) {
           c(ctx, s.m * s.n, "bench.c");
       a.fill(0.01f);
       b.fill(0.02f);
-      const Timing t = measure(ctx, [&] {
-        gemm(ctx, s.trans_a ? Transpose::Yes : Transpose::No, s.trans_b ? Transpose::Yes : Transpose::No, s.m, s.n,
-             s.k, 1.0f, a, 0, a_cols, b, 0, b_cols, 0.0f, c, 0, s.n);
-      }, seconds / 4, 2);
+      const Timing t = measure(
+          ctx,
+          [&] {
+            gemm(ctx, s.trans_a ? Transpose::Yes : Transpose::No, s.trans_b ? Transpose::Yes : Transpose::No, s.m, s.n,
+                 s.k, 1.0f, a, 0, a_cols, b, 0, b_cols, 0.0f, c, 0, s.n);
+          },
+          seconds / 4, reps);
       shape_time[s] = t;
       const double rate = s.flops() / t.min / 1e9;
       std::cout << "  " << s.to_string() << ": " << t.min << " / " << t.median << " s, " << rate << " GFLOP/s\n";
@@ -109,24 +114,29 @@ int main(int argc, char** argv) {
     double fwd_gemm_s = 0, bwd_gemm_s = 0;
     const double fwd_gemm_rate = phase_rate(net.forward_gemm_calls(rows), fwd_gemm_s);
     const double bwd_gemm_rate = phase_rate(net.backward_gemm_calls(rows), bwd_gemm_s);
-    std::cout << "forward GEMMs: " << fwd_gemm_rate << " GFLOP/s (" << fwd_gemm_s << " s)\nbackward GEMMs: "
-              << bwd_gemm_rate << " GFLOP/s (" << bwd_gemm_s << " s)\n";
+    std::cout << "forward GEMMs: " << fwd_gemm_rate << " GFLOP/s (" << fwd_gemm_s
+              << " s)\nbackward GEMMs: " << bwd_gemm_rate << " GFLOP/s (" << bwd_gemm_s << " s)\n";
 
     // 2. The whole network, kernels included.
-    DeviceBuffer<float> pos(ctx, rows * config.position_dim, "bench.pos"), dir(ctx, rows * config.direction_dim,
-                                                                               "bench.dir");
+    DeviceBuffer<float> pos(ctx, rows * config.position_dim, "bench.pos"),
+        dir(ctx, rows * config.direction_dim, "bench.dir");
     pos.fill(0.5f);
     dir.fill(0.25f);
     DeviceBuffer<float> sigma(ctx, rows, "bench.sigma"), rgb(ctx, 3 * rows, "bench.rgb");
     DeviceBuffer<float> gsigma(ctx, rows, "bench.gsigma"), grgb(ctx, 3 * rows, "bench.grgb");
     gsigma.fill(1e-3f);
     grgb.fill(1e-3f);
-    const Timing fwd = measure(ctx, [&] { net.forward(pos, dir, rows, sigma, rgb); }, seconds, 2);
-    const Timing inf = measure(ctx, [&] { net.forward_inference(pos, dir, rows, sigma, rgb); }, seconds, 2);
-    const Timing both = measure(ctx, [&] {
-      net.forward(pos, dir, rows, sigma, rgb);
-      net.backward(gsigma, grgb, rows);
-    }, seconds, 2);
+    const Timing fwd = measure(
+        ctx, [&] { net.forward(pos, dir, rows, sigma, rgb); }, seconds, reps);
+    const Timing inf = measure(
+        ctx, [&] { net.forward_inference(pos, dir, rows, sigma, rgb); }, seconds, reps);
+    const Timing both = measure(
+        ctx,
+        [&] {
+          net.forward(pos, dir, rows, sigma, rgb);
+          net.backward(gsigma, grgb, rows);
+        },
+        seconds, reps);
     const double fwd_sps = rows / fwd.min, inf_sps = rows / inf.min, both_sps = rows / both.min;
     std::cout << "\nnetwork forward: " << fwd.min << " / " << fwd.median << " s = " << fwd_sps << " samples/s ("
               << fwd_sps * fwd_flops / 1e9 << " GFLOP/s)\n"

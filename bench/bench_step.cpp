@@ -48,6 +48,7 @@ int main(int argc, char** argv) {
     nerfcl::Scene scene = nerfcl::load_scene(config.data, nerfcl::scene_load_options(config, {"train"}));
     if (config.near_plane < 0) config.near_plane = scene.near_plane;
     if (config.far_plane < 0) config.far_plane = scene.far_plane;
+    if (config.scene_box.empty()) config.scene_box = nerfcl::resolve_scene_box(scene, config.near_plane);
     config.validate();
 
     auto ctx = nerfcl::Context::open(device);

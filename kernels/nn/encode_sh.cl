@@ -1,14 +1,15 @@
 // Real spherical harmonics Y_l^m(d), l < degree (<= 4), of unit directions d = (x, y, z): the
 // direction encoding of Instant-NGP. Orthonormal on the sphere, Condon-Shortley phase, column
 // l² + l + m. Constants are √((2l+1)/4π · (l-|m|)!/(l+|m|)!) times √2 for m != 0 and the
-// polynomial factors of P_l^|m| and cos/sin(|m|φ) (derived in tests/nn/test_encode_sh.cpp's
-// reference from the associated Legendre recurrence):
+// polynomial factors of P_l^|m| and cos/sin(|m|φ) (checked against the associated-Legendre
+// construction in tests/nn/test_encode_sh.cpp):
 //   l = 0: 1/(2√π)
-//   l = 1: -c1 y, c1 z, -c1 x                                  c1 = √(3/4π)
-//   l = 2: c2 xy, -c2 yz, c3 z² - c4, -c2 xz, c5 (x² - y²)     c2 = 3√(5/12π), c3 = 3c4, c4 = √(5/4π)/2, c5 = c2/2
-//   l = 3: c6 y(3x² - y²)·(-1), c7 xyz, c8 y(1 - 5z²), c9 z(5z² - 3), c8 x(1 - 5z²), c10 z(x² - y²),
-//          c6 x(3y² - x²)                                      c6 = 15√(7/1440π), c7 = 2c10, c8 = 1.5√(7/24π),
-//                                                             c9 = √(7/4π)/2, c10 = 15√(7/240π)
+//   l = 1: -c1 y, c1 z, -c1 x                             c1 = √(3/4π)
+//   l = 2: c2 xy, -c2 yz, 3c4 z² - c4, -c2 xz, c2/2 (x² - y²)
+//                                                        c2 = 3√(5/12π), c4 = √(5/4π)/2
+//   l = 3: c6 y(y² - 3x²), 2c10 xyz, c8 y(1 - 5z²), c9 z(5z² - 3), c8 x(1 - 5z²), c10 z(x² - y²),
+//          c6 x(3y² - x²)                                 c6 = 15√(7/1440π), c8 = 1.5√(7/24π),
+//                                                        c9 = √(7/4π)/2, c10 = 15√(7/240π)
 // One work-item per direction. Shapes: dirs [n*3], out [≥ (n-1)*ld + col + degree²]. Unitless.
 __kernel void encode_sh(__global const float* dirs, const uint n, const uint degree, __global float* out,
                         const uint ld, const uint col) {

@@ -20,12 +20,13 @@
 #endif
 
 // One axis of the cell containing x (clamped to [0, 1]) on a lattice of resolution N:
-//   cell = min(floor(x N), N - 1),  frac = x N - cell in [0, 1].
-// frac is fma(x, N, -cell): x N - cell rounded once, so it carries the full precision of x even at
-// N = 2048 (x·N rounded to float first would lose 11 bits). When x N rounds up to an integer k
-// that the exact product is below, floor gives k and frac comes out slightly negative: step back a
-// cell. x = 1 lands in the last cell with frac = 1. NaN coordinates are treated as 0 (fmax/fmin).
-inline void hash_grid_axis(const float x, const uint resolution, uint* cell, float* frac) {
+//   cell = min(floor(x N), N - 1),  frac = x N - cell in [0, 1],  rest = 1 - frac = cell + 1 - x N.
+// frac and rest are each one fma (x N - cell and cell + 1 - x N, rounded once), so both carry the
+// full precision of x even at N = 2048 (x·N rounded to float first would lose 11 bits, and 1 - frac
+// would lose the digits of a frac near 1). When x N rounds up to an integer k that the exact
+// product is below, floor gives k and frac comes out slightly negative: step back a cell. x = 1
+// lands in the last cell with frac = 1. NaN coordinates are treated as 0 (fmax/fmin).
+inline void hash_grid_axis(const float x, const uint resolution, uint* cell, float* frac, float* rest) {
   const float p = fmin(fmax(x, 0.0f), 1.0f);
   const float n = (float)resolution;
   float c = fmin(floor(p * n), n - 1.0f);
@@ -36,6 +37,7 @@ inline void hash_grid_axis(const float x, const uint resolution, uint* cell, flo
   }
   *cell = (uint)c;
   *frac = w;
+  *rest = fma(-p, n, c + 1.0f);
 }
 
 // Entry of lattice vertex (x, y, z) within its level: dense row-major index, or the spatial hash
@@ -50,11 +52,11 @@ inline uint hash_grid_entry(const uint x, const uint y, const uint z, const uint
 }
 
 // Corner c (bit 0: +x, bit 1: +y, bit 2: +z) of the cell: its entry and trilinear weight
-//   w_c = Π_axis (bit ? frac : 1 - frac).
-inline uint hash_grid_corner(const uint c, const uint* cell, const float* frac, const uint resolution,
-                             const uint entries, const uint dense, float* weight) {
+//   w_c = Π_axis (bit ? frac : rest)   (rest = 1 - frac).
+inline uint hash_grid_corner(const uint c, const uint* cell, const float* frac, const float* rest,
+                             const uint resolution, const uint entries, const uint dense, float* weight) {
   const uint bx = c & 1u, by = (c >> 1) & 1u, bz = (c >> 2) & 1u;
-  *weight = (bx ? frac[0] : 1.0f - frac[0]) * (by ? frac[1] : 1.0f - frac[1]) * (bz ? frac[2] : 1.0f - frac[2]);
+  *weight = (bx ? frac[0] : rest[0]) * (by ? frac[1] : rest[1]) * (bz ? frac[2] : rest[2]);
   return hash_grid_entry(cell[0] + bx, cell[1] + by, cell[2] + bz, resolution, entries, dense);
 }
 
@@ -70,13 +72,13 @@ __kernel void hash_grid_forward(__global const float* points, const uint n, cons
   const uint resolution = levels[4 * l], offset = levels[4 * l + 1], entries = levels[4 * l + 2],
              dense = levels[4 * l + 3];
   uint cell[3];
-  float frac[3];
-  for (int a = 0; a < 3; ++a) hash_grid_axis(points[3 * i + a], resolution, &cell[a], &frac[a]);
+  float frac[3], rest[3];
+  for (int a = 0; a < 3; ++a) hash_grid_axis(points[3 * i + a], resolution, &cell[a], &frac[a], &rest[a]);
   float acc[NN_HASH_F];
   for (int f = 0; f < NN_HASH_F; ++f) acc[f] = 0.0f;
   for (uint c = 0; c < 8u; ++c) {
     float w;
-    const uint e = hash_grid_corner(c, cell, frac, resolution, entries, dense, &w);
+    const uint e = hash_grid_corner(c, cell, frac, rest, resolution, entries, dense, &w);
     __global const float* v = table + table_offset + (offset + e) * NN_HASH_F;
     for (int f = 0; f < NN_HASH_F; ++f) acc[f] = fma(w, v[f], acc[f]);
   }
@@ -127,15 +129,15 @@ __kernel void hash_grid_backward(__global const float* points, const uint n, con
   const uint resolution = levels[4 * l], offset = levels[4 * l + 1], entries = levels[4 * l + 2],
              dense = levels[4 * l + 3];
   uint cell[3];
-  float frac[3];
-  for (int a = 0; a < 3; ++a) hash_grid_axis(points[3 * i + a], resolution, &cell[a], &frac[a]);
+  float frac[3], rest[3];
+  for (int a = 0; a < 3; ++a) hash_grid_axis(points[3 * i + a], resolution, &cell[a], &frac[a], &rest[a]);
   float dy[NN_HASH_F];
   __global const float* src = grad + i * ld + col + l * NN_HASH_F;
   for (int f = 0; f < NN_HASH_F; ++f) dy[f] = src[f];
   const long limit = 4611686018427387904L;  // 2^62
   for (uint c = 0; c < 8u; ++c) {
     float w;
-    const uint e = hash_grid_corner(c, cell, frac, resolution, entries, dense, &w);
+    const uint e = hash_grid_corner(c, cell, frac, rest, resolution, entries, dense, &w);
     for (int f = 0; f < NN_HASH_F; ++f) {
       const float v = w * dy[f];
       if (!isfinite(v)) {

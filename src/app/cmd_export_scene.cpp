@@ -1,7 +1,6 @@
 // nerfcl export-scene: writes a downscaled Blender-format copy of a Blender scene (how the bundled
 // data/lego_100 was made; see data/README.md).
 #include <cxxopts.hpp>
-
 #include <iostream>
 #include <sstream>
 
@@ -20,10 +19,11 @@ std::vector<std::string> split_list(const std::string& text) {
 }
 
 int run_export_scene(int argc, char** argv) {
-  cxxopts::Options options(argv[0], "Export a Blender scene, box-downscaled (premultiplied RGBA average), as a Blender folder");
+  cxxopts::Options options(argv[0],
+                           "Export a Blender scene, box-downscaled (premultiplied RGBA average), as a Blender folder");
   options.add_options()("data", "source Blender scene folder", cxxopts::value<std::string>())(
-      "out", "output folder", cxxopts::value<std::string>())(
-      "downscale", "box-filter factor", cxxopts::value<int>()->default_value("1"))(
+      "out", "output folder", cxxopts::value<std::string>())("downscale", "box-filter factor",
+                                                             cxxopts::value<int>()->default_value("1"))(
       "splits", "comma-separated splits to write", cxxopts::value<std::string>()->default_value("train,val,test"))(
       "test-every", "keep every K-th frame of val and test", cxxopts::value<int>()->default_value("1"))(
       "max-per-split", "keep at most N frames per split (0 = all)", cxxopts::value<int>()->default_value("0"))(

@@ -1,7 +1,6 @@
 // nerfcl info: prints what a scene holds (format, views per split, image size, focal, near/far,
 // bounds, background) from its metadata and image headers, without decoding any image.
 #include <cxxopts.hpp>
-
 #include <iostream>
 
 #include "command.h"

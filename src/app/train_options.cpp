@@ -21,7 +21,11 @@ void add_train_config_options(cxxopts::Options& options) {
     ("far", "far bound (default: the scene's)", cxxopts::value<float>())
     ("max-test-views", "held-out views loaded (0 = all)", cxxopts::value<int>());
   options.add_options("model")
-    ("model", "vanilla", cxxopts::value<std::string>())
+    ("model", "vanilla (the seed's MLP) | hash (multiresolution hash grid + small MLPs)", cxxopts::value<std::string>())
+    ("hash-levels", "hash model: resolution levels", cxxopts::value<int>())
+    ("hash-table-size", "hash model: log2 of entries per level", cxxopts::value<int>())
+    ("hash-finest-resolution", "hash model: cells across the box at the finest level", cxxopts::value<int>())
+    ("hash-lr", "hash model: Adam learning rate", cxxopts::value<float>())
     ("depth", "hidden layers of the position MLP", cxxopts::value<int>())
     ("width", "width of those layers", cxxopts::value<int>())
     ("skip-layer", "layer after which gamma(x) is concatenated again (-1: none)", cxxopts::value<int>())
@@ -68,6 +72,10 @@ void apply_train_config_options(const cxxopts::ParseResult& p, TrainConfig& c) {
   set("far", c.far_plane);
   set("max-test-views", c.max_test_views);
   set("model", c.model);
+  set("hash-levels", c.hash_levels);
+  set("hash-table-size", c.hash_log2_table_size);
+  set("hash-finest-resolution", c.hash_finest_resolution);
+  set("hash-lr", c.hash_learning_rate);
   set("depth", c.depth);
   set("width", c.width);
   set("skip-layer", c.skip_layer);

@@ -26,55 +26,104 @@ namespace {
 const char* clblast_status_name(clblast::StatusCode status) {
   using S = clblast::StatusCode;
   switch (status) {
-    case S::kSuccess: return "kSuccess";
-    case S::kOpenCLCompilerNotAvailable: return "kOpenCLCompilerNotAvailable";
-    case S::kTempBufferAllocFailure: return "kTempBufferAllocFailure";
-    case S::kOpenCLOutOfResources: return "kOpenCLOutOfResources";
-    case S::kOpenCLOutOfHostMemory: return "kOpenCLOutOfHostMemory";
-    case S::kOpenCLBuildProgramFailure: return "kOpenCLBuildProgramFailure";
-    case S::kInvalidValue: return "kInvalidValue";
-    case S::kInvalidCommandQueue: return "kInvalidCommandQueue";
-    case S::kInvalidMemObject: return "kInvalidMemObject";
-    case S::kInvalidBinary: return "kInvalidBinary";
-    case S::kInvalidBuildOptions: return "kInvalidBuildOptions";
-    case S::kInvalidProgram: return "kInvalidProgram";
-    case S::kInvalidProgramExecutable: return "kInvalidProgramExecutable";
-    case S::kInvalidKernelName: return "kInvalidKernelName";
-    case S::kInvalidKernelDefinition: return "kInvalidKernelDefinition";
-    case S::kInvalidKernel: return "kInvalidKernel";
-    case S::kInvalidArgIndex: return "kInvalidArgIndex";
-    case S::kInvalidArgValue: return "kInvalidArgValue";
-    case S::kInvalidArgSize: return "kInvalidArgSize";
-    case S::kInvalidKernelArgs: return "kInvalidKernelArgs";
-    case S::kInvalidLocalNumDimensions: return "kInvalidLocalNumDimensions";
-    case S::kInvalidLocalThreadsTotal: return "kInvalidLocalThreadsTotal";
-    case S::kInvalidLocalThreadsDim: return "kInvalidLocalThreadsDim";
-    case S::kInvalidGlobalOffset: return "kInvalidGlobalOffset";
-    case S::kInvalidEventWaitList: return "kInvalidEventWaitList";
-    case S::kInvalidEvent: return "kInvalidEvent";
-    case S::kInvalidOperation: return "kInvalidOperation";
-    case S::kInvalidBufferSize: return "kInvalidBufferSize";
-    case S::kInvalidGlobalWorkSize: return "kInvalidGlobalWorkSize";
-    case S::kNotImplemented: return "kNotImplemented";
-    case S::kInvalidMatrixA: return "kInvalidMatrixA";
-    case S::kInvalidMatrixB: return "kInvalidMatrixB";
-    case S::kInvalidMatrixC: return "kInvalidMatrixC";
-    case S::kInvalidDimension: return "kInvalidDimension";
-    case S::kInvalidLeadDimA: return "kInvalidLeadDimA";
-    case S::kInvalidLeadDimB: return "kInvalidLeadDimB";
-    case S::kInvalidLeadDimC: return "kInvalidLeadDimC";
-    case S::kInsufficientMemoryA: return "kInsufficientMemoryA";
-    case S::kInsufficientMemoryB: return "kInsufficientMemoryB";
-    case S::kInsufficientMemoryC: return "kInsufficientMemoryC";
-    case S::kInsufficientMemoryTemp: return "kInsufficientMemoryTemp";
-    case S::kInvalidOverrideKernel: return "kInvalidOverrideKernel";
-    case S::kMissingOverrideParameter: return "kMissingOverrideParameter";
-    case S::kInvalidLocalMemUsage: return "kInvalidLocalMemUsage";
-    case S::kNoDoublePrecision: return "kNoDoublePrecision";
-    case S::kDatabaseError: return "kDatabaseError";
-    case S::kUnknownError: return "kUnknownError";
-    case S::kUnexpectedError: return "kUnexpectedError";
-    default: return "unknown CLBlast status";
+    case S::kSuccess:
+      return "kSuccess";
+    case S::kOpenCLCompilerNotAvailable:
+      return "kOpenCLCompilerNotAvailable";
+    case S::kTempBufferAllocFailure:
+      return "kTempBufferAllocFailure";
+    case S::kOpenCLOutOfResources:
+      return "kOpenCLOutOfResources";
+    case S::kOpenCLOutOfHostMemory:
+      return "kOpenCLOutOfHostMemory";
+    case S::kOpenCLBuildProgramFailure:
+      return "kOpenCLBuildProgramFailure";
+    case S::kInvalidValue:
+      return "kInvalidValue";
+    case S::kInvalidCommandQueue:
+      return "kInvalidCommandQueue";
+    case S::kInvalidMemObject:
+      return "kInvalidMemObject";
+    case S::kInvalidBinary:
+      return "kInvalidBinary";
+    case S::kInvalidBuildOptions:
+      return "kInvalidBuildOptions";
+    case S::kInvalidProgram:
+      return "kInvalidProgram";
+    case S::kInvalidProgramExecutable:
+      return "kInvalidProgramExecutable";
+    case S::kInvalidKernelName:
+      return "kInvalidKernelName";
+    case S::kInvalidKernelDefinition:
+      return "kInvalidKernelDefinition";
+    case S::kInvalidKernel:
+      return "kInvalidKernel";
+    case S::kInvalidArgIndex:
+      return "kInvalidArgIndex";
+    case S::kInvalidArgValue:
+      return "kInvalidArgValue";
+    case S::kInvalidArgSize:
+      return "kInvalidArgSize";
+    case S::kInvalidKernelArgs:
+      return "kInvalidKernelArgs";
+    case S::kInvalidLocalNumDimensions:
+      return "kInvalidLocalNumDimensions";
+    case S::kInvalidLocalThreadsTotal:
+      return "kInvalidLocalThreadsTotal";
+    case S::kInvalidLocalThreadsDim:
+      return "kInvalidLocalThreadsDim";
+    case S::kInvalidGlobalOffset:
+      return "kInvalidGlobalOffset";
+    case S::kInvalidEventWaitList:
+      return "kInvalidEventWaitList";
+    case S::kInvalidEvent:
+      return "kInvalidEvent";
+    case S::kInvalidOperation:
+      return "kInvalidOperation";
+    case S::kInvalidBufferSize:
+      return "kInvalidBufferSize";
+    case S::kInvalidGlobalWorkSize:
+      return "kInvalidGlobalWorkSize";
+    case S::kNotImplemented:
+      return "kNotImplemented";
+    case S::kInvalidMatrixA:
+      return "kInvalidMatrixA";
+    case S::kInvalidMatrixB:
+      return "kInvalidMatrixB";
+    case S::kInvalidMatrixC:
+      return "kInvalidMatrixC";
+    case S::kInvalidDimension:
+      return "kInvalidDimension";
+    case S::kInvalidLeadDimA:
+      return "kInvalidLeadDimA";
+    case S::kInvalidLeadDimB:
+      return "kInvalidLeadDimB";
+    case S::kInvalidLeadDimC:
+      return "kInvalidLeadDimC";
+    case S::kInsufficientMemoryA:
+      return "kInsufficientMemoryA";
+    case S::kInsufficientMemoryB:
+      return "kInsufficientMemoryB";
+    case S::kInsufficientMemoryC:
+      return "kInsufficientMemoryC";
+    case S::kInsufficientMemoryTemp:
+      return "kInsufficientMemoryTemp";
+    case S::kInvalidOverrideKernel:
+      return "kInvalidOverrideKernel";
+    case S::kMissingOverrideParameter:
+      return "kMissingOverrideParameter";
+    case S::kInvalidLocalMemUsage:
+      return "kInvalidLocalMemUsage";
+    case S::kNoDoublePrecision:
+      return "kNoDoublePrecision";
+    case S::kDatabaseError:
+      return "kDatabaseError";
+    case S::kUnknownError:
+      return "kUnknownError";
+    case S::kUnexpectedError:
+      return "kUnexpectedError";
+    default:
+      return "unknown CLBlast status";
   }
 }
 
@@ -116,7 +165,9 @@ Recording& recording() {
   return r;
 }
 
-clblast::Transpose to_clblast(Transpose t) { return t == Transpose::Yes ? clblast::Transpose::kYes : clblast::Transpose::kNo; }
+clblast::Transpose to_clblast(Transpose t) {
+  return t == Transpose::Yes ? clblast::Transpose::kYes : clblast::Transpose::kNo;
+}
 
 // Element count a row-major rows×cols matrix with leading dimension ld spans from its offset.
 std::size_t span(std::size_t rows, std::size_t cols, std::size_t ld) { return (rows - 1) * ld + cols; }
@@ -151,14 +202,19 @@ void gemm(Context& ctx, Transpose ta, Transpose tb, std::size_t m, std::size_t n
   if (m == 0 || n == 0) return;
   require(k > 0, "gemm (" + shape + "): k must be positive");
   // Stored shapes (row-major): A is m×k or, transposed, k×m; B is k×n or n×k.
-  if (ta == Transpose::No) check_operand("A", a, a_offset, m, k, lda, shape);
-  else check_operand("A", a, a_offset, k, m, lda, shape);
-  if (tb == Transpose::No) check_operand("B", b, b_offset, k, n, ldb, shape);
-  else check_operand("B", b, b_offset, n, k, ldb, shape);
+  if (ta == Transpose::No)
+    check_operand("A", a, a_offset, m, k, lda, shape);
+  else
+    check_operand("A", a, a_offset, k, m, lda, shape);
+  if (tb == Transpose::No)
+    check_operand("B", b, b_offset, k, n, ldb, shape);
+  else
+    check_operand("B", b, b_offset, n, k, ldb, shape);
   check_operand("C", c, c_offset, m, n, ldc, shape);
 
   cl_command_queue queue = ctx.raw_queue();
-  const TempSizeKey key{ta == Transpose::Yes, tb == Transpose::Yes, m, n, k, a_offset, lda, b_offset, ldb, c_offset, ldc};
+  const TempSizeKey key{
+      ta == Transpose::Yes, tb == Transpose::Yes, m, n, k, a_offset, lda, b_offset, ldb, c_offset, ldc};
   const clblast::Layout layout = clblast::Layout::kRowMajor;
 
   std::lock_guard<std::mutex> lock(registry_mutex());
@@ -193,8 +249,8 @@ void gemm(Context& ctx, Transpose ta, Transpose tb, std::size_t m, std::size_t n
     }
   };
   auto call = [&]() {
-    return clblast::Gemm<float>(layout, to_clblast(ta), to_clblast(tb), m, n, k, alpha, a.raw(), a_offset, lda,
-                                b.raw(), b_offset, ldb, beta, c.raw(), c_offset, ldc, &queue, nullptr,
+    return clblast::Gemm<float>(layout, to_clblast(ta), to_clblast(tb), m, n, k, alpha, a.raw(), a_offset, lda, b.raw(),
+                                b_offset, ldb, beta, c.raw(), c_offset, ldc, &queue, nullptr,
                                 ws.bytes > 0 ? ws.buffer() : nullptr);
   };
   // With no temporary buffer passed (size 0: CLBlast takes its direct kernel), CLBlast would allocate
@@ -207,8 +263,8 @@ void gemm(Context& ctx, Transpose ta, Transpose tb, std::size_t m, std::size_t n
   }
   if (status != clblast::StatusCode::kSuccess)
     throw Error(std::string("clblast::Gemm<float> failed with ") + clblast_status_name(status) + " (" +
-                std::to_string(static_cast<int>(status)) + ") for " + shape + "; A '" + a.name() + "', B '" +
-                b.name() + "', C '" + c.name() + "' on " + ctx.info().device_name);
+                std::to_string(static_cast<int>(status)) + ") for " + shape + "; A '" + a.name() + "', B '" + b.name() +
+                "', C '" + c.name() + "' on " + ctx.info().device_name);
 }
 
 std::size_t gemm_workspace_bytes(const Context& ctx) {

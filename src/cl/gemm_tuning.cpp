@@ -192,6 +192,8 @@ nlohmann::json GemmTuning::to_json() const {
     j["gflops_after"] = t.seconds_after > 0 ? t.shape.shape.flops() / t.seconds_after * 1e-9 : 0.0;
     j["seconds_before"] = t.seconds_before;
     j["seconds_after"] = t.seconds_after;
+    j["cost_seconds_before"] = t.cost_before;
+    j["cost_seconds_after"] = t.cost_after;
     shape_list.push_back(j);
   }
   return {{"device_key", device_key},
@@ -204,6 +206,8 @@ nlohmann::json GemmTuning::to_json() const {
           {"tuning_seconds", tuning_seconds},
           {"gflops_before", gflops_before},
           {"gflops_after", gflops_after},
+          {"cost_gflops_before", cost_gflops_before},
+          {"cost_gflops_after", cost_gflops_after},
           {"candidates", candidates},
           {"rejected", rejected},
           {"parameters", kernels},
@@ -224,6 +228,8 @@ GemmTuning GemmTuning::from_json(const nlohmann::json& json) {
     t.tuning_seconds = json.value("tuning_seconds", 0.0);
     t.gflops_before = json.value("gflops_before", 0.0);
     t.gflops_after = json.value("gflops_after", 0.0);
+    t.cost_gflops_before = json.value("cost_gflops_before", 0.0);
+    t.cost_gflops_after = json.value("cost_gflops_after", 0.0);
     t.candidates = json.value("candidates", std::size_t{0});
     t.rejected = json.value("rejected", std::size_t{0});
     const nlohmann::json& kernels = json.at("parameters");
@@ -242,6 +248,8 @@ GemmTuning GemmTuning::from_json(const nlohmann::json& json) {
         s.shape.count = j.value("count", 1.0);
         s.seconds_before = j.value("seconds_before", 0.0);
         s.seconds_after = j.value("seconds_after", 0.0);
+        s.cost_before = j.value("cost_seconds_before", 0.0);
+        s.cost_after = j.value("cost_seconds_after", 0.0);
         t.shapes.push_back(s);
       }
     return t;
@@ -324,7 +332,7 @@ void save_gemm_tuning(const GemmTuning& tuning, const std::string& path) {
   try {
     records = read_gemm_tuning_file(path);
   } catch (const Error& error) {
-    std::cerr << "nerfcl: warning: replacing unreadable " << error.what() << "\n";
+    std::cerr << "nerfcl: warning: replacing it: " << error.what() << "\n";
   }
   records[tuning.device_key] = tuning;
   write_gemm_tuning_file(path, records);
@@ -353,6 +361,11 @@ GemmTuningStatus apply_gemm_tuning(Context& ctx, std::ostream* log) {
   auto hint = [&](const std::string& line) {
     if (log) std::call_once(hint_once, [&] { *log << line << "\n"; });
   };
+  // Whatever was applied before, the device ends up as the file says: its record or the defaults.
+  auto keep_defaults = [&](GemmTuningStatus status) {
+    restore_default_gemm_parameters(ctx);
+    return status;
+  };
   std::string path;
   std::optional<GemmTuning> record;
   try {
@@ -360,24 +373,43 @@ GemmTuningStatus apply_gemm_tuning(Context& ctx, std::ostream* log) {
     record = find_gemm_tuning(ctx.info(), path);
   } catch (const Error& error) {
     if (log) *log << "nerfcl: warning: ignoring GEMM tuning: " << error.what() << "\n";
-    return GemmTuningStatus::Corrupt;
+    return keep_defaults(GemmTuningStatus::Corrupt);
   }
   if (!record) {
     hint("nerfcl: GEMMs on '" + ctx.info().device_name + "' use CLBlast's default parameters; run `nerfcl tune` once " +
          "to tune them for this device (often several times faster)");
-    return GemmTuningStatus::Untuned;
+    return keep_defaults(GemmTuningStatus::Untuned);
   }
   if (record->clblast_version != clblast_version_string()) {
     hint("nerfcl: the GEMM tuning for '" + ctx.info().device_name + "' was made with CLBlast " +
          record->clblast_version + ", this is " + clblast_version_string() + "; run `nerfcl tune` again");
-    return GemmTuningStatus::VersionMismatch;
+    return keep_defaults(GemmTuningStatus::VersionMismatch);
+  }
+  // The record lists the kernels that differ from CLBlast's defaults: apply it over the defaults,
+  // after checking every name and CLBlast's constraints (a hand-edited file must not crash a run).
+  GemmParameters merged = default_gemm_parameters(ctx);
+  std::string problem;
+  for (const auto& [kernel, values] : record->parameters) {
+    auto it = merged.find(kernel);
+    if (it == merged.end()) {
+      problem = "unknown CLBlast kernel '" + kernel + "'";
+      break;
+    }
+    for (const auto& [name, value] : values) {
+      if (it->second.find(name) == it->second.end()) problem = "unknown parameter " + kernel + "." + name;
+      it->second[name] = value;
+    }
+  }
+  if (problem.empty()) problem = gemm_parameters_problem(merged, ctx.info());
+  if (!problem.empty()) {
+    if (log) *log << "nerfcl: warning: ignoring the GEMM tuning in " << path << ": " << problem << "\n";
+    return keep_defaults(GemmTuningStatus::Corrupt);
   }
   try {
-    override_gemm_parameters(ctx, record->parameters);
+    override_gemm_parameters(ctx, merged);
   } catch (const Error& error) {
     if (log) *log << "nerfcl: warning: ignoring the GEMM tuning in " << path << ": " << error.what() << "\n";
-    restore_default_gemm_parameters(ctx);
-    return GemmTuningStatus::Corrupt;
+    return keep_defaults(GemmTuningStatus::Corrupt);
   }
   return GemmTuningStatus::Applied;
 }

@@ -8,6 +8,9 @@
 #include <random>
 #include <sstream>
 
+#include <stdlib.h>
+#include <time.h>
+
 #include "nerfcl/cl/gemm_tuning.h"
 
 #ifdef NERFCL_HAVE_CBLAS
@@ -24,6 +27,13 @@ namespace {
 
 double now_seconds() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+// CPU seconds of this process, all threads (PoCL's workers included).
+double cpu_seconds() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return double(t.tv_sec) + 1e-9 * double(t.tv_nsec);
 }
 
 std::vector<float> uniform_values(std::size_t count, std::uint32_t seed) {
@@ -44,9 +54,10 @@ inline double op_b(const std::vector<float>& b, bool trans, std::size_t offset, 
   return trans ? b[offset + j * ld + p] : b[offset + p * ld + j];
 }
 
-GemmTiming summarise(std::vector<double> times) {
+GemmTiming summarise(std::vector<double> times, const std::vector<double>& cpu_times) {
   std::sort(times.begin(), times.end());
   GemmTiming t;
+  t.cpu_min_s = *std::min_element(cpu_times.begin(), cpu_times.end());
   t.repetitions = static_cast<int>(times.size());
   t.min_s = times.front();
   const std::size_t h = times.size() / 2;
@@ -58,17 +69,18 @@ GemmTiming summarise(std::vector<double> times) {
 template <typename Run>
 GemmTiming time_calls(Run run, double target_seconds, int min_reps, int max_reps) {
   run();  // warm-up: kernel builds, first-touch allocations
-  double start = now_seconds();
-  run();
-  const double once = std::max(now_seconds() - start, 1e-7);
-  std::vector<double> times = {once};
-  const int reps = std::clamp(static_cast<int>(std::ceil(target_seconds / once)), min_reps, max_reps);
-  for (int r = 1; r < reps; ++r) {
-    start = now_seconds();
+  std::vector<double> times, cpu_times;
+  auto timed = [&] {
+    const double cpu = cpu_seconds(), start = now_seconds();
     run();
     times.push_back(now_seconds() - start);
-  }
-  return summarise(times);
+    cpu_times.push_back(cpu_seconds() - cpu);
+  };
+  timed();
+  const double once = std::max(times.front(), 1e-7);
+  const int reps = std::clamp(static_cast<int>(std::ceil(target_seconds / once)), min_reps, max_reps);
+  for (int r = 1; r < reps; ++r) timed();
+  return summarise(times, cpu_times);
 }
 
 }  // namespace
@@ -258,6 +270,8 @@ GemmBenchReport run_gemm_bench(Context& ctx, const GemmBenchOptions& options) {
   report.pocl = pocl_version(ctx.info());
   report.git_revision = nerfcl_git_revision();
   report.date = utc_timestamp();
+  double load[1] = {0.0};
+  if (getloadavg(load, 1) == 1) report.load_average = load[0];
 
   GemmParameterGuard guard(ctx);
   std::vector<GemmShape> plain;
@@ -280,6 +294,8 @@ GemmBenchReport run_gemm_bench(Context& ctx, const GemmBenchOptions& options) {
       row.tuned = tuned;
       row.timing = time_gemm(operands, row.shape, options.target_s);
       row.gflops = row.shape.flops() / row.timing.min_s * 1e-9;
+      if (ctx.info().is_cpu())
+        row.cpu_gflops = row.shape.flops() / (row.timing.cpu_min_s / std::max(1u, ctx.info().compute_units)) * 1e-9;
       row.openblas_gflops = openblas[i];
       const double error = operands.max_error(row.shape, 64);
       if (!(error <= kGemmCheckTolerance))
@@ -321,6 +337,7 @@ nlohmann::json GemmBenchReport::to_json() const {
                     {"count", r.count},
                     {"tuned", r.tuned},
                     {"gflops", r.gflops},
+                    {"cpu_gflops", r.cpu_gflops > 0 ? nlohmann::json(r.cpu_gflops) : nlohmann::json()},
                     {"min_ms", r.timing.min_s * 1e3},
                     {"median_ms", r.timing.median_s * 1e3},
                     {"repetitions", r.timing.repetitions},
@@ -331,51 +348,74 @@ nlohmann::json GemmBenchReport::to_json() const {
           {"pocl", pocl.empty() ? nlohmann::json() : nlohmann::json(pocl)},
           {"git_revision", git_revision},
           {"date", date},
+          {"load_average", load_average},
           {"rows", list}};
 }
 
 std::string GemmBenchReport::format_table() const {
-  // One line per shape: untuned / tuned / OpenBLAS GFLOP/s (from minimum times) and tuned/OpenBLAS.
+  // One line per shape: untuned / tuned / OpenBLAS GFLOP/s (from minimum wall times), tuned as a
+  // share of OpenBLAS, and on CPU devices the CPU-time estimates of untuned and tuned.
   struct Line {
     GemmShape shape;
-    double count = 0, untuned = 0, tuned = 0, openblas = 0;
+    double count = 0, untuned = 0, tuned = 0, openblas = 0, cpu_untuned = 0, cpu_tuned = 0;
   };
   std::vector<Line> lines;
+  bool cpu = false;
   for (const GemmBenchRow& r : rows) {
     auto it = std::find_if(lines.begin(), lines.end(), [&](const Line& l) { return l.shape == r.shape; });
     if (it == lines.end()) it = lines.insert(lines.end(), Line{r.shape, r.count});
     (r.tuned ? it->tuned : it->untuned) = r.gflops;
+    (r.tuned ? it->cpu_tuned : it->cpu_untuned) = r.cpu_gflops;
     it->openblas = r.openblas_gflops;
+    cpu = cpu || r.cpu_gflops > 0;
   }
-  std::ostringstream out;
-  out << "device: " << device << " (driver " << driver << ", CLBlast " << clblast << ")\n";
-  out << std::left << std::setw(34) << "shape (row-major)" << std::right << std::setw(6) << "calls" << std::setw(10)
-      << "untuned" << std::setw(10) << "tuned" << std::setw(10) << "OpenBLAS" << std::setw(14) << "tuned/OpenBLAS"
-      << "   (GFLOP/s)\n";
-  auto cell = [](double v) {
+  auto cell = [](double v, int width) {
     std::ostringstream s;
     if (v > 0) s << std::fixed << std::setprecision(1) << v;
     else s << "-";
-    return s.str();
+    std::string text = s.str();
+    return std::string(text.size() < std::size_t(width) ? width - text.size() : 1, ' ') + text;
   };
-  double flops = 0, t_untuned = 0, t_tuned = 0, t_openblas = 0;
+  auto percent = [&](double part, double whole) {
+    return part > 0 && whole > 0 ? cell(100.0 * part / whole, 9) + "%" : cell(0, 10);
+  };
+  std::ostringstream out;
+  out << "device: " << device << " (driver " << driver << ", CLBlast " << clblast << "), load average "
+      << std::fixed << std::setprecision(1) << load_average << "\n";
+  out << std::left << std::setw(32) << "shape (row-major), GFLOP/s" << std::right << std::setw(6) << "calls"
+      << std::setw(10) << "untuned" << std::setw(10) << "tuned" << std::setw(10) << "OpenBLAS" << std::setw(10)
+      << "tuned/OB";
+  if (cpu) out << "  | CPU-time est.: untuned    tuned";
+  out << "\n";
+  double flops = 0, t_untuned = 0, t_tuned = 0, t_openblas = 0, c_untuned = 0, c_tuned = 0;
+  auto seconds = [](double f, double gflops) { return gflops > 0 ? f / (gflops * 1e9) : 0.0; };
   for (const Line& l : lines) {
-    out << std::left << std::setw(34) << l.shape.to_string() << std::right << std::setw(6) << l.count << std::setw(10)
-        << cell(l.untuned) << std::setw(10) << cell(l.tuned) << std::setw(10) << cell(l.openblas) << std::setw(14)
-        << (l.tuned > 0 && l.openblas > 0 ? cell(100.0 * l.tuned / l.openblas) + "%" : "-") << "\n";
+    out << std::left << std::setw(32) << l.shape.to_string() << std::right << std::setw(6) << l.count
+        << cell(l.untuned, 10) << cell(l.tuned, 10) << cell(l.openblas, 10) << percent(l.tuned, l.openblas);
+    if (cpu) out << "  |" << cell(l.cpu_untuned, 22) << cell(l.cpu_tuned, 9);
+    out << "\n";
     const double f = l.shape.flops() * l.count;
     flops += f;
-    t_untuned += l.untuned > 0 ? f / (l.untuned * 1e9) : 0;
-    t_tuned += l.tuned > 0 ? f / (l.tuned * 1e9) : 0;
-    t_openblas += l.openblas > 0 ? f / (l.openblas * 1e9) : 0;
+    t_untuned += seconds(f, l.untuned);
+    t_tuned += seconds(f, l.tuned);
+    t_openblas += seconds(f, l.openblas);
+    c_untuned += seconds(f, l.cpu_untuned);
+    c_tuned += seconds(f, l.cpu_tuned);
   }
-  auto total = [&](double t) { return t > 0 ? cell(flops / t * 1e-9) : std::string("-"); };
-  out << std::left << std::setw(34) << "one training step (weighted)" << std::right << std::setw(6) << ""
-      << std::setw(10) << total(t_untuned) << std::setw(10) << total(t_tuned) << std::setw(10) << total(t_openblas)
-      << std::setw(14)
-      << (t_tuned > 0 && t_openblas > 0 ? cell(100.0 * t_openblas / t_tuned) + "%" : "-") << "\n";
-  out << "GEMM seconds per step: untuned " << cell(t_untuned) << ", tuned " << cell(t_tuned) << ", OpenBLAS "
-      << cell(t_openblas) << "\n";
+  auto rate = [&](double t) { return t > 0 ? flops / t * 1e-9 : 0.0; };
+  out << std::left << std::setw(32) << "one training step (weighted)" << std::right << std::setw(6) << ""
+      << cell(rate(t_untuned), 10) << cell(rate(t_tuned), 10) << cell(rate(t_openblas), 10)
+      << percent(rate(t_tuned), rate(t_openblas));
+  if (cpu) out << "  |" << cell(rate(c_untuned), 22) << cell(rate(c_tuned), 9);
+  out << "\n";
+  auto ms = [](double t) {
+    std::ostringstream s;
+    if (t > 0) s << std::fixed << std::setprecision(1) << t * 1e3 << " ms";
+    else s << "-";
+    return s.str();
+  };
+  out << "GEMM time of one training step: untuned " << ms(t_untuned) << ", tuned " << ms(t_tuned) << ", OpenBLAS "
+      << ms(t_openblas) << "\n";
   return out.str();
 }
 

@@ -2,11 +2,11 @@
 // frames' PNGs in parallel and composites their straight alpha over the background.
 #include "nerfcl/data/blender_loader.h"
 
-#include <nlohmann/json.hpp>
-
+#include <cctype>
 #include <cfloat>
 #include <cmath>
 #include <filesystem>
+#include <nlohmann/json.hpp>
 
 #include "loader_common.h"
 #include "nerfcl/data/conventions.h"
@@ -206,8 +206,7 @@ SceneSummary inspect_blender_scene(const std::string& folder, const LoadOptions&
           reference_height = header.height;
           summary.image_channels = header.channels;
         }
-        detail::require_same_size(name, header.width, header.height, reference_name, reference_width,
-                                  reference_height);
+        detail::require_same_size(name, header.width, header.height, reference_name, reference_width, reference_height);
         poses.push_back(frame.transform_matrix);
       }
       out.intrinsics = detail::downscaled_intrinsics(split_intrinsics(transforms, reference_width, reference_height),

@@ -3,6 +3,7 @@
 #include "nerfcl/data/llff_loader.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cfloat>
 #include <cmath>
 #include <filesystem>
@@ -42,7 +43,8 @@ LlffIndex index_llff(const std::string& folder, const LoadOptions& options) {
     std::string available;
     for (const auto& entry : fs::directory_iterator(folder, ec)) {
       const std::string name = entry.path().filename().string();
-      if (entry.is_directory(ec) && name.compare(0, 6, "images") == 0) available += (available.empty() ? "" : ", ") + name;
+      if (entry.is_directory(ec) && name.compare(0, 6, "images") == 0)
+        available += (available.empty() ? "" : ", ") + name;
     }
     throw Error("LLFF scene '" + folder + "' has no " + index.image_folder_name + "/ folder (factor " +
                 std::to_string(options.llff_factor) + "); present: " + (available.empty() ? "none" : available));
@@ -191,7 +193,8 @@ SceneSummary inspect_llff_scene(const std::string& folder, const LoadOptions& op
     SplitSummary out;
     out.name = split;
     for (std::size_t i = 0; i < index.files.size(); ++i) {
-      const bool member = std::string(split) == "test" ? is_test_index(i) : std::string(split) == "train" && !is_test_index(i);
+      const bool member =
+          std::string(split) == "test" ? is_test_index(i) : std::string(split) == "train" && !is_test_index(i);
       if (!member) continue;
       if (out.views == 0)
         out.intrinsics = detail::downscaled_intrinsics(index.full[i], options.downscale, "scene '" + folder + "'");

@@ -36,12 +36,15 @@ void parallel_for(std::size_t count, int threads, const std::function<void(std::
   workers = std::min(workers, count);
   std::vector<std::exception_ptr> errors(count);
   std::atomic<std::size_t> next{0};
+  std::atomic<bool> failed{false};
   auto work = [&] {
-    for (std::size_t i = next++; i < count; i = next++) {
+    // After the first failure no new items start (the scene is lost anyway); running ones finish.
+    for (std::size_t i = next++; i < count && !failed; i = next++) {
       try {
         fn(i);
       } catch (...) {
         errors[i] = std::current_exception();
+        failed = true;
       }
     }
   };

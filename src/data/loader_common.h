@@ -18,7 +18,8 @@ bool split_requested(const LoadOptions& options, const std::string& split);
 std::size_t views_to_keep(const LoadOptions& options, std::size_t available);
 
 // Runs fn(i) for i in [0, count) on up to `threads` threads (0 = hardware concurrency, at most 8).
-// If any call throws, the exception of the lowest index is rethrown after all threads have joined.
+// If any call throws, no new calls start and the exception of the lowest failed index is rethrown
+// after all threads have joined.
 void parallel_for(std::size_t count, int threads, const std::function<void(std::size_t)>& fn);
 
 // Full-resolution intrinsics with the principal point at the image centre and fx = fy = focal.

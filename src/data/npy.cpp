@@ -107,8 +107,7 @@ void parse_descr(const std::string& descr, const std::string& source, NpyHeader&
   if (pos >= descr.size() || std::strchr("fiubc", descr[pos]) == nullptr)
     throw Error(source + ": unsupported .npy dtype '" + descr + "' (only numeric dtypes are read)");
   header.kind = descr[pos++];
-  if (pos >= descr.size() || descr.size() - pos > 2)
-    throw Error(source + ": unsupported .npy dtype '" + descr + "'");
+  if (pos >= descr.size() || descr.size() - pos > 2) throw Error(source + ": unsupported .npy dtype '" + descr + "'");
   int size = 0;
   for (; pos < descr.size(); ++pos) {
     if (!std::isdigit(static_cast<unsigned char>(descr[pos])))
@@ -307,8 +306,8 @@ std::vector<std::uint8_t> make_npy_typed(const std::string& descr, const std::ve
                                          const std::vector<T>& values) {
   std::size_t count = 1;
   for (std::size_t dim : shape) count *= dim;
-  require(count == values.size(), "make_npy: shape " + shape_text(shape) + " does not match " +
-                                      std::to_string(values.size()) + " values");
+  require(count == values.size(),
+          "make_npy: shape " + shape_text(shape) + " does not match " + std::to_string(values.size()) + " values");
   std::vector<std::uint8_t> data(values.size() * sizeof(T));
   for (std::size_t i = 0; i < values.size(); ++i) {
     std::uint64_t bits = 0;

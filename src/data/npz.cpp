@@ -15,9 +15,9 @@
 namespace nerfcl {
 namespace {
 
-constexpr std::size_t kMaxMemberBytes = std::size_t{4} << 30;  // 4 GiB: far above any scene we load
+constexpr std::size_t kMaxMemberBytes = std::size_t{4} << 30;           // 4 GiB: far above any scene we load
 constexpr std::size_t kHeaderProbeBytes = (std::size_t{1} << 20) + 16;  // covers the largest accepted header
-constexpr std::size_t kChunkBytes = std::size_t{1} << 20;
+constexpr std::uint64_t kMaxDeflateRatio = 1032;
 
 zip_t* as_zip(void* archive) { return static_cast<zip_t*>(archive); }
 
@@ -106,7 +106,8 @@ void NpzArchive::index_members() {
     const char* name = zip_get_name(as_zip(archive_), static_cast<zip_uint64_t>(i), 0);
     if (name == nullptr) continue;
     const std::string text = name;
-    if (text.size() > 4 && text.compare(text.size() - 4, 4, ".npy") == 0) names_.push_back(text.substr(0, text.size() - 4));
+    if (text.size() > 4 && text.compare(text.size() - 4, 4, ".npy") == 0)
+      names_.push_back(text.substr(0, text.size() - 4));
   }
 }
 
@@ -116,47 +117,56 @@ bool NpzArchive::contains(const std::string& name) const {
 
 std::vector<std::uint8_t> NpzArchive::read_member(const std::string& name, std::size_t max_bytes) const {
   const std::string member = name + ".npy";
-  std::string listing;
-  for (const std::string& n : names_) listing += (listing.empty() ? "" : ", ") + n;
-  if (!contains(name))
+  if (!contains(name)) {
+    std::string listing;
+    for (const std::string& n : names_) listing += (listing.empty() ? "" : ", ") + n;
     throw Error("npz '" + source_ + "' has no array '" + name + "' (it holds: " + (listing.empty() ? "none" : listing) +
                 ")");
+  }
   const zip_int64_t index = zip_name_locate(as_zip(archive_), member.c_str(), 0);
   if (index < 0) throw Error("npz '" + source_ + "': cannot locate member '" + member + "'");
   zip_stat_t stat;
   zip_stat_init(&stat);
-  if (zip_stat_index(as_zip(archive_), static_cast<zip_uint64_t>(index), 0, &stat) != 0)
+  if (zip_stat_index(as_zip(archive_), static_cast<zip_uint64_t>(index), 0, &stat) != 0 ||
+      (stat.valid & ZIP_STAT_SIZE) == 0)
     throw Error("npz '" + source_ + "': cannot stat '" + member + "': " + zip_strerror(as_zip(archive_)));
-  if ((stat.valid & ZIP_STAT_SIZE) != 0 && stat.size > kMaxMemberBytes)
+  if (stat.size > kMaxMemberBytes)
     throw Error("npz '" + source_ + "': member '" + member + "' claims " + std::to_string(stat.size) +
                 " bytes, more than the 4 GiB accepted");
+  // Deflate expands at most ~1032:1, so a larger claim is a corrupt directory; checking it here keeps a
+  // bad size from turning into a huge allocation below.
+  if ((stat.valid & ZIP_STAT_COMP_SIZE) != 0 && stat.size > kMaxDeflateRatio * stat.comp_size + 65536)
+    throw Error("npz '" + source_ + "': member '" + member + "' claims " + std::to_string(stat.size) + " bytes from " +
+                std::to_string(stat.comp_size) + " compressed bytes (corrupt archive)");
+  const std::size_t want = std::min(static_cast<std::size_t>(stat.size), max_bytes);
   zip_file_t* file = zip_fopen_index(as_zip(archive_), static_cast<zip_uint64_t>(index), 0);
   if (file == nullptr)
     throw Error("npz '" + source_ + "': cannot open member '" + member + "': " + zip_strerror(as_zip(archive_)));
-  std::vector<std::uint8_t> bytes;
-  const std::size_t declared = (stat.valid & ZIP_STAT_SIZE) != 0 ? static_cast<std::size_t>(stat.size) : 0;
-  bytes.reserve(std::min({declared, max_bytes, std::size_t{64} << 20}));
+  std::vector<std::uint8_t> bytes(want);
+  std::size_t filled = 0;
   std::string failure;
-  while (bytes.size() < max_bytes) {
-    const std::size_t want = std::min(kChunkBytes, max_bytes - bytes.size());
-    const std::size_t old_size = bytes.size();
-    bytes.resize(old_size + want);
-    const zip_int64_t got = zip_fread(file, bytes.data() + old_size, want);
+  while (filled < want) {
+    const zip_int64_t got = zip_fread(file, bytes.data() + filled, want - filled);
     if (got < 0) {
-      zip_error_t* error = zip_file_get_error(file);
-      failure = zip_error_text(error);
-      bytes.resize(old_size);
+      failure = zip_error_text(zip_file_get_error(file));
       break;
     }
-    bytes.resize(old_size + static_cast<std::size_t>(got));
     if (got == 0) break;
+    filled += static_cast<std::size_t>(got);
+  }
+  if (failure.empty() && filled == want && want == stat.size) {
+    // One more read reaches the end of the stream, where libzip verifies the size and CRC-32.
+    std::uint8_t extra = 0;
+    const zip_int64_t got = zip_fread(file, &extra, 1);
+    if (got < 0) failure = zip_error_text(zip_file_get_error(file));
+    if (got > 0) failure = "more data than the directory states";
   }
   zip_fclose(file);
   if (!failure.empty())
     throw Error("npz '" + source_ + "': cannot read member '" + member + "': " + failure + " (corrupt archive)");
-  if (max_bytes >= kMaxMemberBytes && declared != 0 && bytes.size() != declared)
-    throw Error("npz '" + source_ + "': member '" + member + "' is truncated (" + std::to_string(bytes.size()) +
-                " of " + std::to_string(declared) + " bytes)");
+  if (filled < want)
+    throw Error("npz '" + source_ + "': member '" + member + "' is truncated (" + std::to_string(filled) + " of " +
+                std::to_string(want) + " bytes)");
   return bytes;
 }
 

@@ -3,6 +3,7 @@
 #include "nerfcl/data/scene.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -27,8 +28,9 @@ PathKind classify(const std::string& path) {
   if (fs::is_directory(path, ec)) {
     if (is_blender_scene(path)) return PathKind::Blender;
     if (is_llff_scene(path)) return PathKind::Llff;
-    throw Error("'" + path +
-                "' is not a scene folder: expected transforms_train.json (Blender synthetic) or poses_bounds.npy (LLFF)");
+    throw Error(
+        "'" + path +
+        "' is not a scene folder: expected transforms_train.json (Blender synthetic) or poses_bounds.npy (LLFF)");
   }
   std::string ext = fs::path(path).extension().string();
   for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
@@ -113,9 +115,10 @@ void validate_camera_to_world(const std::array<float, 16>& m, const std::string&
     throw Error("view '" + view_name + "': camera_to_world's last row is [" + std::to_string(m[12]) + ", " +
                 std::to_string(m[13]) + ", " + std::to_string(m[14]) + ", " + std::to_string(m[15]) +
                 "], expected [0, 0, 0, 1]");
-  const double det = static_cast<double>(m[0]) * (static_cast<double>(m[5]) * m[10] - static_cast<double>(m[6]) * m[9]) -
-                     static_cast<double>(m[1]) * (static_cast<double>(m[4]) * m[10] - static_cast<double>(m[6]) * m[8]) +
-                     static_cast<double>(m[2]) * (static_cast<double>(m[4]) * m[9] - static_cast<double>(m[5]) * m[8]);
+  const double det =
+      static_cast<double>(m[0]) * (static_cast<double>(m[5]) * m[10] - static_cast<double>(m[6]) * m[9]) -
+      static_cast<double>(m[1]) * (static_cast<double>(m[4]) * m[10] - static_cast<double>(m[6]) * m[8]) +
+      static_cast<double>(m[2]) * (static_cast<double>(m[4]) * m[9] - static_cast<double>(m[5]) * m[8]);
   if (!(std::fabs(det) > 1e-6))
     throw Error("view '" + view_name + "': camera_to_world is singular (rotation determinant " + std::to_string(det) +
                 ")");

@@ -3,13 +3,12 @@
 // composited original, up to 8-bit rounding (at most 1/255 per channel).
 #include "nerfcl/data/scene_export.h"
 
-#include <nlohmann/json.hpp>
-
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 
 #include "loader_common.h"
 #include "nerfcl/data/blender_loader.h"

@@ -51,7 +51,9 @@ std::string format_scene_summary(const SceneSummary& summary) {
     out << "bounds      none stated by the dataset\n";
   out << "cameras     " << vec3(summary.camera_bounds.lo) << " .. " << vec3(summary.camera_bounds.hi)
       << " (box around the camera centres)\n";
-  out << "background  " << background_name(summary.background) << "\n";
+  const bool has_alpha = summary.image_channels == 2 || summary.image_channels == 4;
+  out << "background  " << background_name(summary.background)
+      << (has_alpha ? "" : " (unused: the images have no alpha)") << "\n";
   return out.str();
 }
 

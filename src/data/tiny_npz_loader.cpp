@@ -24,8 +24,7 @@ TinyIndex index_tiny(const NpzArchive& archive, const std::string& path, const s
                      char image_kind, int image_item_size, const std::string& image_descr) {
   TinyIndex index;
   if (image_shape.size() != 4 || image_shape[3] != 3)
-    throw Error("npz '" + path + "': 'images' has shape " + npy_shape_string(image_shape) +
-                ", expected (N, H, W, 3)");
+    throw Error("npz '" + path + "': 'images' has shape " + npy_shape_string(image_shape) + ", expected (N, H, W, 3)");
   if (!(image_kind == 'f' && (image_item_size == 4 || image_item_size == 8)))
     throw Error("npz '" + path + "': 'images' has dtype '" + image_descr + "'; float32 expected");
   if (image_shape[1] < 1 || image_shape[2] < 1 ||

@@ -28,10 +28,14 @@ void check_view(const MatrixRef& view, std::size_t rows, const std::string& what
 
 std::string activation_name(Activation activation) {
   switch (activation) {
-    case Activation::None: return "none";
-    case Activation::ReLU: return "relu";
-    case Activation::Sigmoid: return "sigmoid";
-    case Activation::Softplus: return "softplus";
+    case Activation::None:
+      return "none";
+    case Activation::ReLU:
+      return "relu";
+    case Activation::Sigmoid:
+      return "sigmoid";
+    case Activation::Softplus:
+      return "softplus";
   }
   return "unknown";
 }
@@ -44,8 +48,8 @@ Activation parse_activation(const std::string& name) {
 
 void activation_forward(Context& ctx, Activation activation, const DeviceBuffer<float>& x, DeviceBuffer<float>& y,
                         std::size_t count) {
-  require(count <= x.size() && count <= y.size(), "activation_forward: " + std::to_string(count) +
-                                                      " elements exceed '" + x.name() + "' or '" + y.name() + "'");
+  require(count <= x.size() && count <= y.size(),
+          "activation_forward: " + std::to_string(count) + " elements exceed '" + x.name() + "' or '" + y.name() + "'");
   if (count == 0) return;
   ctx.run(ctx.kernel(kFile, "nn_activation_forward"), {count, ctx.default_local_size()}, x, y,
           to_uint(count, "activation_forward count"), static_cast<cl_int>(activation));
@@ -70,17 +74,16 @@ void bias_activation_forward(Context& ctx, Activation activation, MutableMatrixR
                                                       " columns at offset " + std::to_string(bias_offset));
   const std::size_t count = rows * y.cols;
   if (count == 0) return;
-  if (!bias && activation == Activation::None) return;  // identity without bias: nothing to do
+  if (!bias && activation == Activation::None) return;                // identity without bias: nothing to do
   const DeviceBuffer<float>& bias_buffer = bias ? *bias : *y.buffer;  // unused when use_bias = 0
   ctx.run(ctx.kernel(kFile, "nn_bias_activation_forward"), {count, ctx.default_local_size()}, *y.buffer,
-          to_uint(y.offset, "offset"), to_uint(y.ld, "ld"), to_uint(rows, "rows"), to_uint(y.cols, "cols"),
-          bias_buffer, to_uint(bias_offset, "bias offset"), static_cast<cl_int>(bias != nullptr),
-          static_cast<cl_int>(activation));
+          to_uint(y.offset, "offset"), to_uint(y.ld, "ld"), to_uint(rows, "rows"), to_uint(y.cols, "cols"), bias_buffer,
+          to_uint(bias_offset, "bias offset"), static_cast<cl_int>(bias != nullptr), static_cast<cl_int>(activation));
 }
 
-void activation_backward_bias(Context& ctx, Activation activation, MatrixRef y, MatrixRef dy, const MutableMatrixRef* dz,
-                              std::size_t rows, DeviceBuffer<float>* bias_grad, std::size_t bias_offset,
-                              bool accumulate, DeviceBuffer<float>& partial) {
+void activation_backward_bias(Context& ctx, Activation activation, MatrixRef y, MatrixRef dy,
+                              const MutableMatrixRef* dz, std::size_t rows, DeviceBuffer<float>* bias_grad,
+                              std::size_t bias_offset, bool accumulate, DeviceBuffer<float>& partial) {
   const std::size_t cols = dy.cols;
   check_view(dy, rows, "activation_backward_bias dy");
   const bool write_dz = activation != Activation::None;
@@ -91,9 +94,8 @@ void activation_backward_bias(Context& ctx, Activation activation, MatrixRef y, 
     require(y.cols == cols && dz->cols == cols, "activation_backward_bias: y, dy and dz widths differ");
   }
   if (bias_grad) {
-    require(bias_offset + cols <= bias_grad->size(), "activation_backward_bias: bias gradient '" +
-                                                         bias_grad->name() + "' too small at offset " +
-                                                         std::to_string(bias_offset));
+    require(bias_offset + cols <= bias_grad->size(), "activation_backward_bias: bias gradient '" + bias_grad->name() +
+                                                         "' too small at offset " + std::to_string(bias_offset));
     require(partial.size() >= bias_partial_size(rows, cols),
             "activation_backward_bias: partial-sum scratch '" + partial.name() + "' holds " +
                 std::to_string(partial.size()) + " < " + std::to_string(bias_partial_size(rows, cols)));
@@ -109,10 +111,10 @@ void activation_backward_bias(Context& ctx, Activation activation, MatrixRef y, 
   const MutableMatrixRef dz_view = write_dz ? *dz : MutableMatrixRef{&partial, 0, cols, cols};
   ctx.run(ctx.kernel(kFile, "nn_activation_backward_partial"), {blocks * cols, ctx.default_local_size()},
           *y_view.buffer, to_uint(y_view.offset, "y offset"), to_uint(y_view.ld, "y ld"), *dy.buffer,
-          to_uint(dy.offset, "dy offset"), to_uint(dy.ld, "dy ld"), *dz_view.buffer, to_uint(dz_view.offset, "dz offset"),
-          to_uint(dz_view.ld, "dz ld"), to_uint(rows, "rows"), to_uint(cols, "cols"), static_cast<cl_int>(activation),
-          static_cast<cl_int>(write_dz), partial, static_cast<cl_uint>(kBiasRowsPerBlock),
-          static_cast<cl_int>(bias_grad != nullptr));
+          to_uint(dy.offset, "dy offset"), to_uint(dy.ld, "dy ld"), *dz_view.buffer,
+          to_uint(dz_view.offset, "dz offset"), to_uint(dz_view.ld, "dz ld"), to_uint(rows, "rows"),
+          to_uint(cols, "cols"), static_cast<cl_int>(activation), static_cast<cl_int>(write_dz), partial,
+          static_cast<cl_uint>(kBiasRowsPerBlock), static_cast<cl_int>(bias_grad != nullptr));
   if (!bias_grad) return;
   ctx.run(ctx.kernel(kFile, "nn_column_sum_finish"), {cols, ctx.default_local_size()}, partial,
           to_uint(blocks, "blocks"), to_uint(cols, "cols"), *bias_grad, to_uint(bias_offset, "bias offset"),

@@ -90,23 +90,23 @@ void Adam::set_groups(std::vector<AdamParameterGroup> groups) {
   std::sort(sorted.begin(), sorted.end(), [](const auto& a, const auto& b) { return a.offset < b.offset; });
   for (std::size_t i = 0; i < sorted.size(); ++i) {
     const AdamParameterGroup& g = sorted[i];
-    require(g.offset <= count_ && g.count <= count_ - g.offset,
-            "Adam: group [" + std::to_string(g.offset) + ", +" + std::to_string(g.count) + ") exceeds " +
-                std::to_string(count_) + " parameters");
+    require(g.offset <= count_ && g.count <= count_ - g.offset, "Adam: group [" + std::to_string(g.offset) + ", +" +
+                                                                    std::to_string(g.count) + ") exceeds " +
+                                                                    std::to_string(count_) + " parameters");
     require(g.epsilon > 0.0f && g.weight_decay >= 0.0f && g.lr_scale >= 0.0f,
             "Adam: group at " + std::to_string(g.offset) + " needs epsilon > 0, weight_decay >= 0, lr_scale >= 0");
     if (i > 0)
-      require(sorted[i - 1].offset + sorted[i - 1].count <= g.offset,
-              "Adam: groups at " + std::to_string(sorted[i - 1].offset) + " and " + std::to_string(g.offset) +
-                  " overlap");
+      require(
+          sorted[i - 1].offset + sorted[i - 1].count <= g.offset,
+          "Adam: groups at " + std::to_string(sorted[i - 1].offset) + " and " + std::to_string(g.offset) + " overlap");
   }
   groups_ = std::move(groups);
 }
 
 void Adam::step(DeviceBuffer<float>& params, const DeviceBuffer<float>& grads, float lr) {
-  require(params.size() >= count_ && grads.size() >= count_,
-          "Adam::step: '" + params.name() + "' or '" + grads.name() + "' holds fewer than " + std::to_string(count_) +
-              " values");
+  require(params.size() >= count_ && grads.size() >= count_, "Adam::step: '" + params.name() + "' or '" + grads.name() +
+                                                                 "' holds fewer than " + std::to_string(count_) +
+                                                                 " values");
   ++steps_;
   const double t = static_cast<double>(steps_);
   // Bias corrections in double: 1 - β^t loses all digits in float once β^t is near 1 (small t).

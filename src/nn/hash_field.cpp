@@ -60,17 +60,28 @@ HashFieldConfig HashFieldConfig::from_json(const nlohmann::json& json) {
   require(json.is_object(), "HashFieldConfig: expected a JSON object, got " + json.dump());
   HashFieldConfig c;
   for (const auto& [key, value] : json.items()) {
-    if (key == "grid") c.grid = HashGridEncoding::from_json(value);
-    else if (key == "density_hidden_layers") read_key(value, key, c.density_hidden_layers);
-    else if (key == "density_hidden_width") read_key(value, key, c.density_hidden_width);
-    else if (key == "density_outputs") read_key(value, key, c.density_outputs);
-    else if (key == "sh_degree") read_key(value, key, c.sh_degree);
-    else if (key == "color_hidden_layers") read_key(value, key, c.color_hidden_layers);
-    else if (key == "color_hidden_width") read_key(value, key, c.color_hidden_width);
-    else if (key == "outside_raw_sigma") read_key(value, key, c.outside_raw_sigma);
-    else if (key == "adam") c.adam = AdamConfig::from_json(value);
-    else if (key == "schedule") c.schedule = LearningRateSchedule::from_json(value);
-    else throw Error("HashFieldConfig: unknown key '" + key + "'");
+    if (key == "grid")
+      c.grid = HashGridEncoding::from_json(value);
+    else if (key == "density_hidden_layers")
+      read_key(value, key, c.density_hidden_layers);
+    else if (key == "density_hidden_width")
+      read_key(value, key, c.density_hidden_width);
+    else if (key == "density_outputs")
+      read_key(value, key, c.density_outputs);
+    else if (key == "sh_degree")
+      read_key(value, key, c.sh_degree);
+    else if (key == "color_hidden_layers")
+      read_key(value, key, c.color_hidden_layers);
+    else if (key == "color_hidden_width")
+      read_key(value, key, c.color_hidden_width);
+    else if (key == "outside_raw_sigma")
+      read_key(value, key, c.outside_raw_sigma);
+    else if (key == "adam")
+      c.adam = AdamConfig::from_json(value);
+    else if (key == "schedule")
+      c.schedule = LearningRateSchedule::from_json(value);
+    else
+      throw Error("HashFieldConfig: unknown key '" + key + "'");
   }
   c.validate();
   return c;
@@ -80,9 +91,9 @@ HashFieldConfig HashFieldConfig::from_json(const nlohmann::json& json) {
 // Buffers
 
 struct HashField::Buffers {
-  DeviceBuffer<float> unit;      // [n*3] points in the unit cube
-  DeviceBuffer<float> mask;      // [n] 1 inside the box, 0 outside, NaN for NaN points
-  DeviceBuffer<float> features;  // [n, L·F] hash encoding
+  DeviceBuffer<float> unit;                         // [n*3] points in the unit cube
+  DeviceBuffer<float> mask;                         // [n] 1 inside the box, 0 outside, NaN for NaN points
+  DeviceBuffer<float> features;                     // [n, L·F] hash encoding
   std::vector<DeviceBuffer<float>> density_hidden;  // per hidden layer [n, density_hidden_width]
   DeviceBuffer<float> density_out;                  // [n, density_outputs]
   DeviceBuffer<float> sh;                           // [n, sh_degree²] (training only)
@@ -114,7 +125,8 @@ struct HashField::GradBuffers {
   DeviceBuffer<float> partial;      // bias-gradient partial sums
 
   GradBuffers(Context& ctx, const HashFieldConfig& c, std::size_t rows) {
-    const std::size_t width = std::size_t(std::max({c.density_hidden_width, c.color_hidden_width, c.density_outputs, 3}));
+    const std::size_t width =
+        std::size_t(std::max({c.density_hidden_width, c.color_hidden_width, c.density_outputs, 3}));
     rgb_z = DeviceBuffer<float>(ctx, rows * 3, "hash.grad_rgb_z");
     slots[0] = DeviceBuffer<float>(ctx, rows * width, "hash.grad_slot0");
     slots[1] = DeviceBuffer<float>(ctx, rows * width, "hash.grad_slot1");
@@ -225,9 +237,9 @@ void HashField::write_raw_sigma(std::size_t n, const Buffers& b, DeviceBuffer<fl
 void HashField::forward(const DeviceBuffer<float>& points, const DeviceBuffer<float>& view_dirs, std::size_t n,
                         DeviceBuffer<float>& raw_sigma, DeviceBuffer<float>& rgb) {
   saved_valid_ = false;
-  require(view_dirs.size() >= n * 3 && rgb.size() >= n * 3,
-          "HashField: view_dirs '" + view_dirs.name() + "' and rgb '" + rgb.name() + "' need " +
-              std::to_string(n * 3) + " values each");
+  require(view_dirs.size() >= n * 3 && rgb.size() >= n * 3, "HashField: view_dirs '" + view_dirs.name() +
+                                                                "' and rgb '" + rgb.name() + "' need " +
+                                                                std::to_string(n * 3) + " values each");
   Buffers& b = *train_;
   normalize(points, n, b);
   density_forward(n, b, &saved_density_);
@@ -267,10 +279,13 @@ void HashField::backward(const DeviceBuffer<float>& grad_raw_sigma, const Device
   for (std::size_t k = color_layers_.size(); k-- > 0;) {
     const Linear& layer = color_layers_[k];
     const bool last = k + 1 == color_layers_.size();
-    const MutableMatrixRef dz = last ? mutable_matrix(g.rgb_z, 3) : mutable_matrix(g.slots[k % 2], layer.output_width());
+    const MutableMatrixRef dz =
+        last ? mutable_matrix(g.rgb_z, 3) : mutable_matrix(g.slots[k % 2], layer.output_width());
     std::vector<InputGradient> grad_inputs;
-    if (k > 0) grad_inputs = {{mutable_matrix(g.slots[(k - 1) % 2], layer.input_width()), false}};
-    else grad_inputs = {{mutable_matrix(g.density_out, d_out), false}, {MutableMatrixRef{}, false}};
+    if (k > 0)
+      grad_inputs = {{mutable_matrix(g.slots[(k - 1) % 2], layer.input_width()), false}};
+    else
+      grad_inputs = {{mutable_matrix(g.density_out, d_out), false}, {MutableMatrixRef{}, false}};
     layer.backward(ctx_, params_, grads_, saved_color_[k], dy, dz, grad_inputs, g.partial);
     dy = grad_inputs[0].target;
   }
@@ -283,8 +298,8 @@ void HashField::backward(const DeviceBuffer<float>& grad_raw_sigma, const Device
   for (std::size_t k = density_layers_.size(); k-- > 0;) {
     const Linear& layer = density_layers_[k];
     const bool last = k + 1 == density_layers_.size();
-    const MutableMatrixRef dz = last ? mutable_matrix(g.density_out, d_out)
-                                     : mutable_matrix(g.slots[k % 2], layer.output_width());
+    const MutableMatrixRef dz =
+        last ? mutable_matrix(g.density_out, d_out) : mutable_matrix(g.slots[k % 2], layer.output_width());
     const MutableMatrixRef dx = k > 0 ? mutable_matrix(g.slots[(k - 1) % 2], layer.input_width())
                                       : mutable_matrix(g.features, layer.input_width());
     layer.backward(ctx_, params_, grads_, saved_density_[k], dy, dz, {{dx, false}}, g.partial);

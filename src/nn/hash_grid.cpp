@@ -25,11 +25,12 @@ void HashGridEncoding::validate() const {
           owner + "log2_table_size must lie in [1, 24] (got " + std::to_string(log2_table_size) + ")");
   require(features_per_level == 1 || features_per_level == 2 || features_per_level == 4 || features_per_level == 8,
           owner + "features_per_level must be 1, 2, 4 or 8 (got " + std::to_string(features_per_level) + ")");
-  require(base_resolution >= 1, owner + "base_resolution must be positive (got " + std::to_string(base_resolution) + ")");
+  require(base_resolution >= 1,
+          owner + "base_resolution must be positive (got " + std::to_string(base_resolution) + ")");
   // x·N must stay exact in float (N <= 2^24); 65536 is far beyond any useful grid.
-  require(finest_resolution >= base_resolution && finest_resolution <= 65536,
-          owner + "finest_resolution must lie in [base_resolution, 65536] (got " + std::to_string(finest_resolution) +
-              ")");
+  require(
+      finest_resolution >= base_resolution && finest_resolution <= 65536,
+      owner + "finest_resolution must lie in [base_resolution, 65536] (got " + std::to_string(finest_resolution) + ")");
   require(gradient_fraction_bits >= 8 && gradient_fraction_bits <= 56,
           owner + "gradient_fraction_bits must lie in [8, 56] (got " + std::to_string(gradient_fraction_bits) + ")");
   require(parameter_count() < (std::size_t(1) << 32), owner + "the table exceeds 2^32 floats (32-bit indexing)");
@@ -78,13 +79,20 @@ HashGridEncoding HashGridEncoding::from_json(const nlohmann::json& json) {
   HashGridEncoding e;
   for (const auto& [key, value] : json.items()) {
     try {
-      if (key == "levels") e.levels = value.get<int>();
-      else if (key == "log2_table_size") e.log2_table_size = value.get<int>();
-      else if (key == "features_per_level") e.features_per_level = value.get<int>();
-      else if (key == "base_resolution") e.base_resolution = value.get<int>();
-      else if (key == "finest_resolution") e.finest_resolution = value.get<int>();
-      else if (key == "gradient_fraction_bits") e.gradient_fraction_bits = value.get<int>();
-      else throw Error("HashGridEncoding: unknown key '" + key + "'");
+      if (key == "levels")
+        e.levels = value.get<int>();
+      else if (key == "log2_table_size")
+        e.log2_table_size = value.get<int>();
+      else if (key == "features_per_level")
+        e.features_per_level = value.get<int>();
+      else if (key == "base_resolution")
+        e.base_resolution = value.get<int>();
+      else if (key == "finest_resolution")
+        e.finest_resolution = value.get<int>();
+      else if (key == "gradient_fraction_bits")
+        e.gradient_fraction_bits = value.get<int>();
+      else
+        throw Error("HashGridEncoding: unknown key '" + key + "'");
     } catch (const nlohmann::json::exception& ex) {
       throw Error("HashGridEncoding: bad value for '" + key + "': " + value.dump() + " (" + ex.what() + ")");
     }
@@ -139,8 +147,7 @@ void check_window(const std::string& routine, const DeviceBuffer<float>& buf, st
 }  // namespace
 
 void HashGrid::forward(const DeviceBuffer<float>& points, std::size_t n, const DeviceBuffer<float>& table,
-                       std::size_t table_offset, DeviceBuffer<float>& features, std::size_t ld,
-                       std::size_t col) const {
+                       std::size_t table_offset, DeviceBuffer<float>& features, std::size_t ld, std::size_t col) const {
   const std::string routine = "hash_grid_forward";
   const std::size_t levels = static_cast<std::size_t>(encoding_.levels);
   require(points.size() >= n * 3, routine + ": buffer '" + points.name() + "' has " + std::to_string(points.size()) +
@@ -175,21 +182,22 @@ void HashGrid::backward(const DeviceBuffer<float>& points, std::size_t n, const 
   nonfinite_.fill(cl_uint(0));
   const float scale = std::ldexp(1.0f, encoding_.gradient_fraction_bits);
   if (n > 0) {
-    ctx_.run(ctx_.kernel(kKernelFile, "hash_grid_backward", defines()), {n * levels, ctx_.default_local_size()},
-             points, static_cast<cl_uint>(n), static_cast<cl_uint>(levels), levels_, grad_features,
-             static_cast<cl_uint>(ld), static_cast<cl_uint>(col), scale, accumulator_, nonfinite_);
+    ctx_.run(ctx_.kernel(kKernelFile, "hash_grid_backward", defines()), {n * levels, ctx_.default_local_size()}, points,
+             static_cast<cl_uint>(n), static_cast<cl_uint>(levels), levels_, grad_features, static_cast<cl_uint>(ld),
+             static_cast<cl_uint>(col), scale, accumulator_, nonfinite_);
   }
   ctx_.run(ctx_.kernel(kKernelFile, "hash_grid_from_fixed", defines()), {count, ctx_.default_local_size()},
            accumulator_, static_cast<cl_uint>(count), nonfinite_, 1.0f / scale, grad_table,
            static_cast<cl_uint>(grad_offset));
 }
 
-void HashGrid::initialize(const HashGridEncoding& encoding, std::vector<float>& host, std::size_t offset,
-                          cl_uint seed, cl_uint stream_layer) {
+void HashGrid::initialize(const HashGridEncoding& encoding, std::vector<float>& host, std::size_t offset, cl_uint seed,
+                          cl_uint stream_layer) {
   const std::size_t count = encoding.parameter_count();
   require(host.size() >= offset + count, "HashGrid::initialize: host parameter vector too small");
   for (std::size_t i = 0; i < count; i += 4) {
-    const nerfcl_u32x4 r = nerfcl_random4(seed, NERFCL_STREAM_INIT, stream_layer, static_cast<nerfcl_uint>(i / 4), 0u, 0u);
+    const nerfcl_u32x4 r =
+        nerfcl_random4(seed, NERFCL_STREAM_INIT, stream_layer, static_cast<nerfcl_uint>(i / 4), 0u, 0u);
     const nerfcl_uint words[4] = {r.x, r.y, r.z, r.w};
     for (std::size_t lane = 0; lane < 4 && i + lane < count; ++lane)
       host[offset + i + lane] = static_cast<float>((2.0 * double(nerfcl_uniform01(words[lane])) - 1.0) * 1e-4);

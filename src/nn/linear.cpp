@@ -30,12 +30,12 @@ Linear::ForwardContext Linear::forward(Context& ctx, const DeviceBuffer<float>& 
                                                      " expected");
   require(output.cols == output_width_, "Linear::forward: output view has " + std::to_string(output.cols) +
                                             " columns, layer has " + std::to_string(output_width_));
-  require(params.size() >= offset_ + parameter_count(), "Linear::forward: parameter buffer '" + params.name() +
-                                                            "' too small");
+  require(params.size() >= offset_ + parameter_count(),
+          "Linear::forward: parameter buffer '" + params.name() + "' too small");
   for (std::size_t j = 0; j < inputs.size(); ++j)
-    require(inputs[j].buffer != nullptr && inputs[j].cols == input_widths_[j],
-            "Linear::forward: input " + std::to_string(j) + " must have " + std::to_string(input_widths_[j]) +
-                " columns");
+    require(
+        inputs[j].buffer != nullptr && inputs[j].cols == input_widths_[j],
+        "Linear::forward: input " + std::to_string(j) + " must have " + std::to_string(input_widths_[j]) + " columns");
   ForwardContext saved{inputs, output, rows};
   if (rows == 0) return saved;
   for (std::size_t j = 0; j < inputs.size(); ++j) {
@@ -55,11 +55,10 @@ void Linear::backward(Context& ctx, const DeviceBuffer<float>& params, DeviceBuf
   const std::size_t rows = saved.rows;
   require(saved.inputs.size() == input_widths_.size(), "Linear::backward: context does not belong to this layer");
   require(grad_inputs.size() == input_widths_.size(), "Linear::backward: one InputGradient per input block needed");
-  require(grad_output.cols == output_width_, "Linear::backward: gradient view has " +
-                                                 std::to_string(grad_output.cols) + " columns, layer has " +
-                                                 std::to_string(output_width_));
-  require(grads.size() >= offset_ + parameter_count(), "Linear::backward: gradient buffer '" + grads.name() +
-                                                           "' too small");
+  require(grad_output.cols == output_width_, "Linear::backward: gradient view has " + std::to_string(grad_output.cols) +
+                                                 " columns, layer has " + std::to_string(output_width_));
+  require(grads.size() >= offset_ + parameter_count(),
+          "Linear::backward: gradient buffer '" + grads.name() + "' too small");
   if (rows == 0) {
     if (!accumulate_parameters) grads.fill(0.0f, offset_, parameter_count());
     return;
@@ -75,14 +74,14 @@ void Linear::backward(Context& ctx, const DeviceBuffer<float>& params, DeviceBuf
   for (std::size_t j = 0; j < input_widths_.size(); ++j) {
     const MatrixRef& x = saved.inputs[j];
     // dW_j [out, in_j] = dZ^T [out, rows] · X_j [rows, in_j], written into W's column block j.
-    gemm(ctx, Transpose::Yes, Transpose::No, output_width_, input_widths_[j], rows, 1.0f, *dz.buffer, dz.offset,
-         dz.ld, *x.buffer, x.offset, x.ld, beta_params, grads, weight_offset() + column_offsets_[j], input_width_);
+    gemm(ctx, Transpose::Yes, Transpose::No, output_width_, input_widths_[j], rows, 1.0f, *dz.buffer, dz.offset, dz.ld,
+         *x.buffer, x.offset, x.ld, beta_params, grads, weight_offset() + column_offsets_[j], input_width_);
   }
   for (std::size_t j = 0; j < input_widths_.size(); ++j) {
     const InputGradient& g = grad_inputs[j];
     if (!g.wanted()) continue;
-    require(g.target.cols == input_widths_[j], "Linear::backward: input gradient " + std::to_string(j) +
-                                                   " must have " + std::to_string(input_widths_[j]) + " columns");
+    require(g.target.cols == input_widths_[j], "Linear::backward: input gradient " + std::to_string(j) + " must have " +
+                                                   std::to_string(input_widths_[j]) + " columns");
     // dX_j [rows, in_j] = dZ [rows, out] · W_j [out, in_j].
     gemm(ctx, Transpose::No, Transpose::No, rows, input_widths_[j], output_width_, 1.0f, *dz.buffer, dz.offset, dz.ld,
          params, weight_offset() + column_offsets_[j], input_width_, g.accumulate ? 1.0f : 0.0f, *g.target.buffer,

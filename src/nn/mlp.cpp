@@ -14,14 +14,14 @@ namespace nerfcl {
 struct NerfMlp::Plan {
   struct BackwardStep {
     int layer = 0;
-    int dy_slot = -1;                     // -1: the caller's head gradient
-    int dz_slot = -1;                     // -1: dZ is dY (identity activation)
-    std::vector<int> input_slots;         // per input block: slot of a Layer source, else -1
-    std::vector<bool> input_accumulate;   // add to the target instead of overwriting
+    int dy_slot = -1;                    // -1: the caller's head gradient
+    int dz_slot = -1;                    // -1: dZ is dY (identity activation)
+    std::vector<int> input_slots;        // per input block: slot of a Layer source, else -1
+    std::vector<bool> input_accumulate;  // add to the target instead of overwriting
   };
   std::vector<BackwardStep> backward;
   int gradient_slots = 0;
-  std::vector<int> inference_slot;        // per layer: slot of its output (-1: a head, written outside)
+  std::vector<int> inference_slot;               // per layer: slot of its output (-1: a head, written outside)
   std::vector<std::vector<int>> inference_free;  // per layer: slots free once it has run
   int inference_slots = 0;
 };
@@ -63,8 +63,12 @@ void MlpConfig::validate() const {
 }
 
 nlohmann::json MlpConfig::to_json() const {
-  return nlohmann::json{{"depth", depth},          {"width", width},           {"skips", skips},
-                        {"use_view_dirs", use_view_dirs}, {"view_width", view_width}, {"position_dim", position_dim},
+  return nlohmann::json{{"depth", depth},
+                        {"width", width},
+                        {"skips", skips},
+                        {"use_view_dirs", use_view_dirs},
+                        {"view_width", view_width},
+                        {"position_dim", position_dim},
                         {"direction_dim", direction_dim}};
 }
 
@@ -73,14 +77,22 @@ MlpConfig MlpConfig::from_json(const nlohmann::json& json) {
   MlpConfig c;
   for (const auto& [key, value] : json.items()) {
     try {
-      if (key == "depth") c.depth = value.get<int>();
-      else if (key == "width") c.width = value.get<int>();
-      else if (key == "skips") c.skips = value.get<std::vector<int>>();
-      else if (key == "use_view_dirs") c.use_view_dirs = value.get<bool>();
-      else if (key == "view_width") c.view_width = value.get<int>();
-      else if (key == "position_dim") c.position_dim = value.get<int>();
-      else if (key == "direction_dim") c.direction_dim = value.get<int>();
-      else throw Error("MlpConfig: unknown key '" + key + "'");
+      if (key == "depth")
+        c.depth = value.get<int>();
+      else if (key == "width")
+        c.width = value.get<int>();
+      else if (key == "skips")
+        c.skips = value.get<std::vector<int>>();
+      else if (key == "use_view_dirs")
+        c.use_view_dirs = value.get<bool>();
+      else if (key == "view_width")
+        c.view_width = value.get<int>();
+      else if (key == "position_dim")
+        c.position_dim = value.get<int>();
+      else if (key == "direction_dim")
+        c.direction_dim = value.get<int>();
+      else
+        throw Error("MlpConfig: unknown key '" + key + "'");
     } catch (const nlohmann::json::exception& e) {
       throw Error("MlpConfig: bad value for '" + key + "': " + value.dump() + " (" + e.what() + ")");
     }
@@ -121,9 +133,12 @@ std::string MlpConfig::difference(const MlpConfig& o) const {
 
 std::size_t NerfMlp::source_width(const Source& s) const {
   switch (s.kind) {
-    case Source::Position: return static_cast<std::size_t>(config_.position_dim);
-    case Source::Direction: return static_cast<std::size_t>(config_.direction_dim);
-    case Source::Layer: return layers_.at(s.layer).output_width();
+    case Source::Position:
+      return static_cast<std::size_t>(config_.position_dim);
+    case Source::Direction:
+      return static_cast<std::size_t>(config_.direction_dim);
+    case Source::Layer:
+      return layers_.at(s.layer).output_width();
   }
   return 0;
 }
@@ -148,9 +163,12 @@ NerfMlp::NerfMlp(Context& ctx, const MlpConfig& config, std::size_t capacity_row
   const std::set<int> skips(config_.skips.begin(), config_.skips.end());
   for (int i = 0; i < config_.depth; ++i) {
     std::vector<Source> in;
-    if (i == 0) in = {{Source::Position}};
-    else if (skips.count(i - 1)) in = {{Source::Position}, {Source::Layer, i - 1}};  // [gamma(x), h_{i-1}]
-    else in = {{Source::Layer, i - 1}};
+    if (i == 0)
+      in = {{Source::Position}};
+    else if (skips.count(i - 1))
+      in = {{Source::Position}, {Source::Layer, i - 1}};  // [gamma(x), h_{i-1}]
+    else
+      in = {{Source::Layer, i - 1}};
     add_layer("trunk" + std::to_string(i), in, width, Activation::ReLU, Head::None);
   }
   const int trunk = config_.depth - 1;
@@ -265,9 +283,12 @@ void NerfMlp::forward(const DeviceBuffer<float>& pos_enc, const DeviceBuffer<flo
   for (std::size_t L = 0; L < layers_.size(); ++L) {
     std::vector<MatrixRef> inputs;
     for (const Source& s : sources_[L]) {
-      if (s.kind == Source::Position) inputs.push_back(matrix(pos_enc, config_.position_dim));
-      else if (s.kind == Source::Direction) inputs.push_back(matrix(dir_enc, config_.direction_dim));
-      else inputs.push_back(matrix(activations_[s.layer], layers_[s.layer].output_width()));
+      if (s.kind == Source::Position)
+        inputs.push_back(matrix(pos_enc, config_.position_dim));
+      else if (s.kind == Source::Direction)
+        inputs.push_back(matrix(dir_enc, config_.direction_dim));
+      else
+        inputs.push_back(matrix(activations_[s.layer], layers_[s.layer].output_width()));
     }
     const MutableMatrixRef out = heads_[L] == Head::Sigma ? mutable_matrix(raw_sigma, 1)
                                                           : mutable_matrix(activations_[L], layers_[L].output_width());
@@ -278,8 +299,8 @@ void NerfMlp::forward(const DeviceBuffer<float>& pos_enc, const DeviceBuffer<flo
   saved_valid_ = true;
 }
 
-void NerfMlp::forward_inference(const DeviceBuffer<float>& pos_enc, const DeviceBuffer<float>& dir_enc,
-                                std::size_t n, DeviceBuffer<float>& raw_sigma, DeviceBuffer<float>& rgb) {
+void NerfMlp::forward_inference(const DeviceBuffer<float>& pos_enc, const DeviceBuffer<float>& dir_enc, std::size_t n,
+                                DeviceBuffer<float>& raw_sigma, DeviceBuffer<float>& rgb) {
   check_io(pos_enc, dir_enc, n, raw_sigma, rgb);
   const bool reuse_training = !activations_.empty();
   if (!reuse_training && inference_slots_.empty())
@@ -292,14 +313,20 @@ void NerfMlp::forward_inference(const DeviceBuffer<float>& pos_enc, const Device
   for (std::size_t L = 0; L < layers_.size(); ++L) {
     std::vector<MatrixRef> inputs;
     for (const Source& s : sources_[L]) {
-      if (s.kind == Source::Position) inputs.push_back(matrix(pos_enc, config_.position_dim));
-      else if (s.kind == Source::Direction) inputs.push_back(matrix(dir_enc, config_.direction_dim));
-      else inputs.push_back(matrix(output_of(s.layer), layers_[s.layer].output_width()));
+      if (s.kind == Source::Position)
+        inputs.push_back(matrix(pos_enc, config_.position_dim));
+      else if (s.kind == Source::Direction)
+        inputs.push_back(matrix(dir_enc, config_.direction_dim));
+      else
+        inputs.push_back(matrix(output_of(s.layer), layers_[s.layer].output_width()));
     }
     MutableMatrixRef out;
-    if (heads_[L] == Head::Sigma) out = mutable_matrix(raw_sigma, 1);
-    else if (heads_[L] == Head::Rgb) out = mutable_matrix(rgb, 3);
-    else out = mutable_matrix(output_of(L), layers_[L].output_width());
+    if (heads_[L] == Head::Sigma)
+      out = mutable_matrix(raw_sigma, 1);
+    else if (heads_[L] == Head::Rgb)
+      out = mutable_matrix(rgb, 3);
+    else
+      out = mutable_matrix(output_of(L), layers_[L].output_width());
     layers_[L].forward(ctx_, params_, inputs, out, n);
   }
 }
@@ -307,8 +334,8 @@ void NerfMlp::forward_inference(const DeviceBuffer<float>& pos_enc, const Device
 void NerfMlp::backward(const DeviceBuffer<float>& grad_raw_sigma, const DeviceBuffer<float>& grad_rgb, std::size_t n,
                        DeviceBuffer<float>* grad_pos_enc, DeviceBuffer<float>* grad_dir_enc, bool accumulate) {
   require(saved_valid_, "NerfMlp::backward: no saved forward (call forward, not forward_inference, first)");
-  require(n == saved_rows_, "NerfMlp::backward: " + std::to_string(n) + " rows, but the last forward had " +
-                                std::to_string(saved_rows_));
+  require(n == saved_rows_,
+          "NerfMlp::backward: " + std::to_string(n) + " rows, but the last forward had " + std::to_string(saved_rows_));
   auto need = [&](const DeviceBuffer<float>& b, std::size_t count, const char* what) {
     require(b.size() >= count, std::string("NerfMlp::backward: ") + what + " '" + b.name() + "' holds " +
                                    std::to_string(b.size()) + " elements, " + std::to_string(count) + " needed");
@@ -323,9 +350,12 @@ void NerfMlp::backward(const DeviceBuffer<float>& grad_raw_sigma, const DeviceBu
     const Linear& layer = layers_[L];
     const std::size_t out = layer.output_width();
     MatrixRef dy;
-    if (heads_[L] == Head::Sigma) dy = matrix(grad_raw_sigma, 1);
-    else if (heads_[L] == Head::Rgb) dy = matrix(grad_rgb, 3);
-    else dy = matrix(grad_slots_[step.dy_slot], out);
+    if (heads_[L] == Head::Sigma)
+      dy = matrix(grad_raw_sigma, 1);
+    else if (heads_[L] == Head::Rgb)
+      dy = matrix(grad_rgb, 3);
+    else
+      dy = matrix(grad_slots_[step.dy_slot], out);
     const MutableMatrixRef dz = step.dz_slot >= 0 ? mutable_matrix(grad_slots_[step.dz_slot], out) : MutableMatrixRef{};
     std::vector<InputGradient> grad_inputs;
     for (std::size_t j = 0; j < sources_[L].size(); ++j) {

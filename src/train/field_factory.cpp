@@ -1,6 +1,7 @@
 // TrainConfig -> RadianceField.
 #include "nerfcl/train/field_factory.h"
 
+#include "nerfcl/nn/hash_field.h"
 #include "nerfcl/nn/vanilla_field.h"
 
 namespace nerfcl {
@@ -22,6 +23,19 @@ std::unique_ptr<RadianceField> make_field(Context& ctx, const TrainConfig& confi
     field.schedule.decay_rate = config.lr_decay_rate;
     field.schedule.decay_steps = config.lr_decay_steps;
     return std::make_unique<VanillaField>(ctx, field, capacity, seed);
+  }
+  if (config.model == "hash") {
+    require(config.scene_box.size() == 6, "the hash model needs a resolved scene_box");
+    HashFieldConfig field;
+    field.grid.levels = config.hash_levels;
+    field.grid.log2_table_size = config.hash_log2_table_size;
+    field.grid.finest_resolution = config.hash_finest_resolution;
+    field.schedule.initial = config.hash_learning_rate;
+    field.schedule.decay_rate = config.lr_decay_rate;
+    field.schedule.decay_steps = config.lr_decay_steps;
+    const std::array<float, 3> lo{config.scene_box[0], config.scene_box[1], config.scene_box[2]};
+    const std::array<float, 3> hi{config.scene_box[3], config.scene_box[4], config.scene_box[5]};
+    return std::make_unique<HashField>(ctx, field, lo, hi, capacity, seed);
   }
   throw Error("unknown model '" + config.model + "'");
 }

@@ -7,6 +7,6 @@ list(APPEND NERFCL_SOURCES src/train/config.cpp src/train/checkpoint.cpp src/tra
 list(APPEND NERFCL_APP_SOURCES src/app/train_options.cpp src/app/session.cpp src/app/cmd_train.cpp
      src/app/cmd_eval.cpp src/app/cmd_render.cpp)
 list(APPEND NERFCL_TESTS tests/train/test_config.cpp tests/train/test_checkpoint.cpp tests/train/test_image_metrics.cpp
-     tests/train/test_training.cpp)
+     tests/train/test_training.cpp tests/train/test_cli.cpp)
 list(APPEND NERFCL_TEST_AREAS train)
 list(APPEND NERFCL_BENCHES bench/bench_step.cpp)

@@ -86,6 +86,7 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
     scene.test.resize(static_cast<std::size_t>(config.max_test_views));
   if (config.near_plane < 0) config.near_plane = scene.near_plane;
   if (config.far_plane < 0) config.far_plane = scene.far_plane;
+  if (config.scene_box.empty()) config.scene_box = resolve_scene_box(scene, config.near_plane);
   config.validate();
 
   fs::create_directories(out / "renders");

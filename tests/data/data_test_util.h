@@ -39,7 +39,9 @@ class TempDir {
   TempDir(const TempDir&) = delete;
   TempDir& operator=(const TempDir&) = delete;
   const fs::path& path() const { return path_; }
-  std::string str(const std::string& relative = "") const { return relative.empty() ? path_.string() : (path_ / relative).string(); }
+  std::string str(const std::string& relative = "") const {
+    return relative.empty() ? path_.string() : (path_ / relative).string();
+  }
 
  private:
   fs::path path_;
@@ -69,7 +71,7 @@ inline Image random_8bit_image(int width, int height, int channels, std::uint32_
   if (levels) levels->resize(image.data.size());
   for (std::size_t i = 0; i < image.data.size(); ++i) {
     int k = dist(rng);
-    if (channels == 4 && i % 4 == 3 && i % 7 == 0) k = 0;    // some fully transparent pixels
+    if (channels == 4 && i % 4 == 3 && i % 7 == 0) k = 0;     // some fully transparent pixels
     if (channels == 4 && i % 4 == 3 && i % 11 == 0) k = 255;  // and some opaque ones
     image.data[i] = static_cast<float>(k) / 255.0f;
     if (levels) (*levels)[i] = k;

@@ -1,7 +1,6 @@
 // Conventions (camera, pixel centres, focal, LLFF axes, compositing) and their inverses, plus the
 // composite / box-filter image operations, against double-precision references written here.
 #include <catch2/catch.hpp>
-
 #include <cmath>
 #include <random>
 
@@ -125,7 +124,8 @@ TEST_CASE("box downscale averages RGB and premultiplied RGBA", "[data][conventio
   REQUIRE(one.width == 1);
   REQUIRE(one.height == 1);
   CHECK(one.data == std::vector<float>{1, 0, 0, 0.25f});
-  const Image clear = downscale_box(Image{2, 2, 2, {0.5f, 0, 0.9f, 0, 0.1f, 0, 0.3f, 0}}, 2);  // all transparent: colour 0
+  const Image clear =
+      downscale_box(Image{2, 2, 2, {0.5f, 0, 0.9f, 0, 0.1f, 0, 0.3f, 0}}, 2);  // all transparent: colour 0
   CHECK(clear.data == std::vector<float>{0, 0});
 
   for (int factor : {1, 2, 3, 5}) {

@@ -1,7 +1,6 @@
 // Image I/O through OpenImageIO: exact 8-bit PNG levels, straight alpha kept on read and write, float
 // EXR, animated GIF frames and rate, temp-file-and-rename, and the error paths.
 #include <catch2/catch.hpp>
-
 #include <cmath>
 #include <limits>
 
@@ -17,7 +16,8 @@ TEST_CASE("PNG stores 8-bit levels exactly and reads them as value / 255", "[dat
   TempDir dir;
   for (int channels : {1, 2, 3, 4}) {
     std::vector<int> levels;
-    const Image image = testing::random_8bit_image(7, 5, channels, 300u + static_cast<std::uint32_t>(channels), &levels);
+    const Image image =
+        testing::random_8bit_image(7, 5, channels, 300u + static_cast<std::uint32_t>(channels), &levels);
     const std::string path = dir.str("c" + std::to_string(channels) + ".png");
     write_image(path, image);
     CHECK_FALSE(fs::exists(path + ".tmp"));
@@ -76,8 +76,11 @@ TEST_CASE("the Blender PNGs read with straight alpha", "[data][image_io]") {
 TEST_CASE("EXR stores float values exactly", "[data][image_io]") {
   TempDir dir;
   const std::string path = dir.str("f.exr");
-  const Image image{3, 2, 3, {0.1f, -2.5f, 100.0f, 1e-7f, 0.5f, 1.0f, 0.3f, 0.7f, 0.9f, 0.0f, 65504.5f, 2.0f / 3.0f,
-                               0.25f, 0.125f, 3.0f, 0.6f, 0.2f, 0.4f}};
+  const Image image{3,
+                    2,
+                    3,
+                    {0.1f, -2.5f, 100.0f, 1e-7f, 0.5f, 1.0f, 0.3f, 0.7f, 0.9f, 0.0f, 65504.5f, 2.0f / 3.0f, 0.25f,
+                     0.125f, 3.0f, 0.6f, 0.2f, 0.4f}};
   write_image(path, image);
   const Image back = read_image(path);
   CHECK(back.width == 3);
@@ -139,7 +142,8 @@ TEST_CASE("image I/O errors name the file and the problem", "[data][image_io]") 
   CHECK_THROWS_WITH(write_image(dir.str("x.bmp"), big), Catch::Contains("only .png and .exr"));
   CHECK_THROWS_WITH(write_image(dir.str("x.png"), Image{2, 2, 3, std::vector<float>(5)}),
                     Catch::Contains("holds 5 values, 12 expected"));
-  CHECK_THROWS_WITH(write_image(dir.str("x.png"), Image{1, 1, 5, std::vector<float>(5)}), Catch::Contains("invalid shape"));
+  CHECK_THROWS_WITH(write_image(dir.str("x.png"), Image{1, 1, 5, std::vector<float>(5)}),
+                    Catch::Contains("invalid shape"));
   CHECK_THROWS_WITH(write_image(dir.str("x.png"), Image{1, 1, 1, {std::numeric_limits<float>::quiet_NaN()}}),
                     Catch::Contains("NaN"));
   CHECK_FALSE(fs::exists(dir.str("x.png")));

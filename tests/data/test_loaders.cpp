@@ -124,8 +124,8 @@ TEST_CASE("Blender file_path with an extension and inspect_scene", "[data][loade
   CHECK(blender_image_path("/a/b", "train/r_0.PNG") == "/a/b/train/r_0.PNG");
   CHECK(blender_view_name("./train/r_0.png") == "train/r_0");
   // Rewrite the JSON with explicit extensions: same scene.
-  const std::string text = testing::transforms_json(kAngle, "train",
-                                                    {testing::test_pose(0, 0, 0.5f, 4), testing::test_pose(0.3, 0.1f, 0.5f, 4)});
+  const std::string text = testing::transforms_json(
+      kAngle, "train", {testing::test_pose(0, 0, 0.5f, 4), testing::test_pose(0.3, 0.1f, 0.5f, 4)});
   std::string with_ext = text;
   with_ext.replace(with_ext.find("/r_0\""), 5, "/r_0.png\"");  // one frame with, one without an extension
   testing::write_text(dir.str("transforms_train.json"), with_ext);
@@ -152,7 +152,8 @@ TEST_CASE("Blender bad input gives specific errors", "[data][loaders][blender]")
   TempDir dir;
   testing::make_blender_scene(dir.str(), 2, 1, 8, 4, kAngle);
   const std::string json = dir.str("transforms_train.json");
-  const std::string good = testing::transforms_json(kAngle, "train", {testing::test_pose(0, 0, 0, 4), testing::test_pose(0.3, 0, 0, 4)});
+  const std::string good =
+      testing::transforms_json(kAngle, "train", {testing::test_pose(0, 0, 0, 4), testing::test_pose(0.3, 0, 0, 4)});
   auto with_json = [&](const std::string& text) {
     testing::write_text(json, text);
     return load_error(dir.str());
@@ -198,7 +199,8 @@ TEST_CASE("Blender bad input gives specific errors", "[data][loaders][blender]")
   testing::write_bytes(dir.str("train/r_1.png"), std::vector<std::uint8_t>(png.begin(), png.begin() + png.size() / 2));
   CHECK_THAT(load_error(dir.str()), Catch::Contains("r_1.png"));
   write_image(dir.str("train/r_1.png"), testing::random_8bit_image(4, 4, 4, 9));
-  CHECK_THAT(load_error(dir.str()), Catch::Contains("different image sizes: 'train/r_1' is 4x4 but 'train/r_0' is 8x4"));
+  CHECK_THAT(load_error(dir.str()),
+             Catch::Contains("different image sizes: 'train/r_1' is 4x4 but 'train/r_0' is 8x4"));
   CHECK_THROWS_WITH(inspect_scene(dir.str()), Catch::Contains("different image sizes"));
   write_image(dir.str("train/r_1.png"), testing::random_8bit_image(8, 4, 4, 9));
   // Downscale problems and option checks, before any pixel is decoded.

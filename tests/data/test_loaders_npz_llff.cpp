@@ -1,7 +1,6 @@
 // The Tiny NeRF .npz and LLFF loaders on synthetic files written here (npz with libzip, PNGs with
 // write_image): splits, dtypes, intrinsics scaling, LLFF axis reorder and bounds, and bad input.
 #include <catch2/catch.hpp>
-
 #include <limits>
 
 #include "data_test_util.h"
@@ -33,10 +32,11 @@ TinyArrays tiny_arrays(int n, int h, int w) {
 }
 
 std::map<std::string, std::vector<std::uint8_t>> tiny_members(const TinyArrays& a, int n, int h, int w) {
-  return {{"images", make_npy({static_cast<std::size_t>(n), static_cast<std::size_t>(h), static_cast<std::size_t>(w), 3},
-                              a.images)},
-          {"poses", make_npy({static_cast<std::size_t>(n), 4, 4}, a.poses)},
-          {"focal", make_npy({}, a.focal)}};
+  return {
+      {"images",
+       make_npy({static_cast<std::size_t>(n), static_cast<std::size_t>(h), static_cast<std::size_t>(w), 3}, a.images)},
+      {"poses", make_npy({static_cast<std::size_t>(n), 4, 4}, a.poses)},
+      {"focal", make_npy({}, a.focal)}};
 }
 
 std::string tiny_error(const std::string& path, const std::map<std::string, std::vector<std::uint8_t>>& members) {
@@ -279,7 +279,8 @@ TEST_CASE("LLFF bad input gives specific errors", "[data][loaders][llff]") {
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) singular[17 * 2 + r * 5 + c] = 0.0;
   CHECK_THAT(with_rows({3, 17}, singular), Catch::Contains("row 2") && Catch::Contains("singular"));
-  testing::write_bytes(dir.str("poses_bounds.npy"), make_npy_raw("<i8", {3, 17}, std::vector<std::uint8_t>(3 * 17 * 8)));
+  testing::write_bytes(dir.str("poses_bounds.npy"),
+                       make_npy_raw("<i8", {3, 17}, std::vector<std::uint8_t>(3 * 17 * 8)));
   CHECK_THAT(load_error(dir.str()), Catch::Contains("dtype int64"));
   testing::write_bytes(dir.str("poses_bounds.npy"), std::vector<std::uint8_t>(good.begin(), good.begin() + 200));
   CHECK_THAT(load_error(dir.str()), Catch::Contains("truncated .npy data"));

@@ -1,7 +1,6 @@
 // .npy header/data parsing (v1, v2, v3; every rejection path) and .npz archives written with libzip,
 // stored and deflated, read from files and from memory, intact and corrupt.
 #include <catch2/catch.hpp>
-
 #include <cstring>
 
 #include "data_test_util.h"
@@ -118,8 +117,8 @@ TEST_CASE("npy rejects malformed, unsupported and truncated input with specific 
   // A numeric dtype that is not float is parsed, then refused where floats are needed.
   const NpyArray ints = parse(make_npy_raw("<i4", {2}, {1, 0, 0, 0, 2, 0, 0, 0}));
   CHECK(ints.dtype_name() == "int32");
-  CHECK_THROWS_WITH(npy_to_float(ints, "'poses'"), Catch::Contains("'poses' has dtype int32") &&
-                                                       Catch::Contains("float32 or float64 expected"));
+  CHECK_THROWS_WITH(npy_to_float(ints, "'poses'"),
+                    Catch::Contains("'poses' has dtype int32") && Catch::Contains("float32 or float64 expected"));
   CHECK_THROWS_WITH(read_npy_file("/nonexistent/poses_bounds.npy"), Catch::Contains("does not exist"));
 }
 
@@ -163,7 +162,8 @@ TEST_CASE("npz rejects missing, corrupt and truncated archives", "[data][npz]") 
   CHECK_THROWS_WITH(NpzArchive::open_memory(reinterpret_cast<const std::uint8_t*>(garbage.data()), garbage.size(), "g"),
                     Catch::Contains("not a ZIP archive"));
   // Cut off the central directory: libzip cannot find the archive's end.
-  CHECK_THROWS_WITH(NpzArchive::open_memory(bytes.data(), bytes.size() / 2, "half"), Catch::Contains("cannot open npz"));
+  CHECK_THROWS_WITH(NpzArchive::open_memory(bytes.data(), bytes.size() / 2, "half"),
+                    Catch::Contains("cannot open npz"));
   testing::write_bytes(dir.str("half.npz"), std::vector<std::uint8_t>(bytes.begin(), bytes.begin() + bytes.size() / 2));
   CHECK_THROWS_WITH(NpzArchive::open_file(dir.str("half.npz")), Catch::Contains("cannot open npz"));
   // Damage the compressed member data (after the 30-byte local header + name): inflate or CRC fails.

@@ -1,7 +1,6 @@
 // The real scenes: the bundled data/ (lego_100, tiny npz) and, when present, ../shared/data (lego,
 // tiny npz, fern); `nerfcl info` and `nerfcl export-scene` end to end.
 #include <catch2/catch.hpp>
-
 #include <nlohmann/json.hpp>
 
 #include "data_test_util.h"
@@ -126,8 +125,8 @@ TEST_CASE("the shared fern scene loads, with downscale", "[data][scenes]") {
   for (const View& view : fern.train) {
     const std::array<float, 16>& m = view.camera_to_world;
     CHECK(m[2] * first[2] + m[6] * first[6] + m[10] * first[10] > 0.9f);
-    const double det = m[0] * (m[5] * m[10] - m[6] * m[9]) - m[1] * (m[4] * m[10] - m[6] * m[8]) +
-                       m[2] * (m[4] * m[9] - m[5] * m[8]);
+    const double det =
+        m[0] * (m[5] * m[10] - m[6] * m[9]) - m[1] * (m[4] * m[10] - m[6] * m[8]) + m[2] * (m[4] * m[9] - m[5] * m[8]);
     CHECK(det == Approx(1.0).margin(1e-4));
   }
 }
@@ -146,16 +145,17 @@ TEST_CASE("nerfcl info prints counts, sizes and focal; errors exit non-zero", "[
   // The other shared scenes through the same summary text that info prints (each process start costs
   // about a second on a loaded 2-core machine).
   if (have_shared("tiny_nerf/tiny_nerf_lego_derived.npz"))
-    CHECK_THAT(format_scene_summary(inspect_scene(testing::shared_data_dir() + "/tiny_nerf/tiny_nerf_lego_derived.npz")),
-               Catch::Contains("train 100 val absent test 6") && Catch::Contains("100x100, fx 138.889"));
+    CHECK_THAT(
+        format_scene_summary(inspect_scene(testing::shared_data_dir() + "/tiny_nerf/tiny_nerf_lego_derived.npz")),
+        Catch::Contains("train 100 val absent test 6") && Catch::Contains("100x100, fx 138.889"));
   if (have_shared("nerf_llff_data/fern"))
     CHECK_THAT(format_scene_summary(inspect_scene(testing::shared_data_dir() + "/nerf_llff_data/fern")),
                Catch::Contains("train 17 val absent test 3") && Catch::Contains("504x378, fx 407.566"));
   const auto missing = testing::run_command(std::string(NERFCL_BINARY) + " info --data /nonexistent/scene");
   CHECK(missing.exit_code != 0);
   CHECK_THAT(missing.output, Catch::Contains("scene path '/nonexistent/scene' does not exist"));
-  const auto absurd = testing::run_command(std::string(NERFCL_BINARY) + " info --data " + bundled("lego_100") +
-                                           " --downscale 7");
+  const auto absurd =
+      testing::run_command(std::string(NERFCL_BINARY) + " info --data " + bundled("lego_100") + " --downscale 7");
   CHECK(absurd.exit_code != 0);
   CHECK_THAT(absurd.output, Catch::Contains("downscale 7 does not divide the image size 100x100"));
   const auto no_data = testing::run_command(std::string(NERFCL_BINARY) + " info");
@@ -167,8 +167,8 @@ TEST_CASE("export-scene writes a premultiplied box-filtered Blender copy that lo
   TempDir dir;
   const std::string source = dir.str("src"), out = dir.str("out");
   const std::vector<Image> images = testing::make_blender_scene(source, 2, 5, 8, 4);
-  const auto result = testing::run_command(std::string(NERFCL_BINARY) + " export-scene --data " + source +
-                                           " --out " + out + " --downscale 2 --splits train,test --test-every 2");
+  const auto result = testing::run_command(std::string(NERFCL_BINARY) + " export-scene --data " + source + " --out " +
+                                           out + " --downscale 2 --splits train,test --test-every 2");
   INFO(result.output);
   REQUIRE(result.exit_code == 0);
   CHECK_THAT(result.output, Catch::Contains("wrote 5 views (train, test)"));
@@ -201,7 +201,8 @@ TEST_CASE("export-scene writes a premultiplied box-filtered Blender copy that lo
   // The stored RGBA is straight: alpha is the block mean, colour the alpha-weighted mean.
   const Image stored = read_image(out + "/train/r_0.png");
   const Image expected = downscale_box(images[0], 2);
-  for (std::size_t p = 0; p < stored.data.size(); ++p) CHECK(stored.data[p] == Approx(expected.data[p]).margin(0.5 / 255 + 1e-6));
+  for (std::size_t p = 0; p < stored.data.size(); ++p)
+    CHECK(stored.data[p] == Approx(expected.data[p]).margin(0.5 / 255 + 1e-6));
   CHECK_THROWS_WITH(export_blender_scene(dir.str(), ExportOptions{out, 1, {"train"}, 1, 0}),
                     Catch::Contains("not a Blender scene folder"));
   CHECK_THROWS_WITH(export_blender_scene(source, ExportOptions{source, 1, {"train"}, 1, 0}),

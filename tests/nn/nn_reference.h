@@ -18,23 +18,30 @@ namespace nerfcl::testing {
 
 inline double ref_activate(Activation a, double z) {
   switch (a) {
-    case Activation::ReLU: return z > 0 ? z : (std::isnan(z) ? z : 0.0);
-    case Activation::Sigmoid: return 1.0 / (1.0 + std::exp(-z));
-    case Activation::Softplus: return z > 30 ? z + std::log1p(std::exp(-z)) : std::log1p(std::exp(z));
-    default: return z;
+    case Activation::ReLU:
+      return z > 0 ? z : (std::isnan(z) ? z : 0.0);
+    case Activation::Sigmoid:
+      return 1.0 / (1.0 + std::exp(-z));
+    case Activation::Softplus:
+      return z > 30 ? z + std::log1p(std::exp(-z)) : std::log1p(std::exp(z));
+    default:
+      return z;
   }
 }
 
 // d act / dz evaluated at z.
 inline double ref_derivative(Activation a, double z) {
   switch (a) {
-    case Activation::ReLU: return z > 0 ? 1.0 : 0.0;
+    case Activation::ReLU:
+      return z > 0 ? 1.0 : 0.0;
     case Activation::Sigmoid: {
       const double s = 1.0 / (1.0 + std::exp(-z));
       return s * (1.0 - s);
     }
-    case Activation::Softplus: return 1.0 / (1.0 + std::exp(-z));
-    default: return 1.0;
+    case Activation::Softplus:
+      return 1.0 / (1.0 + std::exp(-z));
+    default:
+      return 1.0;
   }
 }
 
@@ -88,10 +95,11 @@ class RefMlp {
 
   // One row: pos [position_dim], dir [direction_dim]; outputs sigma and rgb[3]. When grads is not
   // null, also back-propagates dL/dsigma = gs and dL/drgb = gr, adding dL/dθ into grads and writing
-  // dL/dpos, dL/ddir (if given).
+  // dL/dpos, dL/ddir (if given). relu_pattern (if given) gets z > 0 of every ReLU unit appended, so
+  // finite differences can tell when a step crossed a kink.
   void row(const std::vector<double>& p, const double* pos, const double* dir, double& sigma, double rgb[3],
            double gs = 0, const double* gr = nullptr, std::vector<double>* grads = nullptr, double* gpos = nullptr,
-           double* gdir = nullptr) const {
+           double* gdir = nullptr, std::vector<char>* relu_pattern = nullptr) const {
     const int depth = c_.depth;
     // Forward, keeping each layer's input vector and pre-activation.
     std::vector<std::vector<double>> inputs(layers_.size()), z(layers_.size());
@@ -105,6 +113,7 @@ class RefMlp {
         for (int i = 0; i < l.in; ++i) s += p[l.w + std::size_t(o) * l.in + i] * x[i];
         z[li][o] = s;
         y[o] = ref_activate(l.act, s);
+        if (relu_pattern && l.act == Activation::ReLU) relu_pattern->push_back(s > 0);
       }
       return y;
     };

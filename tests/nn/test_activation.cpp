@@ -1,7 +1,6 @@
 // Activations, the fused bias+activation forward and the fused derivative + bias-gradient reduction,
 // against double references (derivatives taken from z, the kernels take them from y).
 #include <catch2/catch.hpp>
-
 #include <cmath>
 #include <cstring>
 
@@ -26,6 +25,11 @@ std::vector<float> activation_inputs(std::size_t n, std::uint32_t seed) {
 // fp32 exp/log1p/expm1 are within a few ulp (OpenCL 1.2 §7.4): 1e-6 relative is ~8 ulp; the
 // absolute 1e-7 covers outputs that round to 0 or 1 in float (sigmoid(±100), 1 - y near y = 1).
 bool close(double got, double want) { return std::fabs(got - want) <= 1e-6 * std::fabs(want) + 1e-7; }
+// Derivatives come from the float output y, which is known to ~2^-23 absolute near saturation
+// (sigmoid(15) rounds to 1 - 6e-8 or 1): dx carries an extra 2^-23·|dy| ≈ 1.2e-7·|dy|.
+bool close_dx(double got, double want, double dy) {
+  return std::fabs(got - want) <= 1e-6 * std::fabs(want) + 2e-7 * std::fabs(dy) + 1e-7;
+}
 }  // namespace
 
 TEST_CASE("activation_forward and activation_backward match double references", "[nn][activation]") {
@@ -46,7 +50,7 @@ TEST_CASE("activation_forward and activation_backward match double references", 
       std::size_t bad_y = 0, bad_dx = 0;
       for (std::size_t i = 0; i < n; ++i) {
         if (!close(got_y[i], testing::ref_activate(act, x[i]))) ++bad_y;
-        if (!close(got_dx[i], dy[i] * testing::ref_derivative(act, x[i]))) ++bad_dx;
+        if (!close_dx(got_dx[i], dy[i] * testing::ref_derivative(act, x[i]), dy[i])) ++bad_dx;
       }
       CHECK(bad_y == 0);
       CHECK(bad_dx == 0);
@@ -113,7 +117,8 @@ TEST_CASE("activation_backward_bias gives dz and deterministic column sums", "[n
         DeviceBuffer<float> partial(ctx, bias_partial_size(rows, cols), "abb.partial");
         partial.fill(kPoison);
         const MatrixRef yv = matrix(y_buf, cols, offset, ld);
-        const MutableMatrixRef dz = in_place ? mutable_matrix(dy_buf, cols, offset, ld) : mutable_matrix(dz_buf, cols, offset, ld);
+        const MutableMatrixRef dz =
+            in_place ? mutable_matrix(dy_buf, cols, offset, ld) : mutable_matrix(dz_buf, cols, offset, ld);
         activation_backward_bias(ctx, act, yv, matrix(dy_buf, cols, offset, ld), &dz, rows, &bias_grad, bias_offset,
                                  false, partial);
         const std::vector<float> got_dz = in_place ? dy_buf.download() : dz_buf.download();
@@ -126,7 +131,7 @@ TEST_CASE("activation_backward_bias gives dz and deterministic column sums", "[n
             const double want = dy[i] * testing::ref_derivative(act, z[i]);
             // For Activation::None the kernel writes nothing: dz is dy.
             const double got = act == Activation::None ? (in_place ? got_dz[i] : dy[i]) : got_dz[i];
-            if (!close(got, want)) ++bad_dz;
+            if (!close_dx(got, want, dy[i])) ++bad_dz;
             sum += want;
             abs_sum += std::fabs(want);
           }

@@ -1,7 +1,6 @@
 // Adam against a double-precision reference over 100 steps (with the learning-rate schedule and
 // weight decay), parameter groups, bit-exact state save/restore, and the schedule itself.
 #include <catch2/catch.hpp>
-
 #include <cmath>
 
 #include "nerfcl/nn/adam.h"
@@ -105,8 +104,10 @@ TEST_CASE("Adam parameter groups use their own settings and leave the rest untou
   const std::vector<float> got = params.download();
   for (std::size_t i = 0; i < n; ++i) {
     INFO("parameter " << i);
-    if ((i >= 300 && i < 400) || i >= 700) REQUIRE(got[i] == p0[i]);
-    else REQUIRE(std::fabs(got[i] - p[i]) <= 1e-6);
+    if ((i >= 300 && i < 400) || i >= 700)
+      REQUIRE(got[i] == p0[i]);
+    else
+      REQUIRE(std::fabs(got[i] - p[i]) <= 1e-6);
   }
   CHECK_THROWS_WITH(adam.set_groups({{0, 301}, {300, 10}}), Catch::Contains("overlap"));
   CHECK_THROWS_WITH(adam.set_groups({{800, 101}}), Catch::Contains("exceeds"));

@@ -1,7 +1,6 @@
 // encode_sh against real spherical harmonics built in double from the associated Legendre
 // recurrence (not from the kernel's polynomials), and their orthonormality on the sphere.
 #include <catch2/catch.hpp>
-
 #include <cmath>
 
 #include "nerfcl/nn/encode_sh.h"
@@ -46,9 +45,12 @@ std::vector<double> reference_sh(int degree, const float* d) {
       const int a = std::abs(m);
       const double k = std::sqrt((2.0 * l + 1.0) / (4.0 * M_PI) * factorial(l - a) / factorial(l + a));
       const double p = legendre(l, a, z);
-      if (m == 0) out.push_back(k * p);
-      else if (m > 0) out.push_back(std::sqrt(2.0) * k * p * std::cos(a * phi));
-      else out.push_back(std::sqrt(2.0) * k * p * std::sin(a * phi));
+      if (m == 0)
+        out.push_back(k * p);
+      else if (m > 0)
+        out.push_back(std::sqrt(2.0) * k * p * std::cos(a * phi));
+      else
+        out.push_back(std::sqrt(2.0) * k * p * std::sin(a * phi));
     }
   return out;
 }

@@ -2,7 +2,6 @@
 // offsets and padded leading dimensions, guard regions, beta = 0 over NaN, shape errors, the
 // reusable workspace and the shape recorder.
 #include <catch2/catch.hpp>
-
 #include <cmath>
 #include <cstring>
 
@@ -49,8 +48,8 @@ void check_gemm(bool ta, bool tb, Case s, float alpha, float beta, std::uint32_t
   if (beta == 0.0f)
     for (float& v : c0) v = std::nanf("");  // beta = 0 must not read C
   DeviceBuffer<float> da(ctx, a, "gemm.a"), db(ctx, b, "gemm.b"), dc(ctx, c0, "gemm.c");
-  gemm(ctx, ta ? Transpose::Yes : Transpose::No, tb ? Transpose::Yes : Transpose::No, s.m, s.n, s.k, alpha, da, ao,
-       lda, db, bo, ldb, beta, dc, co, ldc);
+  gemm(ctx, ta ? Transpose::Yes : Transpose::No, tb ? Transpose::Yes : Transpose::No, s.m, s.n, s.k, alpha, da, ao, lda,
+       db, bo, ldb, beta, dc, co, ldc);
   const std::vector<float> got = dc.download();
   std::vector<double> want(c0.begin(), c0.end());
   host_gemm(ta, tb, s.m, s.n, s.k, alpha, a, ao, lda, b, bo, ldb, beta, want, co, ldc);

@@ -2,7 +2,6 @@
 // and every parameter gradient by central finite differences), its box mask, density(), state,
 // optimiser groups, determinism, and an end-to-end fit of a known density/colour function.
 #include <catch2/catch.hpp>
-
 #include <cmath>
 #include <cstring>
 #include <random>
@@ -34,8 +33,8 @@ struct RefField {
   RefField(const HashFieldConfig& config, std::array<float, 3> l, std::array<float, 3> h) : c(config) {
     for (int a = 0; a < 3; ++a) lo[a] = l[a], hi[a] = h[a];
     const HashGridEncoding& g = c.grid;
-    const double b = g.levels > 1 ? std::exp(std::log(double(g.finest_resolution) / g.base_resolution) / (g.levels - 1))
-                                  : 1.0;
+    const double b =
+        g.levels > 1 ? std::exp(std::log(double(g.finest_resolution) / g.base_resolution) / (g.levels - 1)) : 1.0;
     const std::uint64_t T = 1ull << g.log2_table_size;
     std::uint64_t off = 0;
     for (int lv = 0; lv < g.levels; ++lv) {
@@ -130,9 +129,11 @@ struct RefField {
           w *= bit ? frac[a] : 1.0 - frac[a];
         }
         std::uint64_t e;
-        if (dense[lv]) e = v[0] + (res[lv] + 1) * (v[1] + (res[lv] + 1) * v[2]);
-        else e = (std::uint32_t(v[0]) ^ (std::uint32_t(v[1]) * 2654435761u) ^ (std::uint32_t(v[2]) * 805459861u)) %
-                 entries[lv];
+        if (dense[lv])
+          e = v[0] + (res[lv] + 1) * (v[1] + (res[lv] + 1) * v[2]);
+        else
+          e = (std::uint32_t(v[0]) ^ (std::uint32_t(v[1]) * 2654435761u) ^ (std::uint32_t(v[2]) * 805459861u)) %
+              entries[lv];
         for (int f = 0; f < F; ++f) feat[lv * F + f] += w * p[(offset[lv] + e) * F + f];
       }
     }
@@ -234,20 +235,20 @@ TEST_CASE("hash field config defaults, JSON and validation", "[hash][field]") {
   HashFieldConfig d;
   d.grid.log2_table_size = 12;  // a small table, same MLPs
   HashField small(ctx, d, kLo, kHi, 1, 1);
-  CHECK(small.mlp_parameter_count() == (32 * 64 + 64) + (64 * 16 + 16) + (32 * 64 + 64) + (64 * 64 + 64) + (64 * 3 + 3));
+  CHECK(small.mlp_parameter_count() ==
+        (32 * 64 + 64) + (64 * 16 + 16) + (32 * 64 + 64) + (64 * 64 + 64) + (64 * 3 + 3));
   CHECK(small.mlp_flops_per_sample_forward() == 2.0 * (32 * 64 + 64 * 16 + 32 * 64 + 64 * 64 + 64 * 3));
 }
 
-TEST_CASE("hash field forward and parameter gradients match the double model and finite differences",
-          "[hash][field]") {
+TEST_CASE("hash field forward and parameter gradients match the double model and finite differences", "[hash][field]") {
   Context& ctx = test_context();
   const HashFieldConfig c = tiny_config();
   const RefField ref(c, kLo, kHi);
   const std::size_t n = 37;
-  const Samples s = make_samples(n, 5, 0.3f);
+  const Samples s = make_samples(n, 5, 0.1f);
   std::size_t outside = 0;
   for (std::size_t i = 0; i < n; ++i) outside += !inside_box(&s.points[3 * i]);
-  REQUIRE(outside >= 5);
+  REQUIRE(outside >= 4);
   REQUIRE(outside <= n - 20);
 
   HashField field(ctx, c, kLo, kHi, n + 3, 17);
@@ -348,7 +349,8 @@ TEST_CASE("hash field density() equals forward's raw density and leaves backward
   DeviceBuffer<float> pts(ctx, s.points, "test.points"), dirs(ctx, s.dirs, "test.dirs");
   DeviceBuffer<float> pts2(ctx, other.points, "test.points2");
   DeviceBuffer<float> raw(ctx, n, "test.raw"), rgb(ctx, 3 * n, "test.rgb"), raw2(ctx, n, "test.raw2");
-  DeviceBuffer<float> ga(ctx, random_floats(n, -1, 1, 5), "test.ga"), gb(ctx, random_floats(3 * n, -1, 1, 6), "test.gb");
+  DeviceBuffer<float> ga(ctx, random_floats(n, -1, 1, 5), "test.ga"),
+      gb(ctx, random_floats(3 * n, -1, 1, 6), "test.gb");
   field.forward(pts, dirs, n, raw, rgb);
   field.backward(ga, gb, n);
   const std::vector<float> g_clean = field.gradients().download();
@@ -368,6 +370,13 @@ TEST_CASE("hash field density() equals forward's raw density and leaves backward
   const std::vector<float> nan_raw = raw2.download();
   CHECK(std::isnan(nan_raw[1]));
   CHECK(!std::isnan(nan_raw[0]));
+  // n = 0: nothing to do, and the gradients are zero (overwritten, not accumulated).
+  field.forward(pts, dirs, 0, raw, rgb);
+  field.backward(ga, gb, 0);
+  std::size_t nonzero = 0;
+  for (float v : field.gradients().download()) nonzero += v != 0.0f;
+  CHECK(nonzero == 0);
+  field.forward(pts, dirs, n, raw, rgb);
   CHECK_THROWS_WITH(field.density(pts, n + 1, raw2), Catch::Contains("capacity"));
   DeviceBuffer<float> g_short(ctx, n - 1, "test.short");
   CHECK_THROWS_WITH(field.backward(g_short, gb, n), Catch::Contains("test.short"));
@@ -381,7 +390,8 @@ TEST_CASE("hash field state round-trips and Adam skips weight decay on table and
   const Samples s = make_samples(n, 11, 0.1f);
   DeviceBuffer<float> pts(ctx, s.points, "test.points"), dirs(ctx, s.dirs, "test.dirs");
   DeviceBuffer<float> raw(ctx, n, "test.raw"), rgb(ctx, 3 * n, "test.rgb");
-  DeviceBuffer<float> ga(ctx, random_floats(n, -1, 1, 12), "test.ga"), gb(ctx, random_floats(3 * n, -1, 1, 13), "test.gb");
+  DeviceBuffer<float> ga(ctx, random_floats(n, -1, 1, 12), "test.ga"),
+      gb(ctx, random_floats(3 * n, -1, 1, 13), "test.gb");
   HashField a(ctx, c, kLo, kHi, n, 21), b(ctx, c, kLo, kHi, n, 22);
   for (std::uint64_t step = 0; step < 3; ++step) {
     a.forward(pts, dirs, n, raw, rgb);
@@ -389,8 +399,8 @@ TEST_CASE("hash field state round-trips and Adam skips weight decay on table and
     a.optimizer_step(step);
   }
   const auto saved = a.state(true);
-  for (const char* name : {"hash.table", "hash.mlp", "hash.table.adam_m", "hash.table.adam_v", "hash.mlp.adam_m",
-                           "hash.mlp.adam_v"})
+  for (const char* name :
+       {"hash.table", "hash.mlp", "hash.table.adam_m", "hash.table.adam_v", "hash.mlp.adam_m", "hash.mlp.adam_v"})
     CHECK(saved.count(name) == 1);
   CHECK(saved.at("hash.table").size() == a.table_parameter_count());
   CHECK(a.optimizer_steps().at("hash.adam") == 3);
@@ -438,19 +448,21 @@ TEST_CASE("hash field state round-trips and Adam skips weight decay on table and
 }
 
 TEST_CASE("hash field fits a known density and colour function", "[hash][field][fit]") {
-  // Regression to a smooth 3D target through the whole model (grid, both MLPs, SH), with the loss
-  // on the field outputs:
-  //   raw sigma*(u) = 2 sin(2π u0) cos(2π u1) + 4 (u2 - 0.5),   rgb*_k(u, d) = 0.5 + 0.3 sin(2π u_k + 1.5 d_k)
-  // in unit-cube coordinates u. The MLP sees position only through the grid, so a wrong table
-  // gradient leaves sigma unexplained; a wrong MLP gradient stalls both.
+  // Regression to smooth 3D targets through the whole model (grid, both MLPs, SH), with the loss on
+  // the field outputs, in unit-cube coordinates u:
+  //   raw sigma*(u) = 2 sin(2π u0) cos(2π u1) + 4 (u2 - 0.5)             (variance 2.33)
+  //   rgb*_k(u, d)  = 0.5 + 0.2 sin(2π u_k) + 0.2 d_k                    (variance 0.033)
+  // fitted separately (the density target's gradients are 70x the colour's and would starve the
+  // colour MLP's position input in a joint fit of 200 steps). The MLPs see position only through the
+  // grid, so a missing table gradient leaves sigma* at 99 % and rgb* at 60 % of its variance
+  // (measured); with correct gradients they reach 0.01 % and 0.2 %.
   Context& ctx = test_context();
   HashFieldConfig c;
   c.grid.levels = 8;
   c.grid.log2_table_size = 14;
   c.grid.base_resolution = 4;
   c.grid.finest_resolution = 64;
-  const std::size_t n = 4096, steps = 300;
-  HashField field(ctx, c, kLo, kHi, n, 7);
+  const std::size_t n = 2048;
   DeviceBuffer<float> pts(ctx, 3 * n, "fit.points"), dirs(ctx, 3 * n, "fit.dirs");
   DeviceBuffer<float> raw(ctx, n, "fit.raw"), rgb(ctx, 3 * n, "fit.rgb");
   DeviceBuffer<float> ga(ctx, n, "fit.grad_raw"), gb(ctx, 3 * n, "fit.grad_rgb");
@@ -462,44 +474,47 @@ TEST_CASE("hash field fits a known density and colour function", "[hash][field][
       for (int a = 0; a < 3; ++a) u[a] = (s.points[3 * i + a] - kLo[a]) / (kHi[a] - kLo[a]);
       target_raw[i] = float(2 * std::sin(2 * M_PI * u[0]) * std::cos(2 * M_PI * u[1]) + 4 * (u[2] - 0.5));
       for (int k = 0; k < 3; ++k)
-        target_rgb[3 * i + k] = float(0.5 + 0.3 * std::sin(2 * M_PI * u[k] + 1.5 * s.dirs[3 * i + k]));
+        target_rgb[3 * i + k] = float(0.5 + 0.2 * std::sin(2 * M_PI * u[k]) + 0.2 * s.dirs[3 * i + k]);
     }
     pts.upload(s.points);
     dirs.upload(s.dirs);
   };
-  // Mean squared errors of raw sigma and rgb over the batch, and the loss gradients
-  // (L = mean (raw - raw*)² + mean over 3n of (rgb - rgb*)²).
-  auto evaluate = [&](bool gradients, double& mse_raw, double& mse_rgb) {
-    field.forward(pts, dirs, n, raw, rgb);
-    const std::vector<float> r = raw.download(), col = rgb.download();
-    std::vector<float> gr(n), gc(3 * n);
-    mse_raw = mse_rgb = 0.0;
-    for (std::size_t i = 0; i < n; ++i) {
-      mse_raw += double(r[i] - target_raw[i]) * (r[i] - target_raw[i]) / n;
-      gr[i] = 2.0f * (r[i] - target_raw[i]) / n;
+  // Trains a fresh field for steps on L = ws · mean (raw - raw*)² + wc · mean_3n (rgb - rgb*)² and
+  // returns the held-out mean squared errors {raw, rgb}.
+  auto fit = [&](std::size_t steps, float ws, float wc) {
+    HashField field(ctx, c, kLo, kHi, n, 7);
+    double mse_raw = 0.0, mse_rgb = 0.0;
+    auto evaluate = [&](bool gradients) {
+      field.forward(pts, dirs, n, raw, rgb);
+      const std::vector<float> r = raw.download(), col = rgb.download();
+      std::vector<float> gr(n), gc(3 * n);
+      mse_raw = mse_rgb = 0.0;
+      for (std::size_t i = 0; i < n; ++i) {
+        mse_raw += double(r[i] - target_raw[i]) * (r[i] - target_raw[i]) / n;
+        gr[i] = ws * 2.0f * (r[i] - target_raw[i]) / n;
+      }
+      for (std::size_t i = 0; i < 3 * n; ++i) {
+        mse_rgb += double(col[i] - target_rgb[i]) * (col[i] - target_rgb[i]) / (3 * n);
+        gc[i] = wc * 2.0f * (col[i] - target_rgb[i]) / (3 * n);
+      }
+      if (!gradients) return;
+      ga.upload(gr);
+      gb.upload(gc);
+      field.backward(ga, gb, n);
+    };
+    for (std::size_t step = 0; step < steps; ++step) {
+      batch(std::uint32_t(step));
+      evaluate(true);
+      field.optimizer_step(step);
     }
-    for (std::size_t i = 0; i < 3 * n; ++i) {
-      mse_rgb += double(col[i] - target_rgb[i]) * (col[i] - target_rgb[i]) / (3 * n);
-      gc[i] = 2.0f * (col[i] - target_rgb[i]) / (3 * n);
-    }
-    if (!gradients) return;
-    ga.upload(gr);
-    gb.upload(gc);
-    field.backward(ga, gb, n);
+    batch(999);  // held-out points
+    evaluate(false);
+    return std::make_pair(mse_raw, mse_rgb);
   };
-  double raw0, rgb0, raw1, rgb1;
-  batch(999);
-  evaluate(false, raw0, rgb0);
-  for (std::size_t step = 0; step < steps; ++step) {
-    batch(std::uint32_t(step));
-    double mr, mc;
-    evaluate(true, mr, mc);
-    field.optimizer_step(step);
-  }
-  batch(999);  // held-out points
-  evaluate(false, raw1, rgb1);
-  // Variances of the targets: sigma* ≈ 2²/4 + 4²/12 = 2.33, rgb* ≈ 0.3²/2 = 0.045.
-  INFO("raw sigma mse " << raw0 << " -> " << raw1 << ", rgb mse " << rgb0 << " -> " << rgb1);
-  CHECK(raw1 < 0.02 * 2.33);
-  CHECK(rgb1 < 0.1 * 0.045);
+  const auto density = fit(150, 1.0f, 0.0f);
+  INFO("density fit: raw sigma mse " << density.first << " (target variance 2.33)");
+  CHECK(density.first < 0.01 * 2.33);
+  const auto colour = fit(200, 0.0f, 1.0f);
+  INFO("colour fit: rgb mse " << colour.second << " (target variance 0.033)");
+  CHECK(colour.second < 0.02 * 0.0333);
 }

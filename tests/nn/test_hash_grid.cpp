@@ -3,9 +3,9 @@
 // (reference sums, finite differences, fixed-point error bound, determinism of both atomic paths,
 // NaN and overflow reporting).
 #include <catch2/catch.hpp>
-
 #include <cmath>
 #include <cstring>
+#include <iomanip>
 #include <map>
 #include <set>
 
@@ -52,7 +52,8 @@ struct RefGrid {
   // Entry (within the table, before ·F) of vertex v at level l.
   std::uint64_t entry(int l, const std::uint64_t v[3]) const {
     if (dense[l]) return offset[l] + v[0] + (res[l] + 1) * (v[1] + (res[l] + 1) * v[2]);
-    const std::uint32_t h = std::uint32_t(v[0]) ^ (std::uint32_t(v[1]) * 2654435761u) ^ (std::uint32_t(v[2]) * 805459861u);
+    const std::uint32_t h =
+        std::uint32_t(v[0]) ^ (std::uint32_t(v[1]) * 2654435761u) ^ (std::uint32_t(v[2]) * 805459861u);
     return offset[l] + h % T;
   }
 
@@ -106,12 +107,12 @@ std::vector<float> test_points(const RefGrid& ref, std::size_t n, std::uint32_t 
 std::vector<double> to_double_vector(const std::vector<float>& v) { return std::vector<double>(v.begin(), v.end()); }
 
 const HashGridEncoding kCases[] = {
-    make_encoding(3, 6, 2, 2, 8),      // N = 2 (dense), 4, 8 (hashed into 64 entries: collisions)
-    make_encoding(4, 10, 4, 3, 40),    // F = 4, non-power-of-two resolutions
-    make_encoding(2, 8, 1, 5, 9),      // F = 1
-    make_encoding(2, 12, 8, 4, 16),    // F = 8
+    make_encoding(3, 6, 2, 2, 8),        // N = 2 (dense), 4, 8 (hashed into 64 entries: collisions)
+    make_encoding(4, 10, 4, 3, 40),      // F = 4, non-power-of-two resolutions
+    make_encoding(2, 8, 1, 5, 9),        // F = 1
+    make_encoding(2, 12, 8, 4, 16),      // F = 8
     make_encoding(2, 14, 2, 512, 2048),  // fine levels: x·N must keep full precision
-    make_encoding(1, 9, 2, 7, 7),      // L = 1 (b = 1), dense 512 = 8^3 exactly fills the table
+    make_encoding(1, 9, 2, 7, 7),        // L = 1 (b = 1), dense 512 = 8^3 exactly fills the table
 };
 
 }  // namespace
@@ -190,7 +191,8 @@ TEST_CASE("hash grid forward matches the double reference", "[hash][grid]") {
           }
           // |table| <= 1 and Σw = 1: fp32 weights (3 roundings) and 8 fma's give ~1e-6 at most.
           if (!(std::fabs(v - want[i * width + j - col]) <= 2e-6)) {
-            if (bad < 5) UNSCOPED_INFO("row " << i << " col " << j - col << " got " << v << " want " << want[i * width + j - col]);
+            if (bad < 5)
+              UNSCOPED_INFO("row " << i << " col " << j - col << " got " << v << " want " << want[i * width + j - col]);
             ++bad;
           }
         }
@@ -239,7 +241,9 @@ TEST_CASE("hash grid backward matches reference sums and finite differences", "[
           // int64 -> float conversion: 3e-7 relative; fixed point: 2^-41 per contribution.
           const double bound = 3e-7 * magnitude[k] + count[k] * std::ldexp(1.0, -41) + 1e-300;
           if (!(std::fabs(got[goff + k] - want[k]) <= bound)) {
-            if (bad < 5) UNSCOPED_INFO("entry " << k << " got " << got[goff + k] << " want " << want[k]);
+            if (bad < 5)
+              UNSCOPED_INFO("entry " << k << std::setprecision(12) << " got " << got[goff + k] << " want " << want[k]
+                                     << " bound " << bound << " count " << count[k] << " sum abs " << magnitude[k]);
             ++bad;
           }
         }

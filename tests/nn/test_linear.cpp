@@ -2,7 +2,6 @@
 // double reference that really concatenates: forward, dZ, dW, db and dX (overwrite and accumulate),
 // at 1, 7, 1000 and 4096·64 rows; and the PyTorch-default Philox initialisation.
 #include <catch2/catch.hpp>
-
 #include <cmath>
 #include <random>
 
@@ -182,12 +181,13 @@ TEST_CASE("Linear::initialize is PyTorch's default from Philox", "[nn][linear]")
     sum += v;
     sum_sq += double(v) * v;
     // Counter (layer, i, 0, 0), key (seed, NERFCL_STREAM_INIT), first word, mapped to [-b, b).
-    const double u = (nerfcl_philox4x32_10(7u, std::uint32_t(i), 0u, 0u, 1234u, NERFCL_STREAM_INIT).x >> 8) / 16777216.0;
+    const double u =
+        (nerfcl_philox4x32_10(7u, std::uint32_t(i), 0u, 0u, 1234u, NERFCL_STREAM_INIT).x >> 8) / 16777216.0;
     REQUIRE(v == static_cast<float>((2.0 * u - 1.0) * bound));
   }
   const double n = double(layer.parameter_count());
-  CHECK(std::fabs(sum / n) < 0.01);                              // mean 0 (std error 0.072/sqrt(3250))
-  CHECK(std::fabs(sum_sq / n - bound * bound / 3.0) < 5e-4);     // variance b²/3 = 0.0052
+  CHECK(std::fabs(sum / n) < 0.01);                           // mean 0 (std error 0.072/sqrt(3250))
+  CHECK(std::fabs(sum_sq / n - bound * bound / 3.0) < 5e-4);  // variance b²/3 = 0.0052
   std::vector<float> other(host.size(), kPoison);
   layer.initialize(other, 1235u, 7u);
   CHECK(other != host);  // the seed matters

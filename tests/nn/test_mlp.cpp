@@ -2,7 +2,6 @@
 // no-view-dirs variant, forward and every gradient, at 1, 7, 1000 and 4096·64 rows; plus config,
 // layout, inference path, GEMM shape listing, parameter I/O and determinism.
 #include <catch2/catch.hpp>
-
 #include <cstring>
 #include <random>
 
@@ -19,7 +18,8 @@ struct MlpInputs {
   std::vector<float> pos, dir, gs, gr;
 };
 
-MlpInputs make_inputs(const MlpConfig& c, std::size_t n, const std::vector<std::size_t>& grad_rows, std::uint32_t seed) {
+MlpInputs make_inputs(const MlpConfig& c, std::size_t n, const std::vector<std::size_t>& grad_rows,
+                      std::uint32_t seed) {
   MlpInputs in;
   // Encoded inputs look like gamma(x): sines and cosines in [-1, 1].
   in.pos = testing::random_floats(n * c.position_dim, -1.0f, 1.0f, seed);
@@ -169,7 +169,7 @@ TEST_CASE("the vanilla NeRF MLP has bmild/nerf's layout and parameter count", "[
   // 63·256+256 + 4·(256·256+256) + (319·256+256) + 2·(256·256+256) + 257 + (256·256+256) + (283·128+128) + 387
   CHECK(net.parameter_count() == 595844);
   REQUIRE(net.layers().size() == 12);
-  CHECK(net.layers()[5].input_widths() == std::vector<std::size_t>{63, 256});  // [gamma(x), h4]
+  CHECK(net.layers()[5].input_widths() == std::vector<std::size_t>{63, 256});   // [gamma(x), h4]
   CHECK(net.layers()[10].input_widths() == std::vector<std::size_t>{256, 27});  // view: [feature, gamma(d)]
   CHECK(net.layer_names()[8] == "sigma");
   CHECK(net.flops_per_sample_forward() == 2.0 * (595844 - (8 * 256 + 1 + 256 + 128 + 3)));
@@ -316,7 +316,8 @@ TEST_CASE("MLP backward is deterministic and accumulates exactly", "[nn][mlp]") 
   const std::size_t n = 1000;
   NerfMlp net(ctx, c, n, 12);
   const MlpInputs in = make_inputs(c, n, all_rows(n), 1000);
-  DeviceBuffer<float> pos(ctx, in.pos, "det.pos"), dir(ctx, in.dir, "det.dir"), s(ctx, n, "det.s"), r(ctx, 3 * n, "det.r");
+  DeviceBuffer<float> pos(ctx, in.pos, "det.pos"), dir(ctx, in.dir, "det.dir"), s(ctx, n, "det.s"),
+      r(ctx, 3 * n, "det.r");
   DeviceBuffer<float> gs(ctx, in.gs, "det.gs"), gr(ctx, in.gr, "det.gr");
   net.forward(pos, dir, n, s, r);
   net.backward(gs, gr, n);

@@ -2,7 +2,6 @@
 // the vanilla model: skip + view branch, and the no-view-dirs variant): reference gradients vs FD
 // for every parameter and input, and device gradients vs reference gradients.
 #include <catch2/catch.hpp>
-
 #include <cmath>
 
 #include "nerfcl/nn/mlp.h"
@@ -18,12 +17,16 @@ struct Problem {
   std::vector<double> pos, dir, gs, gr;
 };
 
-// L = Σ_r gs_r·sigma_r + Σ_r gr_r·rgb_r: its gradient is the backward of (gs, gr).
-double loss(const testing::RefMlp& ref, const MlpConfig& c, const std::vector<double>& p, const Problem& q) {
+// L = Σ_r gs_r·sigma_r + Σ_r gr_r·rgb_r: its gradient is the backward of (gs, gr). pattern gets the
+// ReLU sign pattern of every row.
+double loss(const testing::RefMlp& ref, const MlpConfig& c, const std::vector<double>& p, const Problem& q,
+            std::vector<char>& pattern) {
   double total = 0.0;
+  pattern.clear();
   for (std::size_t r = 0; r < q.n; ++r) {
     double sigma = 0, rgb[3];
-    ref.row(p, &q.pos[r * c.position_dim], &q.dir[r * c.direction_dim], sigma, rgb);
+    ref.row(p, &q.pos[r * c.position_dim], &q.dir[r * c.direction_dim], sigma, rgb, 0, nullptr, nullptr, nullptr,
+            nullptr, &pattern);
     total += q.gs[r] * sigma;
     for (int k = 0; k < 3; ++k) total += q.gr[3 * r + k] * rgb[k];
   }
@@ -56,8 +59,6 @@ void gradcheck(const MlpConfig& c, std::uint32_t seed) {
   NerfMlp net(ctx, c, q.n, seed);
   const testing::RefMlp ref(c);
   REQUIRE(ref.parameter_count() == net.parameter_count());
-  // FD across a ReLU kink would be wrong by construction; with h = 1e-6 and these seeds no
-  // pre-activation lies that close to 0 (a failure here that moves with the seed would be that).
   std::vector<double> p = testing::to_double(net.download_parameters());
 
   // Reference analytic gradients.
@@ -68,42 +69,48 @@ void gradcheck(const MlpConfig& c, std::uint32_t seed) {
             &gpos[r * c.position_dim], &gdir[r * c.direction_dim]);
   }
 
-  // Central differences: truncation O(h²) ~ 1e-12, round-off ~ 1e-16·|L|/h ~ 1e-10.
-  const double h = 1e-6;
+  // Central differences. Round-off ~ 1e-16·|L|/h must stay small against the smallest layer's
+  // gradients (~5e-5 in trunk0 of this deep, narrow net), truncation ~ h²·L''' is negligible up to
+  // h = 1e-3 here: h = 1e-4 gives ~3e-8 relative error. A step whose ReLU sign pattern differs from
+  // the unperturbed one crossed a kink, where FD is wrong by construction: such entries take the
+  // analytic value and are counted (a handful at most).
+  const double h = 1e-4;
+  std::vector<char> base_pattern, up_pattern, down_pattern;
+  loss(ref, c, p, q, base_pattern);
+  std::size_t kinks = 0;
+  auto central = [&](double& x, double analytic) {
+    const double keep = x;
+    x = keep + h;
+    const double up = loss(ref, c, p, q, up_pattern);
+    x = keep - h;
+    const double down = loss(ref, c, p, q, down_pattern);
+    x = keep;
+    if (up_pattern != base_pattern || down_pattern != base_pattern) {
+      ++kinks;
+      return analytic;
+    }
+    return (up - down) / (2 * h);
+  };
   std::vector<double> fd(p.size());
-  for (std::size_t i = 0; i < p.size(); ++i) {
-    const double keep = p[i];
-    p[i] = keep + h;
-    const double up = loss(ref, c, p, q);
-    p[i] = keep - h;
-    const double down = loss(ref, c, p, q);
-    p[i] = keep;
-    fd[i] = (up - down) / (2 * h);
-  }
+  for (std::size_t i = 0; i < p.size(); ++i) fd[i] = central(p[i], grads[i]);
   for (std::size_t L = 0; L < ref.layers().size(); ++L) {
     const auto& l = ref.layers()[L];
     INFO("layer " << net.layer_names()[L]);
     CHECK(rel_error(grads, fd, l.w, l.b + l.out) < 1e-6);
   }
-  auto input_fd = [&](std::vector<double>& x) {
+  auto input_fd = [&](std::vector<double>& x, const std::vector<double>& analytic) {
     std::vector<double> out(x.size());
-    for (std::size_t i = 0; i < x.size(); ++i) {
-      const double keep = x[i];
-      x[i] = keep + h;
-      const double up = loss(ref, c, p, q);
-      x[i] = keep - h;
-      const double down = loss(ref, c, p, q);
-      x[i] = keep;
-      out[i] = (up - down) / (2 * h);
-    }
+    for (std::size_t i = 0; i < x.size(); ++i) out[i] = central(x[i], analytic[i]);
     return out;
   };
-  const std::vector<double> fd_pos = input_fd(q.pos);
+  const std::vector<double> fd_pos = input_fd(q.pos, gpos);
   CHECK(rel_error(gpos, fd_pos, 0, gpos.size()) < 1e-6);
   if (c.use_view_dirs) {
-    const std::vector<double> fd_dir = input_fd(q.dir);
+    const std::vector<double> fd_dir = input_fd(q.dir, gdir);
     CHECK(rel_error(gdir, fd_dir, 0, gdir.size()) < 1e-6);
   }
+  INFO("finite differences that crossed a ReLU kink: " << kinks << " of " << p.size() + q.pos.size() + q.dir.size());
+  CHECK(kinks <= (p.size() + q.pos.size() + q.dir.size()) / 100);
 
   // Device gradients vs reference gradients (fp32 vs double, see test_mlp.cpp for the bound).
   std::vector<float> pf(p.begin(), p.end());

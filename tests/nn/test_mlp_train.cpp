@@ -2,7 +2,6 @@
 // 2D colour/density image through a host-computed frequency encoding, to a stated error within a
 // bounded number of steps. Any wrong gradient (sign, block, activation) keeps it far above that.
 #include <catch2/catch.hpp>
-
 #include <cmath>
 
 #include "nerfcl/nn/adam.h"
@@ -12,7 +11,7 @@
 using namespace nerfcl;
 
 namespace {
-constexpr int kLevels = 5;                    // frequencies 2^0..2^4
+constexpr int kLevels = 4;                        // frequencies 2^0..2^3 (period ≥ 4 grid cells)
 constexpr int kEncodedDim = 2 + 2 * 2 * kLevels;  // [u, v, sin/cos(2^l π u), sin/cos(2^l π v)]
 
 void encode(double u, double v, float* out) {
@@ -91,6 +90,34 @@ TEST_CASE("a small NerfMlp with Adam learns a 2D image", "[nn][train]") {
   DeviceBuffer<float> enc(ctx, train.enc, "train.enc"), dir(ctx, 1, "train.dir");
   DeviceBuffer<float> sigma(ctx, train.n, "train.sigma"), rgb(ctx, 3 * train.n, "train.rgb");
   DeviceBuffer<float> gsigma(ctx, train.n, "train.gsigma"), grgb(ctx, 3 * train.n, "train.grgb");
+  // L(θ) in double from a device forward (rgb MSE + sigma MSE, the loss trained below).
+  auto device_loss = [&]() {
+    net.forward_inference(enc, dir, train.n, sigma, rgb);
+    const Errors e = mse(train, rgb.download(), sigma.download());
+    return e.rgb + e.sigma;
+  };
+  // Directional derivative along the device gradient g: (L(θ + εĝ) - L(θ - εĝ)) / 2ε must equal
+  // |g|. Adam tolerates a gradient that is merely mis-scaled per element (it still descends), so
+  // this is what makes the test fail for such a bug too (a sigmoid derivative of y instead of
+  // y(1-y) still trains, but gives ratios 0.92 and 0.70 at steps 100 and 300; correct: 1.0001, 0.998).
+  std::vector<double> directional_ratio;
+  auto directional_check = [&]() {
+    const std::vector<float> theta = net.download_parameters(), g = net.gradients().download();
+    double norm = 0.0;
+    for (float v : g) norm += double(v) * v;
+    norm = std::sqrt(norm);
+    const double eps = 1e-4;  // |θ| ≈ 8; truncation ~ε² and fp32 loss noise ~1e-7/ε are both < 1e-3 of |g|
+    auto shifted = [&](double sign) {
+      std::vector<float> t(theta.size());
+      for (std::size_t i = 0; i < t.size(); ++i) t[i] = float(theta[i] + sign * eps * g[i] / norm);
+      net.upload_parameters(t);
+      return device_loss();
+    };
+    const double slope = (shifted(1.0) - shifted(-1.0)) / (2.0 * eps);
+    net.upload_parameters(theta);
+    directional_ratio.push_back(slope / norm);
+  };
+
   Errors first, last;
   const int steps = 400;
   for (int step = 0; step < steps; ++step) {
@@ -106,6 +133,8 @@ TEST_CASE("a small NerfMlp with Adam learns a 2D image", "[nn][train]") {
     gsigma.upload(gs);
     grgb.upload(gr);
     net.backward(gsigma, grgb, train.n);
+    if (step == 0 || step == 100 || step == 300)
+      directional_check();  // after backward: forward_inference drops the saved forward
     adam.step(net.parameters(), net.gradients(), schedule.at(std::uint64_t(step)));
   }
   // Held-out points between the training grid's.
@@ -115,11 +144,16 @@ TEST_CASE("a small NerfMlp with Adam learns a 2D image", "[nn][train]") {
   const Errors held = mse(held_out, rgb_h.download(), sigma_h.download());
   INFO("first rgb " << first.rgb << " sigma " << first.sigma << "; last rgb " << last.rgb << " sigma " << last.sigma
                     << "; held-out rgb " << held.rgb << " sigma " << held.sigma);
-  // Predicting the mean gives rgb MSE ~0.04 and sigma MSE ~0.4; the trained network must be two
-  // orders of magnitude better on the training and the held-out points.
+  // At initialisation rgb MSE is ~0.05 and sigma MSE ~0.7; after 400 steps PoCL reaches 8.4e-5 /
+  // 2.8e-5 on the training grid and 8.6e-5 / 9.4e-5 held out. The bounds leave 2-5x for other
+  // devices' rounding; a wrong gradient (sign, block, derivative) stays above them (tried: see
+  // the nn report).
+  INFO("directional derivative / |g| at steps 0, 100, 300: " << directional_ratio[0] << ", " << directional_ratio[1]
+                                                             << ", " << directional_ratio[2]);
+  for (double ratio : directional_ratio) CHECK(std::fabs(ratio - 1.0) < 2e-2);
   CHECK(first.rgb > 0.01);
   CHECK(last.rgb < 2e-4);
-  CHECK(last.sigma < 2e-3);
-  CHECK(held.rgb < 4e-4);
-  CHECK(held.sigma < 4e-3);
+  CHECK(last.sigma < 2e-4);
+  CHECK(held.rgb < 2e-4);
+  CHECK(held.sigma < 5e-4);
 }

@@ -59,16 +59,19 @@ TEST_CASE("composite_backward matches central finite differences per sample", "[
     double noise;
     bool depth_acc;
     double termination;
+    std::size_t rays;
   };
-  const Case cases[] = {{false, 0, true, 0}, {true, 0, true, 0},   {false, 1, true, 0},
-                        {true, 1, true, 0},  {false, 0, false, 0}, {true, 0.5, true, 1e-2}};
+  const Case cases[] = {{false, 0, true, 0, 23}, {true, 0, true, 0, 23},   {false, 1, true, 0, 23},
+                        {true, 1, true, 0, 23},  {false, 0, false, 0, 23}, {true, 0.5, true, 1e-2, 23},
+                        {false, 1, true, 0, 1}};
   std::uint32_t seed = 100;
   for (const Case& c : cases) {
     INFO("softplus " << c.softplus << " noise " << c.noise << " depth+acc " << c.depth_acc << " termination "
-                     << c.termination);
+                     << c.termination << " rays " << c.rays);
     ref::RandomPackedSpec spec;
-    spec.rays = 23;
-    spec.max_count = 24;
+    spec.rays = c.rays;
+    spec.max_count = c.rays == 1 ? 64 : 24;
+    spec.min_count = c.rays == 1 ? 64 : 0;
     spec.raw_lo = c.softplus ? -6 : -2;
     spec.raw_hi = 6;
     spec.last_delta = (seed % 2) ? 1e10 : 0;
@@ -102,7 +105,8 @@ TEST_CASE("composite_backward matches central finite differences per sample", "[
         q.raw_sigma[k] = p.raw_sigma[k] - h;
         const double down = ref::composite_ray_loss(q, s, r, gc, u.depth[r], u.acc[r]);
         const double fd = (up - down) / (2 * h);
-        // 24-term fp32 sums: ~1e-6 of the magnitude; 3e-5 leaves room for noise computed in fp32.
+        // <= 64-term fp32 sums: ~1e-6 of the magnitude (measured worst 3% of this bound); 3e-5 leaves room
+        // for the noise, drawn in fp32 by the kernel and in double here.
         REQUIRE(std::fabs(got.grad_raw[k] - fd) <= 3e-5 * mags.grad_scale[k] + 1e-6 * std::fabs(fd) + 1e-9);
         for (int ch = 0; ch < 3; ++ch) {
           q = p;
@@ -117,7 +121,7 @@ TEST_CASE("composite_backward matches central finite differences per sample", "[
         ++checked;
       }
     }
-    CHECK(checked > 100);
+    CHECK(checked > (c.rays == 1 ? 30u : 100u));
   }
 }
 

@@ -2,7 +2,6 @@
 #include <algorithm>
 #include <catch2/catch.hpp>
 #include <cmath>
-#include <cstdlib>
 #include <random>
 
 #include "nerfcl/render/importance.h"
@@ -80,12 +79,6 @@ TEST_CASE("samples_importance matches the seed's sample_pdf and merges sorted", 
             for (std::size_t o = 0; o < nc + nf; ++o) {
               INFO("ray " << r << " output " << o);
               const float value = got[r * (nc + nf) + o];
-              if (std::getenv("DEBUG_IMP") && std::fabs(value - want[o]) > tol) {
-                for (std::size_t j = 0; j < nc; ++j) printf("%.9g %.9g\n", tc[j], wc[j]);
-                for (std::size_t j = 0; j < nc + nf; ++j)
-                  printf("o %zu got %.9g want %.9g\n", j, got[r * (nc + nf) + j], want[j]);
-                abort();
-              }
               REQUIRE(std::fabs(value - want[o]) <= tol);
               if (o > 0) REQUIRE(value >= got[r * (nc + nf) + o - 1]);
             }

@@ -1,17 +1,20 @@
 // OccupancyGrid (kernels/render/occupancy.cl) against a double-precision host reference of one update
-// (probe selection, jittered points, decayed max, threshold, warm-up), plus save/load and exports.
+// (probe selection, jittered points, decayed max, threshold, warm-up), save/load and exports; and
+// samples_compact_visible (early termination, kernels/render/march.cl) against a double transmittance.
 #include <unistd.h>
 
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <random>
 #include <set>
 
 #include "nerfcl/data/image_io.h"
 #include "nerfcl/render/aabb.h"
 #include "nerfcl/render/occupancy_grid.h"
+#include "nerfcl/render/ray_march.h"
 #include "nerfcl/shared/philox.h"
 #include "render/reference.h"
 
@@ -44,7 +47,7 @@ double activate(double x, DensityActivation a) {
 
 // A DensityFn that evaluates the bump on the host (in double, rounded to float) and records its calls.
 struct RecordingField {
-  Context* ctx;
+  RecordingField(const Bump* b, std::size_t c) : bump(b), chunk(c) {}
   const Bump* bump;
   std::size_t chunk;
   std::vector<float> points;  // every point received, in call order
@@ -162,7 +165,7 @@ TEST_CASE("occupancy grid updates match a host reference: warm-up, decayed max, 
       bump.amplitude = 40.0 * std::exp(-double(step) / 60.0);
       const std::vector<float> density_before = grid.density().download();
       const std::vector<cl_uchar> occupied_before = grid.occupancy().download();
-      RecordingField field{&ctx, &bump, cfg.chunk};
+      RecordingField field(&bump, cfg.chunk);
       const bool updated = grid.update(step, field.fn());
       if (step % cfg.update_interval != 0) {
         CHECK_FALSE(updated);
@@ -213,7 +216,7 @@ TEST_CASE("occupancy grid: update_cells probes everything, set/fill, save/load a
   cfg.chunk = 1000;
   OccupancyGrid grid(ctx, box, cfg);
   Bump bump;
-  RecordingField field{&ctx, &bump, cfg.chunk};
+  RecordingField field(&bump, cfg.chunk);
   const std::vector<float> before = grid.density().download();
   grid.update_cells(5, field.fn(), true);
   CHECK(grid.last_probed() == grid.cells());
@@ -298,4 +301,234 @@ TEST_CASE("occupancy grid: update_cells probes everything, set/fill, save/load a
   Aabb flat = box;
   flat.hi[2] = flat.lo[2];
   CHECK_THROWS_WITH(OccupancyGrid(ctx, flat, cfg), Catch::Contains("lo < hi"));
+}
+
+namespace {
+
+// Random packed samples as the marcher leaves them: rays of 0..400 samples with gaps between rays,
+// increasing t, deltas log-uniform in [0.002, 0.05], random points and directions, sample_ray = r; ray 1
+// holds one NaN sample (a broken ray).
+PackedSamples random_marched(Context& ctx, std::size_t rays, std::uint32_t seed, std::size_t* samples) {
+  std::mt19937 gen(seed);
+  std::uniform_int_distribution<cl_uint> count_dist(0, 400), gap_dist(0, 2);
+  std::uniform_real_distribution<double> unit(0, 1);
+  std::vector<cl_uint> offset(rays), count(rays);
+  std::size_t total = 0;
+  for (std::size_t r = 0; r < rays; ++r) {
+    total += gap_dist(gen);
+    offset[r] = static_cast<cl_uint>(total);
+    count[r] = r == 1 ? 1 : count_dist(gen);
+    total += count[r];
+  }
+  std::vector<float> t(total, 1.0f), delta(total, 0.5f), points(3 * total), dirs(3 * total);
+  std::vector<cl_uint> ray(total, 0);
+  for (std::size_t r = 0; r < rays; ++r) {
+    double depth = 0.5;
+    for (cl_uint i = 0; i < count[r]; ++i) {
+      const std::size_t s = offset[r] + i;
+      delta[s] = static_cast<float>(std::exp(std::log(0.002) + std::log(25.0) * unit(gen)));
+      t[s] = static_cast<float>(depth += delta[s]);
+      ray[s] = static_cast<cl_uint>(r);
+    }
+  }
+  delta[offset[1]] = std::numeric_limits<float>::quiet_NaN();
+  t[offset[1]] = std::numeric_limits<float>::quiet_NaN();
+  std::uniform_real_distribution<float> coord(-2.0f, 2.0f);
+  for (float& v : points) v = coord(gen);
+  for (float& v : dirs) v = coord(gen);
+  PackedSamples p(ctx, rays, total, "test.marched");
+  p.layout.ray_offset.upload(offset);
+  p.layout.ray_count.upload(count);
+  p.t.upload(t);
+  p.delta.upload(delta);
+  p.points.upload(points);
+  p.view_dirs.upload(dirs);
+  p.sample_ray.upload(ray);
+  p.samples = p.requested = total;
+  *samples = total;
+  return p;
+}
+
+}  // namespace
+
+TEST_CASE("samples_compact_visible drops at most the termination threshold of weight per ray", "[occupancy][visible]") {
+  Context& ctx = test_context();
+  const std::size_t rays = 300;
+  std::size_t samples = 0;
+  const PackedSamples marched = random_marched(ctx, rays, 21, &samples);
+  const std::vector<cl_uint> offset = marched.layout.ray_offset.download(), count = marched.layout.ray_count.download();
+  const std::vector<float> t = marched.t.download(), delta = marched.delta.download();
+  const std::vector<float> points = marched.points.download(), dirs = marched.view_dirs.download();
+  // Raw densities: each ray gets its own scale (transparent to opaque), per-sample noise, some negatives.
+  std::mt19937 gen(4);
+  std::uniform_real_distribution<double> unit(0, 1);
+  std::vector<float> raw(samples, 5.0f);
+  for (std::size_t r = 0; r < rays; ++r) {
+    const double scale = std::pow(10.0, -2.0 + 5.0 * unit(gen));
+    for (cl_uint i = 0; i < count[r]; ++i) raw[offset[r] + i] = static_cast<float>(scale * (1.2 * unit(gen) - 0.2));
+  }
+  DeviceBuffer<float> raw_dev(ctx, raw, "test.raw");
+  RayBuffers keys_only;
+  keys_only.keys = DeviceBuffer<cl_uint>(ctx, rays, "test.keys");
+  keys_only.keys.fill(0u);
+
+  for (DensityActivation activation : {DensityActivation::Relu, DensityActivation::Softplus}) {
+    for (float eps : {1e-4f, 1e-2f}) {
+      for (float alpha_min : {0.0f, 0.02f}) {
+        INFO("activation " << int(activation) << " threshold " << eps << " alpha " << alpha_min);
+        VisibilityParams vis;
+        vis.activation = activation;
+        vis.transmittance_threshold = eps;
+        vis.alpha_threshold = alpha_min;
+        PackedSamples kept(ctx, rays, samples, "test.kept");
+        kept.t = poisoned_floats(ctx, samples, "test.kept_t");
+        kept.points = poisoned_floats(ctx, 3 * samples, "test.kept_points");
+        kept.layout.ray_count = poisoned_uints(ctx, rays, "test.kept_count");
+        samples_compact_visible(ctx, marched, rays, raw_dev, vis, kept);
+        const std::vector<cl_uint> k_offset = kept.layout.ray_offset.download();
+        const std::vector<cl_uint> k_count = kept.layout.ray_count.download(), k_ray = kept.sample_ray.download();
+        const std::vector<float> k_t = kept.t.download(), k_delta = kept.delta.download();
+        const std::vector<float> k_points = kept.points.download(), k_dirs = kept.view_dirs.download();
+        CHECK(kept.samples == kept.requested);
+        CHECK(guard_damage(k_t, kept.samples) == 0);
+        CHECK(guard_damage(k_points, 3 * kept.samples) == 0);
+        CHECK(guard_damage(k_count, rays) == 0);
+        std::size_t dropped_total = 0, terminated = 0, next = 0;
+        for (std::size_t r = 0; r < rays; ++r) {
+          INFO("ray " << r);
+          REQUIRE(k_offset[r] == next);  // packed in ray order, no gaps
+          next += k_count[r];
+          // Double reference over all marched samples: T_i, alpha_i, w_i = T_i alpha_i.
+          double optical = 0, dropped_weight = 0;
+          bool any_terminated = false;
+          cl_uint j = 0;
+          for (cl_uint i = 0; i < count[r]; ++i) {
+            const std::size_t s = offset[r] + i;
+            const double sigma = activate(raw[s], activation);
+            const double tau = sigma * delta[s];
+            const double transmittance = std::exp(-optical), alpha = -std::expm1(-tau);
+            optical += tau;
+            const bool taken = j < k_count[r] && same_bits(&k_t[k_offset[r] + j], &t[s], 1);
+            if (std::isnan(tau)) {  // the broken ray keeps its NaN sample, so the NaN reaches the loss
+              REQUIRE(taken);
+            } else {
+              const bool keep = transmittance >= eps && alpha >= alpha_min;
+              // fp32 transmittance: exp of a running sum of fp32 terms; 1e-4 relative covers its rounding.
+              const bool ambiguous = std::fabs(transmittance - eps) <= 1e-4 * eps ||
+                                     (alpha_min > 0 && std::fabs(alpha - alpha_min) <= 1e-5);
+              if (!ambiguous) REQUIRE(taken == keep);
+            }
+            if (taken) {  // copied unchanged
+              const std::size_t q = k_offset[r] + j;
+              REQUIRE(same_bits(&k_delta[q], &delta[s], 1));
+              REQUIRE(same_bits(&k_points[3 * q], &points[3 * s], 3));
+              REQUIRE(same_bits(&k_dirs[3 * q], &dirs[3 * s], 3));
+              REQUIRE(k_ray[q] == r);
+              ++j;
+            } else {
+              ++dropped_total;
+              if (transmittance < eps) {
+                dropped_weight += transmittance * alpha;
+                any_terminated = true;
+              }
+            }
+          }
+          REQUIRE(j == k_count[r]);
+          // Early termination drops sum_{i >= first} w_i = T_first (1 - T_end / T_first) < T_first < eps.
+          REQUIRE(dropped_weight <= eps * (1 + 1e-5));
+          terminated += any_terminated;
+        }
+        REQUIRE(next == kept.samples);
+        CHECK(dropped_total > 0);
+        CHECK(terminated > rays / 10);
+
+        if (alpha_min == 0.0f) {
+          // The compositor over the kept samples (same threshold) loses at most eps of each colour.
+          std::vector<float> rgb_all(3 * samples), raw_kept(kept.samples), rgb_kept(3 * kept.samples);
+          for (std::size_t s = 0; s < samples; ++s)
+            for (int a = 0; a < 3; ++a) rgb_all[3 * s + a] = static_cast<float>(0.5 + 0.5 * std::cos(7.0 * t[s] + a));
+          for (std::size_t r = 0; r < rays; ++r)
+            for (cl_uint i = 0; i < k_count[r]; ++i) {  // without an alpha threshold a ray keeps a prefix
+              const std::size_t q = k_offset[r] + i, s = offset[r] + i;
+              raw_kept[q] = raw[s];
+              for (int a = 0; a < 3; ++a) rgb_kept[3 * q + a] = rgb_all[3 * s + a];
+            }
+          CompositeParams cp;
+          cp.activation = activation;
+          DeviceBuffer<float> rgb_all_dev(ctx, rgb_all, "test.rgb_all");
+          DeviceBuffer<float> raw_kept_dev(ctx, raw_kept, "test.raw_kept");
+          DeviceBuffer<float> rgb_kept_dev(ctx, rgb_kept, "test.rgb_kept");
+          CompositeOutputs full_out(ctx, rays, samples, "test.full_out");
+          composite_forward(ctx, marched.layout, keys_only, rays, raw_dev, rgb_all_dev, marched.delta, marched.t, cp,
+                            full_out);
+          cp.termination_threshold = eps;
+          CompositeOutputs kept_out(ctx, rays, kept.sample_capacity(), "test.kept_out");
+          composite_forward(ctx, kept.layout, keys_only, rays, raw_kept_dev, rgb_kept_dev, kept.delta, kept.t, cp,
+                            kept_out);
+          const std::vector<float> a = full_out.rgb.download(), b = kept_out.rgb.download();
+          for (std::size_t r = 0; r < rays; ++r) {
+            if (r == 1) continue;  // the broken ray
+            for (int c = 0; c < 3; ++c) REQUIRE(std::fabs(a[3 * r + c] - b[3 * r + c]) <= eps + 1e-5);
+          }
+          CHECK(std::isnan(a[3]));
+          CHECK(std::isnan(b[3]));
+        }
+      }
+    }
+  }
+  VisibilityParams vis;
+  PackedSamples tiny(ctx, rays, 10, "test.tiny");
+  CHECK_THROWS_WITH(samples_compact_visible(ctx, marched, rays, raw_dev, vis, tiny), Catch::Contains("output holds"));
+  PackedSamples& same = const_cast<PackedSamples&>(marched);
+  CHECK_THROWS_WITH(samples_compact_visible(ctx, marched, rays, raw_dev, vis, same), Catch::Contains("different"));
+}
+
+TEST_CASE("scene boxes: the dataset's bounds, else the hull of every camera frustum", "[occupancy][box]") {
+  CHECK(aabb_diagonal(blender_box()) == Approx(3.0 * std::sqrt(3.0)).epsilon(1e-6));
+  Scene scene;
+  for (int v = 0; v < 3; ++v) {
+    View view;
+    view.name = "view" + std::to_string(v);
+    float rotation[9];
+    ref::random_rotation(static_cast<std::uint32_t>(v + 1), rotation);
+    view.camera_to_world = {
+        rotation[0], rotation[1], rotation[2], 0.5f * v, rotation[3], rotation[4], rotation[5], -1.0f,
+        rotation[6], rotation[7], rotation[8], 2.0f,     0,           0,           0,           1};
+    view.intrinsics = Intrinsics{50.0f + 10 * v, 50.0f + 10 * v, 20.0f, 15.0f, 40, 30};
+    (v == 2 ? scene.test : scene.train).push_back(view);
+  }
+  const float near = 0.5f, far = 3.0f;
+  const Aabb box = scene_box(scene, near, far);
+  // Every point o + t d of every pixel ray (pixel centres and the image corners), t in [near, far], lies
+  // in the box, and the box is tight: each face is touched by one of those points.
+  double reach_lo[3] = {1e30, 1e30, 1e30}, reach_hi[3] = {-1e30, -1e30, -1e30};
+  for (const std::vector<View>* split : {&scene.train, &scene.test}) {
+    for (const View& view : *split) {
+      const Intrinsics& k = view.intrinsics;
+      for (float row = 0; row <= k.height; row += 0.5f) {
+        for (float col = 0; col <= k.width; col += 0.5f) {
+          const double dc[3] = {(col - k.cx) / k.fx, -(row - k.cy) / k.fy, -1.0};
+          for (double t : {double(near), 1.7, double(far)}) {
+            for (int a = 0; a < 3; ++a) {
+              const float* m = &view.camera_to_world[4 * a];
+              const double p = m[3] + t * (m[0] * dc[0] + m[1] * dc[1] + m[2] * dc[2]);
+              REQUIRE(p >= box.lo[a] - 1e-5);
+              REQUIRE(p <= box.hi[a] + 1e-5);
+              reach_lo[a] = std::min(reach_lo[a], p);
+              reach_hi[a] = std::max(reach_hi[a], p);
+            }
+          }
+        }
+      }
+    }
+  }
+  for (int a = 0; a < 3; ++a) {
+    CHECK(reach_lo[a] == Approx(box.lo[a]).margin(1e-5));
+    CHECK(reach_hi[a] == Approx(box.hi[a]).margin(1e-5));
+  }
+  scene.bounds = blender_box();
+  const Aabb stated = scene_box(scene, near, far);
+  CHECK(stated.lo == blender_box().lo);
+  CHECK(stated.hi == blender_box().hi);
+  CHECK_THROWS_WITH(frustum_box({}, near, far), Catch::Contains("no views"));
 }

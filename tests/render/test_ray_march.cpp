@@ -1,6 +1,6 @@
-// rays_clip_box, ray_march and samples_compact_visible (kernels/render/march.cl) against double-precision
-// host references: box clipping, candidates in occupied cells only (constant step and cone), the dense
-// stratified path on a full grid, truncation, and the weight early termination may drop.
+// rays_clip_box and ray_march (kernels/render/march.cl) against double-precision host references: box
+// clipping, candidates in occupied cells only (constant step and cone), the dense stratified path on a
+// full grid, truncation. samples_compact_visible is tested in test_occupancy.cpp.
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <limits>
@@ -56,7 +56,7 @@ void random_unit(std::mt19937& gen, double v[3]) {
 
 // Rays of every kind the marcher meets: from outside through the box, starting inside, axis-parallel
 // (one or two zero direction components, inside and outside the slab), missing, plus (when special) a
-// zero direction inside the box and a NaN origin at the end. |d| in [0.5, 1.5] (unnormalised).
+// zero direction inside the box, two rays in face planes and a NaN origin at the end. |d| in [0.5, 1.5] (unnormalised).
 HostRays mixed_rays(std::size_t n, const Aabb& box, std::uint32_t seed, bool special) {
   std::mt19937 gen(seed);
   std::uniform_real_distribution<double> unit(0.0, 1.0), scale(0.5, 1.5);
@@ -114,6 +114,14 @@ HostRays mixed_rays(std::size_t n, const Aabb& box, std::uint32_t seed, bool spe
     double o[3], zero[3] = {0, 0, 0};
     inside(o, -0.1);
     rays.add(o, zero, 17);
+    // Lying in a face plane of the box (o_x = lo_x or hi_x, d_x = 0): inside the slab, so the box is hit;
+    // an unguarded (lo - o) / 0 = NaN would lose the ray.
+    for (int side = 0; side < 2; ++side) {
+      const double on_face[3] = {side ? box.hi[0] : box.lo[0], 0.5 * (box.lo[1] + box.hi[1]),
+                                 0.5 * (box.lo[2] + box.hi[2])};
+      const double along[3] = {0, 0.6, side ? 0.8 : -0.8};
+      rays.add(on_face, along, 19 + side);
+    }
     const double nan_origin[3] = {kNaN, 0, 0}, dir[3] = {0, 0, -1};
     rays.add(nan_origin, dir, 18);
   }
@@ -139,7 +147,9 @@ RefClip reference_clip(const float* o, const float* d, const Aabb& box, double n
     enter = std::max(enter, std::min(t0, t1));
     leave = std::min(leave, std::max(t0, t1));
     // fp32: lo - o rounds by an ulp of the larger magnitude, the division by another ulp of t.
-    worst = std::max(worst, (std::fabs(o[a]) + std::max(std::fabs(box.lo[a]), std::fabs(box.hi[a]))) / std::fabs(d[a]));
+    worst = std::max(worst,
+                     (std::fabs(double(o[a])) + std::max(std::fabs(double(box.lo[a])), std::fabs(double(box.hi[a])))) /
+                         std::fabs(double(d[a])));
   }
   c.tolerance = 2.4e-7 * (worst + std::max(std::fabs(enter), std::fabs(leave) < 1e30 ? std::fabs(leave) : 0.0)) + 1e-7;
   c.hit = enter < leave;
@@ -744,120 +754,4 @@ TEST_CASE("ray_march truncates past the sample capacity deterministically; empty
   CHECK_THROWS_WITH(ray_march(ctx, rays_dev, rays, t_near, t_far, grid, bad, full), Catch::Contains("dt_min"));
   PackedSamples small(ctx, rays - 1, 100, "test.small");
   CHECK_THROWS_WITH(ray_march(ctx, rays_dev, rays, t_near, t_far, grid, params, small), Catch::Contains("rays"));
-}
-
-TEST_CASE("samples_compact_visible drops at most the termination threshold of weight per ray", "[occupancy][march]") {
-  Context& ctx = test_context();
-  const Aabb box = blender_box();
-  OccupancyGrid grid(ctx, box, 16);
-  const HostRays host = mixed_rays(301, box, 31337, true);
-  const std::size_t rays = host.size();
-  RayBuffers rays_dev = upload_rays(ctx, host);
-  DeviceBuffer<float> t_near(ctx, rays, "test.t_near"), t_far(ctx, rays, "test.t_far");
-  rays_clip_box(ctx, rays_dev, rays, box, 0.0f, 6.0f, t_near, t_far);
-  MarchParams params;
-  params.dt_min = march_default_step(box);
-  params.jitter = true;
-  PackedSamples marched(ctx, rays, rays * 1500, "test.marched");
-  ray_march(ctx, rays_dev, rays, t_near, t_far, grid, params, marched);
-  const HostPacked m(marched);
-  // Raw densities: each ray gets its own scale (transparent to opaque), per-sample noise, some negatives.
-  std::mt19937 gen(4);
-  std::uniform_real_distribution<double> unit(0, 1);
-  std::vector<float> raw(marched.samples);
-  for (std::size_t r = 0; r < rays; ++r) {
-    const double scale = std::pow(10.0, -2.0 + 5.0 * unit(gen));
-    for (cl_uint i = 0; i < m.count[r]; ++i) raw[m.offset[r] + i] = static_cast<float>(scale * (1.2 * unit(gen) - 0.2));
-  }
-  DeviceBuffer<float> raw_dev(ctx, raw, "test.raw");
-
-  for (float eps : {1e-4f, 1e-2f}) {
-    for (float alpha_min : {0.0f, 0.02f}) {
-      INFO("threshold " << eps << " alpha " << alpha_min);
-      VisibilityParams vis;
-      vis.transmittance_threshold = eps;
-      vis.alpha_threshold = alpha_min;
-      PackedSamples kept = poisoned_packed(ctx, rays, marched.samples);
-      samples_compact_visible(ctx, marched, rays, raw_dev, vis, kept);
-      const HostPacked k(kept);
-      check_layout(k, rays, kept.samples);
-      std::size_t dropped_total = 0, terminated = 0;
-      for (std::size_t r = 0; r < rays; ++r) {
-        INFO("ray " << r);
-        // Double reference over all marched samples: T_i, alpha_i, w_i = T_i alpha_i.
-        double optical = 0, dropped_weight = 0, first_dropped_t = -1;
-        cl_uint j = 0;
-        for (cl_uint i = 0; i < m.count[r]; ++i) {
-          const std::size_t s = m.offset[r] + i;
-          const double sigma = std::max(double(raw[s]), 0.0);
-          const double tau = std::isnan(m.delta[s]) ? kNaN : sigma * m.delta[s];
-          const double transmittance = std::exp(-optical), alpha = -std::expm1(-tau);
-          optical += tau;
-          if (std::isnan(tau)) {  // the NaN ray keeps its sample, so the NaN reaches the loss
-            REQUIRE(j < k.count[r]);
-            ++j;
-            continue;
-          }
-          const bool keep = transmittance >= eps && alpha >= alpha_min;
-          // fp32 transmittance: exp of a running sum of fp32 terms; 1e-4 relative covers its rounding.
-          const bool ambiguous =
-              std::fabs(transmittance - eps) <= 1e-4 * eps || (alpha_min > 0 && std::fabs(alpha - alpha_min) <= 1e-5);
-          const bool taken = j < k.count[r] && k.t[k.offset[r] + j] == m.t[s];
-          if (!ambiguous) REQUIRE(taken == keep);
-          if (taken) {
-            const std::size_t q = k.offset[r] + j;
-            REQUIRE(k.delta[q] == m.delta[s]);
-            for (int a = 0; a < 3; ++a) REQUIRE(k.points[3 * q + a] == m.points[3 * s + a]);
-            for (int a = 0; a < 3; ++a) REQUIRE(k.dirs[3 * q + a] == m.dirs[3 * s + a]);
-            ++j;
-          } else {
-            ++dropped_total;
-            if (transmittance < eps) {
-              dropped_weight += transmittance * alpha;
-              if (first_dropped_t < 0) first_dropped_t = transmittance;
-            }
-          }
-        }
-        REQUIRE(j == k.count[r]);
-        // Early termination drops sum_{i >= first} w_i = T_first (1 - T_end / T_first) < T_first < eps.
-        REQUIRE(dropped_weight <= eps * (1 + 1e-5));
-        if (first_dropped_t >= 0) ++terminated;
-      }
-      CHECK(dropped_total > 0);
-      CHECK(terminated > rays / 10);
-
-      if (alpha_min == 0.0f) {
-        // The compositor over the kept samples (same threshold) loses at most eps of each colour channel.
-        std::vector<float> rgb_all(3 * marched.samples);
-        for (std::size_t s = 0; s < marched.samples; ++s)
-          for (int a = 0; a < 3; ++a) rgb_all[3 * s + a] = static_cast<float>(0.5 + 0.5 * std::cos(7.0 * m.t[s] + a));
-        std::vector<float> raw_kept(kept.samples), rgb_kept(3 * kept.samples);
-        for (std::size_t r = 0; r < rays; ++r)
-          for (cl_uint i = 0; i < k.count[r]; ++i) {  // kept samples are the ray's first ones when alpha_min = 0
-            const std::size_t q = k.offset[r] + i, s = m.offset[r] + i;
-            raw_kept[q] = raw[s];
-            for (int a = 0; a < 3; ++a) rgb_kept[3 * q + a] = rgb_all[3 * s + a];
-          }
-        CompositeParams cp;
-        DeviceBuffer<float> rgb_all_dev(ctx, rgb_all, "test.rgb_all");
-        DeviceBuffer<float> raw_kept_dev(ctx, raw_kept, "test.raw_kept"), rgb_kept_dev(ctx, rgb_kept, "test.rgb_kept");
-        CompositeOutputs full_out(ctx, rays, marched.samples, "test.full_out");
-        composite_forward(ctx, marched.layout, rays_dev, rays, raw_dev, rgb_all_dev, marched.delta, marched.t, cp,
-                          full_out);
-        cp.termination_threshold = eps;
-        CompositeOutputs kept_out(ctx, rays, kept.sample_capacity(), "test.kept_out");
-        composite_forward(ctx, kept.layout, rays_dev, rays, raw_kept_dev, rgb_kept_dev, kept.delta, kept.t, cp,
-                          kept_out);
-        const std::vector<float> a = full_out.rgb.download(), b = kept_out.rgb.download();
-        for (std::size_t r = 0; r < rays; ++r) {
-          if (std::isnan(a[3 * r])) continue;  // the NaN ray
-          for (int c = 0; c < 3; ++c) REQUIRE(std::fabs(a[3 * r + c] - b[3 * r + c]) <= eps + 1e-5);
-        }
-      }
-    }
-  }
-  VisibilityParams vis;
-  PackedSamples tiny(ctx, rays, 10, "test.tiny");
-  CHECK_THROWS_WITH(samples_compact_visible(ctx, marched, rays, raw_dev, vis, tiny), Catch::Contains("output holds"));
-  CHECK_THROWS_WITH(samples_compact_visible(ctx, marched, rays, raw_dev, vis, marched), Catch::Contains("different"));
 }

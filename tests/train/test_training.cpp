@@ -13,8 +13,8 @@ using namespace nerfcl;
 namespace fs = std::filesystem;
 
 namespace {
-// Measured: see the test below (PSNR after 300 steps, seed 3); the threshold keeps a margin.
-constexpr double kE2eThresholdPsnr = 15.0;
+// Measured: see the test below (held-out PSNR after 100 steps, seed 3); the threshold keeps a margin.
+constexpr double kE2eThresholdPsnr = 16.0;
 
 fs::path fresh_dir(const std::string& name) {
   const fs::path dir = fs::temp_directory_path() / ("nerfcl_train_" + name);
@@ -54,16 +54,16 @@ TrainOptions quiet(const fs::path& dir) {
 
 TEST_CASE("a small coarse + fine model learns the lego past a measured PSNR", "[train][e2e]") {
   TrainConfig config = small_config();
-  config.steps = 300;
+  config.steps = 100;
   const fs::path dir = fresh_dir("quality");
   const TrainResult result = train(testing::test_context(), config, quiet(dir));
   REQUIRE(result.status == TrainStatus::Finished);
-  CHECK(result.steps == 300);
+  CHECK(result.steps == 100);
   INFO("held-out PSNR " << result.test_psnr << ", train PSNR " << result.final_train_psnr);
   CHECK(result.test_psnr > kE2eThresholdPsnr);
   CHECK(fs::exists(dir / "metrics.csv"));
   CHECK(fs::exists(dir / "config.json"));
-  CHECK(fs::exists(dir / "renders" / "step_00000300.png"));
+  CHECK(fs::exists(dir / "renders" / "step_00000100.png"));
 }
 
 TEST_CASE("resume after an interruption ends with the same weights as an uninterrupted run", "[train][resume]") {

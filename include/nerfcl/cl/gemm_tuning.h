@@ -108,10 +108,13 @@ class GemmOperands {
   DeviceBuffer<float> a_, b_, c_;
 };
 
-// Minimum and median seconds of one synchronised call (wall clock around gemm + finish).
+// Minimum and median seconds of one synchronised call (wall clock around gemm + finish), and the
+// smallest process CPU time of a call (all threads: on a CPU device that is the kernels' work,
+// which, unlike wall time, hardly grows when other processes compete for the cores).
 struct GemmTiming {
   double min_s = 0.0;
   double median_s = 0.0;
+  double cpu_min_s = 0.0;
   int repetitions = 0;
 };
 // One warm-up call (kernel builds excluded from the timing), then repetitions calibrated so they
@@ -146,7 +149,7 @@ struct GemmTuneOptions {
   std::vector<WeightedGemmShape> shapes;  // what to optimise; empty: vanilla_gemm_shapes(rows)
   std::size_t rows = 16384;               // rows for the default shapes
   double time_limit_s = 300.0;            // the search stops starting candidates after this
-  double measure_s = 0.03;                // target timing per shape and candidate
+  double measure_s = 0.05;                // target timing per shape and candidate
   std::size_t max_candidates_per_stage = 0;  // 0: no limit (tests use 1-2)
   bool tune_helpers = true;               // Copy/Pad/Transpose/Padtranspose stage
   bool tune_direct = true;                // XgemmDirect stage
@@ -157,8 +160,10 @@ struct GemmTuneOptions {
 // Timing of one shape before (CLBlast defaults) and after tuning.
 struct GemmShapeTiming {
   WeightedGemmShape shape;
-  double seconds_before = 0.0;
+  double seconds_before = 0.0;  // wall clock, minimum of the repetitions
   double seconds_after = 0.0;
+  double cost_before = 0.0;     // the search's cost (see GemmTuning::cost_gflops_before)
+  double cost_after = 0.0;
 };
 
 // What a search found; also the record saved per device in the cache file.
@@ -173,6 +178,10 @@ struct GemmTuning {
   double tuning_seconds = 0.0;
   double gflops_before = 0.0;   // Σ flops·count / Σ seconds·count over the shapes
   double gflops_after = 0.0;
+  // The same from the search's cost: on CPU devices process CPU time / compute units, an estimate
+  // of the idle-machine figures that wall time gives only when no other process competes.
+  double cost_gflops_before = 0.0;
+  double cost_gflops_after = 0.0;
   std::size_t candidates = 0;   // parameter sets timed
   std::size_t rejected = 0;     // failed to build/run or gave wrong results
   GemmParameters parameters;    // only the kernels that differ from CLBlast's defaults
@@ -240,12 +249,16 @@ struct GemmBenchRow {
   bool tuned = false;
   GemmTiming timing;
   double gflops = 0.0;           // from the minimum time
+  // CPU devices: from the smallest process CPU time / compute units, the idle-machine estimate
+  // that stays meaningful when other processes load the cores (0 on other devices).
+  double cpu_gflops = 0.0;
   double openblas_gflops = 0.0;  // 0 when not measured
 };
 
 struct GemmBenchReport {
   std::string device, driver, clblast, pocl, git_revision, date;
   bool have_tuning = false;
+  double load_average = 0.0;  // 1-minute load average of the machine when the report started
   std::vector<GemmBenchRow> rows;
   nlohmann::json to_json() const;
   std::string format_table() const;  // one line per row plus weighted totals

@@ -12,7 +12,7 @@ namespace nerfcl {
 
 // One row of poses_bounds.npy, with the rotation already in nerfcl's convention.
 struct LlffCamera {
-  std::array<float, 16> camera_to_world;  // row-major, OpenGL axes ([c1, -c0, c2] of the file's columns)
+  std::array<float, 16> camera_to_world;    // row-major, OpenGL axes ([c1, -c0, c2] of the file's columns)
   double height = 0, width = 0, focal = 0;  // of the FULL-resolution images
   double near_bound = 0, far_bound = 0;
 };

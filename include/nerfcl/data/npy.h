@@ -11,9 +11,9 @@ namespace nerfcl {
 
 // One parsed .npy array. `data` holds the raw little-endian element bytes in C order.
 struct NpyArray {
-  char kind = 0;          // 'f' float, 'i' signed int, 'u' unsigned int, 'b' bool, ...
-  int item_size = 0;      // bytes per element
-  std::string descr;      // the header's dtype string, e.g. "<f4" (for messages)
+  char kind = 0;                   // 'f' float, 'i' signed int, 'u' unsigned int, 'b' bool, ...
+  int item_size = 0;               // bytes per element
+  std::string descr;               // the header's dtype string, e.g. "<f4" (for messages)
   std::vector<std::size_t> shape;  // () for a scalar
   std::vector<std::uint8_t> data;
 

@@ -17,7 +17,7 @@ struct Intrinsics {
 };
 
 struct View {
-  std::string name;                        // e.g. "train/r_0" or "images/3"; appears in error messages
+  std::string name;                         // e.g. "train/r_0" or "images/3"; appears in error messages
   std::array<float, 16> camera_to_world{};  // row-major 4x4, OpenGL convention (conventions.h)
   Intrinsics intrinsics;
   std::vector<float> rgb;  // height * width * 3, row-major, row 0 = top, in [0, 1], background composited
@@ -45,12 +45,13 @@ struct Scene {
 };
 
 struct LoadOptions {
-  int downscale = 1;                                 // box filter K x K (W and H must be divisible by K)
-  std::optional<std::array<float, 3>> background;    // default: white for Blender, black otherwise
-  std::vector<std::string> splits = {"train", "val", "test"};  // splits to decode (others stay empty)
-  int max_views_per_split = 0;                       // keep the first N views of each split; 0 = all
-  int llff_factor = 8;                               // LLFF: read images_<factor>/ (1 = images/)
-  int threads = 0;                                   // image decoding threads; 0 = hardware concurrency (max 8)
+  int downscale = 1;                               // box filter K x K (W and H must be divisible by K)
+  std::optional<std::array<float, 3>> background;  // default: white for Blender, black otherwise
+  // Splits to decode; the others stay empty.
+  std::vector<std::string> splits = {"train", "val", "test"};
+  int max_views_per_split = 0;  // keep the first N views of each split; 0 = all
+  int llff_factor = 8;          // LLFF: read images_<factor>/ (1 = images/)
+  int threads = 0;              // image decoding threads; 0 = hardware concurrency (max 8)
 };
 
 // Largest accepted downscale factor: anything above this is a typo, not a request.

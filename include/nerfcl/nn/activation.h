@@ -19,7 +19,7 @@ enum class Activation : int {
   Softplus = 3,  // y = log(1 + e^z), evaluated as max(z, 0) + log1p(e^-|z|)
 };
 
-std::string activation_name(Activation activation);  // "none", "relu", "sigmoid", "softplus"
+std::string activation_name(Activation activation);    // "none", "relu", "sigmoid", "softplus"
 Activation parse_activation(const std::string& name);  // inverse of activation_name; throws Error
 
 // Every derivative is written as a function of the output y (so layers can activate in place and
@@ -48,8 +48,8 @@ inline std::size_t bias_partial_size(std::size_t rows, std::size_t cols) {
 //   bias_grad[bias_offset + c] (+)= Σ_r dz[r, c]
 // summed in a fixed order (blocks of kBiasRowsPerBlock rows, then the blocks), so results are
 // bit-reproducible for a given row count. partial: scratch of at least bias_partial_size(rows, cols).
-void activation_backward_bias(Context& ctx, Activation activation, MatrixRef y, MatrixRef dy, const MutableMatrixRef* dz,
-                              std::size_t rows, DeviceBuffer<float>* bias_grad, std::size_t bias_offset,
-                              bool accumulate, DeviceBuffer<float>& partial);
+void activation_backward_bias(Context& ctx, Activation activation, MatrixRef y, MatrixRef dy,
+                              const MutableMatrixRef* dz, std::size_t rows, DeviceBuffer<float>* bias_grad,
+                              std::size_t bias_offset, bool accumulate, DeviceBuffer<float>& partial);
 
 }  // namespace nerfcl

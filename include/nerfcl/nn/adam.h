@@ -2,9 +2,8 @@
 // correction, optional per-range parameter groups, and NeRF's exponential learning-rate schedule.
 #pragma once
 
-#include <nlohmann/json.hpp>
-
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <vector>
 
 #include "nerfcl/cl/context.h"
@@ -37,9 +36,9 @@ struct LearningRateSchedule {
 
 // A range of the arena with its own settings (e.g. a hash grid without weight decay).
 struct AdamParameterGroup {
-  std::size_t offset = 0;       // first parameter
-  std::size_t count = 0;        // parameters in the group
-  float lr_scale = 1.0f;        // the step's learning rate is multiplied by this
+  std::size_t offset = 0;  // first parameter
+  std::size_t count = 0;   // parameters in the group
+  float lr_scale = 1.0f;   // the step's learning rate is multiplied by this
   float epsilon = 1e-7f;
   float weight_decay = 0.0f;
 };

@@ -12,7 +12,9 @@ namespace nerfcl {
 constexpr int kMaxShDegree = 4;
 
 // Values per direction: degree² (16 for degree 4).
-constexpr std::size_t sh_output_dim(int degree) { return static_cast<std::size_t>(degree) * static_cast<std::size_t>(degree); }
+constexpr std::size_t sh_output_dim(int degree) {
+  return static_cast<std::size_t>(degree) * static_cast<std::size_t>(degree);
+}
 
 // out[i·ld + col + l² + l + m] = Y_l^m(d_i) for i < n, 0 <= l < degree, -l <= m <= l: orthonormal real
 // spherical harmonics on the unit sphere (∫ Y Y' dΩ = δ), with the Condon-Shortley phase, i.e.

@@ -4,10 +4,9 @@
 // over a flat arena [hash table | MLP parameters], without weight decay on the table and biases.
 #pragma once
 
-#include <nlohmann/json.hpp>
-
 #include <array>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -22,19 +21,20 @@ namespace nerfcl {
 // resolution, which suits the 100×100 scenes. How to set finest_resolution from the scene: N_max is
 // the number of grid cells across the box at the finest level, so take about 2-5 cells per pixel of
 // the box's image footprint: Instant-NGP uses 2048 for the 800-pixel synthetic scenes (box [-1.5, 1.5]^3
-// in their units), and 512 is ample for 100-pixel images. The per-level scale then follows,
+// in Blender units), and 512 is ample for 100-pixel images. The per-level scale then follows,
 // b = exp((ln N_max - ln N_min) / (L - 1)) (1.26 for 16 -> 512 over 16 levels; 1.38 for 16 -> 2048).
+// The schedule decays smoothly (Instant-NGP: constant for 20k steps, then x0.33 every 10k).
 struct HashFieldConfig {
-  HashGridEncoding grid;           // L = 16, T = 19, F = 2, N_min = 16, N_max = 512
-  int density_hidden_layers = 1;   // hidden layers of the density MLP (ReLU)
-  int density_hidden_width = 64;   // their width
-  int density_outputs = 16;        // density MLP outputs: [raw sigma, 15 geometry features], all fed to colour
-  int sh_degree = 4;               // spherical-harmonics bands of the view direction (degree² = 16 values)
-  int color_hidden_layers = 2;     // hidden layers of the colour MLP (ReLU)
-  int color_hidden_width = 64;     // their width
+  HashGridEncoding grid;             // L = 16, T = 19, F = 2, N_min = 16, N_max = 512
+  int density_hidden_layers = 1;     // hidden layers of the density MLP (ReLU)
+  int density_hidden_width = 64;     // their width
+  int density_outputs = 16;          // density MLP outputs: [raw sigma, 15 geometry features], all fed to colour
+  int sh_degree = 4;                 // spherical-harmonics bands of the view direction (degree² = 16 values)
+  int color_hidden_layers = 2;       // hidden layers of the colour MLP (ReLU)
+  int color_hidden_width = 64;       // their width
   float outside_raw_sigma = -20.0f;  // raw density of points outside the box (softplus(-20) = 2e-9)
-  AdamConfig adam{0.9f, 0.99f, 1e-15f, 1e-6f};  // weight_decay applies to the MLP weight matrices only
-  LearningRateSchedule schedule{1e-2f, 0.1f, 100000.0f};  // lr(step) = 1e-2 · 0.1^(step / 1e5)
+  AdamConfig adam{0.9f, 0.99f, 1e-15f, 1e-6f};            // weight_decay applies to the MLP weight matrices only
+  LearningRateSchedule schedule{1e-2f, 0.1f, 100000.0f};  // lr = 1e-2 · 0.1^(step / 1e5)
 
   void validate() const;  // throws Error naming the bad field
   nlohmann::json to_json() const;
@@ -68,8 +68,7 @@ class HashField : public RadianceField {
   std::size_t parameter_count() const override { return parameter_count_; }
   void forward(const DeviceBuffer<float>& points, const DeviceBuffer<float>& view_dirs, std::size_t n,
                DeviceBuffer<float>& raw_sigma, DeviceBuffer<float>& rgb) override;
-  void backward(const DeviceBuffer<float>& grad_raw_sigma, const DeviceBuffer<float>& grad_rgb,
-                std::size_t n) override;
+  void backward(const DeviceBuffer<float>& grad_raw_sigma, const DeviceBuffer<float>& grad_rgb, std::size_t n) override;
   // Uses its own buffers: it leaves the last forward's saved values intact.
   void density(const DeviceBuffer<float>& points, std::size_t n, DeviceBuffer<float>& raw_sigma) override;
   void optimizer_step(std::uint64_t step) override;

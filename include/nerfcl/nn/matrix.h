@@ -14,7 +14,7 @@ struct MatrixRef {
   const DeviceBuffer<float>* buffer = nullptr;
   std::size_t offset = 0;  // element index of (0, 0)
   std::size_t cols = 0;
-  std::size_t ld = 0;      // leading dimension (row stride in elements), ≥ cols
+  std::size_t ld = 0;  // leading dimension (row stride in elements), ≥ cols
 
   // Elements a view of rows rows spans in its buffer, counted from index 0 (for bounds checks).
   std::size_t end(std::size_t rows) const { return rows == 0 ? 0 : offset + (rows - 1) * ld + cols; }

@@ -4,10 +4,9 @@
 // capacity and reused.
 #pragma once
 
-#include <nlohmann/json.hpp>
-
 #include <cstddef>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -16,13 +15,13 @@
 namespace nerfcl {
 
 struct MlpConfig {
-  int depth = 8;                // trunk layers (width each, ReLU)
-  int width = 256;              // trunk width
+  int depth = 8;                 // trunk layers (width each, ReLU)
+  int width = 256;               // trunk width
   std::vector<int> skips = {4};  // after trunk layer i, the next layer takes [gamma(x), h_i] (bmild order)
-  bool use_view_dirs = true;    // colour branch over gamma(d); false: both heads read the trunk (Tiny NeRF)
-  int view_width = 128;         // width of the view branch layer (ReLU)
-  int position_dim = 63;        // width of gamma(x): 3 + 3·2·L with L = 10 frequencies
-  int direction_dim = 27;       // width of gamma(d): 3 + 3·2·4
+  bool use_view_dirs = true;     // colour branch over gamma(d); false: both heads read the trunk (Tiny NeRF)
+  int view_width = 128;          // width of the view branch layer (ReLU)
+  int position_dim = 63;         // width of gamma(x): 3 + 3·2·L with L = 10 frequencies
+  int direction_dim = 27;        // width of gamma(d): 3 + 3·2·4
 
   void validate() const;  // throws Error naming the bad field
   nlohmann::json to_json() const;
@@ -85,7 +84,7 @@ class NerfMlp {
   double flops_per_sample_forward() const;   // 2 · multiply-adds of the forward GEMMs
   double flops_per_sample_backward() const;  // 2 · multiply-adds of the backward GEMMs (no input grads)
 
-  std::vector<float> download_parameters() const;  // bit-exact copy of the arena
+  std::vector<float> download_parameters() const;            // bit-exact copy of the arena
   void upload_parameters(const std::vector<float>& values);  // size must equal parameter_count()
   // For checkpoints: throws Error naming the differences unless saved_config equals config().
   void upload_parameters(const MlpConfig& saved_config, const std::vector<float>& values);
@@ -115,7 +114,7 @@ class NerfMlp {
   std::vector<DeviceBuffer<float>> activations_;  // training: one [capacity, out] per layer (sigma: unused)
   std::vector<DeviceBuffer<float>> grad_slots_;   // backward: reused [capacity, max_width] buffers
   std::vector<DeviceBuffer<float>> inference_slots_;
-  DeviceBuffer<float> partial_;                   // bias-gradient partial sums
+  DeviceBuffer<float> partial_;  // bias-gradient partial sums
   std::vector<Linear::ForwardContext> saved_;
   std::size_t saved_rows_ = 0;
   bool saved_valid_ = false;

@@ -55,8 +55,10 @@ float march_default_step(const Aabb& box);
 // what a lookup at every candidate would. Pass 1 counts per ray, a device scan makes offsets, pass 2
 // writes t, delta, points, view_dirs, sample_ray and the layout. Samples past out.sample_capacity() are
 // dropped deterministically (later rays first: a ray keeps min(count, capacity - offset), at least 0);
-// out.requested tells (one uint read from the device). Rays with a non-finite bound get one sample with
-// NaN t and delta, so the error reaches the loss. Shapes: t_near, t_far, keys [rays].
+// out.requested tells (one uint read from the device). A ray with a non-finite bound, origin or
+// direction gets one sample with NaN t and delta, so the error reaches the loss. Bounds should come from
+// rays_clip_box: candidates outside the box are stepped over one by one, not jumped.
+// Shapes: t_near, t_far, keys [rays].
 void ray_march(Context& context, const RayBuffers& rays_in, std::size_t rays, const DeviceBuffer<float>& t_near,
                const DeviceBuffer<float>& t_far, const OccupancyGrid& grid, const MarchParams& params,
                PackedSamples& out);

@@ -5,6 +5,7 @@
 #include <array>
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -20,7 +21,7 @@ struct TrainConfig {
   int max_test_views = 0;                     // held-out views decoded (0 = all)
 
   // --- model ---
-  std::string model = "vanilla";              // "vanilla": the seed's 8x256 MLP (coarse + fine)
+  std::string model = "vanilla";              // "vanilla": the seed's MLP; "hash": hash grid + small MLPs
   int depth = 8;                              // hidden ReLU layers of the position MLP
   int width = 256;                            // width of those layers
   int skip_layer = 4;                         // layer after which gamma(x) is concatenated again (-1: none)
@@ -29,7 +30,12 @@ struct TrainConfig {
   int position_levels = 10;                   // L of gamma(x): 2*3*L values (+3 with the raw input)
   int direction_levels = 4;                   // L of gamma(d)
   bool include_input = true;                  // put the raw input in front of gamma (63 / 27 values)
-  std::string density_activation = "relu";    // "relu" (the seed) or "softplus"
+  std::string density_activation = "relu";    // "relu" (the seed) or "softplus" (use it with "hash")
+  int hash_levels = 16;                       // hash model: resolution levels L
+  int hash_log2_table_size = 19;              // hash model: log2 of entries per level T
+  int hash_finest_resolution = 512;           // hash model: cells across the box at the finest level
+  float hash_learning_rate = 1e-2f;           // hash model: Adam lr (decays by lr_decay_rate over lr_decay_steps)
+  std::vector<float> scene_box;               // [lo x y z, hi x y z] world box; empty: from the dataset / cameras
 
   // --- sampling ---
   int coarse_samples = 64;                    // stratified samples per ray (N_c)

@@ -1,0 +1,74 @@
+// The nerfcl executable: bad options and inputs give a clear message, a non-zero exit and no output.
+#include <catch2/catch.hpp>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <string>
+#include <sys/wait.h>
+
+namespace {
+struct Run {
+  int exit_code;
+  std::string output;  // stdout + stderr
+};
+
+Run run_nerfcl(const std::string& args) {
+  const std::string command = std::string(NERFCL_BINARY) + " " + args + " 2>&1";
+  FILE* pipe = popen(command.c_str(), "r");
+  REQUIRE(pipe != nullptr);
+  std::string output;
+  std::array<char, 4096> buffer;
+  while (std::fgets(buffer.data(), static_cast<int>(buffer.size()), pipe)) output += buffer.data();
+  const int status = pclose(pipe);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, output};
+}
+}  // namespace
+
+TEST_CASE("nerfcl rejects bad commands and options with a message and a non-zero exit", "[train][cli]") {
+  namespace fs = std::filesystem;
+  const fs::path out = fs::temp_directory_path() / "nerfcl_cli_out";
+  fs::remove_all(out);
+  struct Case {
+    std::string args, message;
+  };
+  const Case cases[] = {
+      {"frobnicate", "unknown command 'frobnicate'"},
+      {"train --bogus-option 3", "invalid options"},
+      {"train --batch-rays 0 --out " + out.string(), "batch_rays"},
+      {"train --lr -1 --out " + out.string(), "learning_rate"},
+      {"train --downscale abc --out " + out.string(), "invalid options"},
+      {"train --density-activation tanh --out " + out.string(), "must be one of"},
+      {"train --resume", "--resume needs --out"},
+      {"train --resume --out " + out.string(), "does not exist"},
+      {"train --data /nonexistent/scene --out " + out.string(), "/nonexistent/scene"},
+      {"train --config /nonexistent.json", "cannot open config file"},
+      {"train --preset nosuchpreset", "no preset or config file"},
+      {"eval", "--model DIR is required"},
+      {"eval --model /nonexistent/model", "does not exist"},
+      {"render --model /nonexistent/model", "--out DIR is required"},
+      {"render --model /nonexistent/model --out " + out.string() + " --orbit 0", "--orbit takes"},
+      {"render --model /nonexistent/model --out " + out.string() + " --gif a.gif", "need --orbit"},
+  };
+  for (const Case& c : cases) {
+    INFO("nerfcl " << c.args);
+    const Run run = run_nerfcl(c.args);
+    INFO(run.output);
+    CHECK(run.exit_code != 0);
+    CHECK(run.output.find(c.message) != std::string::npos);
+  }
+  CHECK_FALSE(fs::exists(out));  // nothing half-written by any failed command
+}
+
+TEST_CASE("nerfcl devices and --help succeed", "[train][cli]") {
+  const Run devices = run_nerfcl("devices");
+  CHECK(devices.exit_code == 0);
+  CHECK(devices.output.find("[0]") != std::string::npos);
+  CHECK(devices.output.find("OpenCL C") != std::string::npos);
+  for (const char* command : {"train", "eval", "render", "info"}) {
+    const Run help = run_nerfcl(std::string(command) + " --help");
+    INFO(command << ": " << help.output);
+    CHECK(help.exit_code == 0);
+    CHECK(help.output.find("Usage") != std::string::npos);
+  }
+}
