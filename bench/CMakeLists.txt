@@ -1,8 +1,5 @@
 # Benchmarks: standalone executables linking the core library (NERFCL_BENCHES lists their sources).
 foreach(file IN LISTS NERFCL_BENCHES)
-  if(NERFCL_DEV_SKIP_MISSING AND NOT EXISTS "${CMAKE_SOURCE_DIR}/${file}")  # DEVTEMP
-    continue()
-  endif()
   get_filename_component(name "${file}" NAME_WE)
   add_executable(${name} "${CMAKE_SOURCE_DIR}/${file}")
   target_link_libraries(${name} PRIVATE nerfcl_core)

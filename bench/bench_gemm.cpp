@@ -19,10 +19,14 @@ int main(int argc, char** argv) {
         if (i + 1 >= argc) throw nerfcl::Error(arg + " needs a value");
         return argv[++i];
       };
-      if (arg == "--device") device = value();
-      else if (arg == "--rows") options.rows = std::stoul(value());
-      else if (arg == "--target-time") options.target_s = std::stod(value());
-      else if (arg == "--json") json = value();
+      if (arg == "--device")
+        device = value();
+      else if (arg == "--rows")
+        options.rows = std::stoul(value());
+      else if (arg == "--target-time")
+        options.target_s = std::stod(value());
+      else if (arg == "--json")
+        json = value();
       else if (arg == "--help" || arg == "-h") {
         std::cout << "usage: bench_gemm [--device SEL] [--rows N] [--target-time SECONDS] [--json FILE]\n"
                      "(`nerfcl bench gemm --help` has the single-shape options)\n";

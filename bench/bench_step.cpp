@@ -8,6 +8,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "nerfcl/cl/gemm_tuning.h"
 #include "nerfcl/data/scene.h"
 #include "nerfcl/train/checkpoint.h"
 #include "nerfcl/train/model_io.h"
@@ -52,6 +53,7 @@ int main(int argc, char** argv) {
     config.validate();
 
     auto ctx = nerfcl::Context::open(device);
+    const bool tuned = nerfcl::apply_gemm_tuning(*ctx) == nerfcl::GemmTuningStatus::Applied;
     nerfcl::DeviceSplit split(*ctx, scene.train, "train", true);
     nerfcl::NerfPipeline pipeline(*ctx, config, static_cast<std::size_t>(config.batch_rays), scene.background);
     nerfcl::BatchSource batches(*ctx, split, config);
@@ -70,8 +72,8 @@ int main(int argc, char** argv) {
     const double total = profiler.total_seconds() / steps;
     const double samples = double(config.batch_rays) *
                            (config.coarse_samples + (config.hierarchical ? config.samples_per_ray_fine() : 0));
-    std::printf("device: %s (%s)\npreset: %s, %d rays/step, %d+%d samples/ray, %s\n", ctx->info().device_name.c_str(),
-                ctx->info().driver_version.c_str(), preset.c_str(), config.batch_rays, config.coarse_samples,
+    std::printf("device: %s (%s), CLBlast %s\npreset: %s, %d rays/step, %d+%d samples/ray, %s\n", ctx->info().device_name.c_str(),
+                ctx->info().driver_version.c_str(), tuned ? "tuned" : "untuned", preset.c_str(), config.batch_rays, config.coarse_samples,
                 config.hierarchical ? config.fine_samples : 0, config.hierarchical ? "coarse + fine" : "coarse only");
     std::printf("%-24s %10s %7s\n", "phase", "ms/step", "share");
     nlohmann::json json;
@@ -79,6 +81,7 @@ int main(int argc, char** argv) {
     json["driver"] = ctx->info().driver_version;
     json["preset"] = preset;
     json["batch_rays"] = config.batch_rays;
+    json["gemm_tuned"] = tuned;
     for (const std::string& phase : profiler.phases()) {
       const double ms = profiler.seconds(phase) / steps * 1e3;
       std::printf("%-24s %10.2f %6.1f%%\n", phase.c_str(), ms, 100.0 * ms / (total * 1e3));

@@ -1,7 +1,6 @@
 // nerfcl bench <name>: runs one of the registered benchmarks (bench_registry.h); this file also
 // registers `gemm`, GFLOP/s of every GEMM of a training step, untuned / tuned / OpenBLAS.
 #include <cxxopts.hpp>
-
 #include <fstream>
 #include <iostream>
 #include <string>
@@ -48,15 +47,17 @@ int run_bench(int argc, char** argv) {
 }
 
 int run_bench_gemm(int argc, char** argv) {
-  cxxopts::Options options(argv[0], "GFLOP/s of every GEMM of a training step: CLBlast defaults, the tuning "
-                                    "`nerfcl tune` saved for this device, and OpenBLAS where available");
-  options.add_options()("device", "OpenCL device (index or name substring)", cxxopts::value<std::string>()->default_value(""))(
+  cxxopts::Options options(argv[0],
+                           "GFLOP/s of every GEMM of a training step: CLBlast defaults, the tuning "
+                           "`nerfcl tune` saved for this device, and OpenBLAS where available");
+  options.add_options()("device", "OpenCL device (index or name substring)",
+                        cxxopts::value<std::string>()->default_value(""))(
       "rows", "rows of the network's GEMMs (rays·samples)", cxxopts::value<std::size_t>()->default_value("65536"))(
-      "m", "benchmark one shape instead: rows of C", cxxopts::value<std::size_t>())(
-      "n", "one shape: columns of C", cxxopts::value<std::size_t>())("k", "one shape: inner dimension",
-                                                                      cxxopts::value<std::size_t>())(
-      "trans-a", "one shape: A is transposed")("trans-b", "one shape: B is transposed")(
-      "target-time", "seconds of timing per shape and configuration", cxxopts::value<double>()->default_value("0.3"))(
+      "m", "benchmark one shape instead: rows of C", cxxopts::value<std::size_t>())("n", "one shape: columns of C",
+                                                                                    cxxopts::value<std::size_t>())(
+      "k", "one shape: inner dimension", cxxopts::value<std::size_t>())("trans-a", "one shape: A is transposed")(
+      "trans-b", "one shape: B is transposed")("target-time", "seconds of timing per shape and configuration",
+                                               cxxopts::value<double>()->default_value("0.3"))(
       "no-untuned", "skip CLBlast's default parameters")("no-openblas", "skip OpenBLAS")(
       "json", "also write the results to FILE", cxxopts::value<std::string>())("h,help", "show this help");
   // cxxopts reads one-letter names as short options only: accept --m/--n/--k (and --m=V) as -m/-n/-k.
@@ -81,10 +82,10 @@ int run_bench_gemm(int argc, char** argv) {
   const bool one = parsed.count("m") || parsed.count("n") || parsed.count("k");
   if (one) {
     nerfcl::require(parsed.count("m") && parsed.count("n") && parsed.count("k"), "--m, --n and --k go together");
-    bench.shapes = {{nerfcl::GemmShape{parsed["m"].as<std::size_t>(), parsed["n"].as<std::size_t>(),
-                                       parsed["k"].as<std::size_t>(), parsed.count("trans-a") > 0,
-                                       parsed.count("trans-b") > 0},
-                     1.0}};
+    bench.shapes = {
+        {nerfcl::GemmShape{parsed["m"].as<std::size_t>(), parsed["n"].as<std::size_t>(), parsed["k"].as<std::size_t>(),
+                           parsed.count("trans-a") > 0, parsed.count("trans-b") > 0},
+         1.0}};
   }
   bench.progress = [](const std::string& line) { std::cerr << "  " << line << "\n"; };
   auto ctx = nerfcl::Context::open(parsed["device"].as<std::string>());

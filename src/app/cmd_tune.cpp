@@ -2,9 +2,8 @@
 // cache that every nerfcl command applies (apply_gemm_tuning); --show and --reset manage the cache.
 #include <unistd.h>
 
-#include <cxxopts.hpp>
-
 #include <cstdio>
+#include <cxxopts.hpp>
 #include <iomanip>
 #include <iostream>
 #include <sstream>
@@ -25,8 +24,8 @@ class ProgressPrinter {
   void operator()(const nerfcl::GemmTuneProgress& p) {
     std::ostringstream head;
     head << "[" << std::setw(11) << std::left << p.stage << std::right << " " << std::setw(2) << p.done << "/"
-         << std::setw(2) << std::left << p.total << std::right << " " << std::setw(4)
-         << static_cast<int>(p.elapsed_s) << "s]";
+         << std::setw(2) << std::left << p.total << std::right << " " << std::setw(4) << static_cast<int>(p.elapsed_s)
+         << "s]";
     if (!tty_) {
       std::cerr << head.str() << " " << p.message << "\n";
       return;
@@ -34,9 +33,9 @@ class ProgressPrinter {
     const double fraction = p.limit_s > 0 ? std::min(1.0, p.elapsed_s / p.limit_s) : 0.0;
     const int width = 30, filled = static_cast<int>(fraction * width);
     std::ostringstream bar;
-    bar << "[" << std::string(filled, '#') << std::string(width - filled, '.') << "] "
-        << static_cast<int>(p.elapsed_s) << "/" << static_cast<int>(p.limit_s) << " s  " << p.stage << " " << p.done
-        << "/" << p.total << "  best " << std::fixed << std::setprecision(1) << p.best_gflops << " GFLOP/s";
+    bar << "[" << std::string(filled, '#') << std::string(width - filled, '.') << "] " << static_cast<int>(p.elapsed_s)
+        << "/" << static_cast<int>(p.limit_s) << " s  " << p.stage << " " << p.done << "/" << p.total << "  best "
+        << std::fixed << std::setprecision(1) << p.best_gflops << " GFLOP/s";
     std::cerr << "\r\033[K" << head.str() << " " << p.message << "\n" << bar.str() << std::flush;
     drawn_ = true;
   }
@@ -48,9 +47,9 @@ class ProgressPrinter {
 
 void print_record(std::ostream& out, const nerfcl::GemmTuning& t) {
   out << "device:     " << t.device_key << "\n"
-      << "tuned:      " << t.date << " with CLBlast " << t.clblast_version << ", " << t.rows << " rows, "
-      << std::fixed << std::setprecision(0) << t.tuning_seconds << " s, " << t.candidates << " candidates ("
-      << t.rejected << " rejected)\n"
+      << "tuned:      " << t.date << " with CLBlast " << t.clblast_version << ", " << t.rows << " rows, " << std::fixed
+      << std::setprecision(0) << t.tuning_seconds << " s, " << t.candidates << " candidates (" << t.rejected
+      << " rejected)\n"
       << std::setprecision(1) << "GEMMs of one training step: " << t.gflops_before << " -> " << t.gflops_after
       << " GFLOP/s (wall clock)";
   if (t.cost_gflops_after > 0 && t.cost_gflops_after != t.gflops_after)
@@ -75,15 +74,17 @@ void print_record(std::ostream& out, const nerfcl::GemmTuning& t) {
 
 int run_tune(int argc, char** argv) {
   cxxopts::Options options(argv[0], "Tune CLBlast's GEMM kernels for one OpenCL device and save the result per device");
-  options.add_options()("device", "OpenCL device (index or name substring)", cxxopts::value<std::string>()->default_value(""))(
-      "rows", "rows of the network's GEMMs to tune for (rays·samples)", cxxopts::value<std::size_t>()->default_value("16384"))(
-      "time-limit", "stop starting new candidates after SECONDS", cxxopts::value<double>()->default_value("300"))(
+  options.add_options()("device", "OpenCL device (index or name substring)",
+                        cxxopts::value<std::string>()->default_value(""))(
+      "rows", "rows of the network's GEMMs to tune for (rays·samples)",
+      cxxopts::value<std::size_t>()->default_value("65536"))("time-limit", "stop starting new candidates after SECONDS",
+                                                             cxxopts::value<double>()->default_value("300"))(
       "show", "print the saved tuning of the device and the parameters CLBlast uses")(
       "reset", "delete the saved tuning of the device (CLBlast's defaults return)")("h,help", "show this help");
   const auto parsed = options.parse(argc, argv);
   if (parsed.count("help")) {
-    std::cout << options.help() << "\nThe tuning is saved in " << nerfcl::gemm_tuning_path()
-              << "\n($" << nerfcl::kTuningFileEnvVar << " overrides; else $XDG_CACHE_HOME/nerfcl or ~/.cache/nerfcl)\n";
+    std::cout << options.help() << "\nThe tuning is saved in " << nerfcl::gemm_tuning_path() << "\n($"
+              << nerfcl::kTuningFileEnvVar << " overrides; else $XDG_CACHE_HOME/nerfcl or ~/.cache/nerfcl)\n";
     return 0;
   }
   if (!parsed.unmatched().empty()) throw nerfcl::Error("unexpected argument '" + parsed.unmatched().front() + "'");

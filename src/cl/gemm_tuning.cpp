@@ -19,8 +19,8 @@ namespace nerfcl {
 // CLBlast parameters
 
 const std::vector<std::string>& gemm_parameter_kernels() {
-  static const std::vector<std::string> kernels = {"Xgemm",        "XgemmDirect", "GemmRoutine", "Copy",
-                                                   "Pad",          "Transpose",   "Padtranspose"};
+  static const std::vector<std::string> kernels = {"Xgemm", "XgemmDirect", "GemmRoutine", "Copy",
+                                                   "Pad",   "Transpose",   "Padtranspose"};
   return kernels;
 }
 
@@ -55,7 +55,8 @@ GemmParameters current_gemm_parameters(const Context& ctx) {
 GemmParameters default_gemm_parameters(const Context& ctx) {
   std::lock_guard<std::mutex> lock(defaults_mutex());
   auto it = captured_defaults().find(ctx.info().device);
-  if (it == captured_defaults().end()) it = captured_defaults().emplace(ctx.info().device, current_gemm_parameters(ctx)).first;
+  if (it == captured_defaults().end())
+    it = captured_defaults().emplace(ctx.info().device, current_gemm_parameters(ctx)).first;
   return it->second;
 }
 
@@ -81,7 +82,9 @@ void override_gemm_parameters(const Context& ctx, const GemmParameters& paramete
   gemm_release_workspace(ctx);
 }
 
-void restore_default_gemm_parameters(const Context& ctx) { override_gemm_parameters(ctx, default_gemm_parameters(ctx)); }
+void restore_default_gemm_parameters(const Context& ctx) {
+  override_gemm_parameters(ctx, default_gemm_parameters(ctx));
+}
 
 GemmParameterGuard::GemmParameterGuard(const Context& ctx) : ctx_(ctx) {
   default_gemm_parameters(ctx);
@@ -128,14 +131,14 @@ std::vector<GemmShape> vanilla_gemm_calls(std::size_t rows) {
   };
   const std::size_t pos = 63, dir = 27, width = 256, view = 128;
   std::vector<Layer> layers;
-  layers.push_back({{{pos, false}}, width});                             // trunk 0
+  layers.push_back({{{pos, false}}, width});  // trunk 0
   for (int i = 1; i < 8; ++i)
     layers.push_back(i == 5 ? Layer{{{pos, false}, {width, true}}, width}  // [gamma(x), h4]
                             : Layer{{{width, true}}, width});
-  layers.push_back({{{width, true}}, 1});                 // sigma
-  layers.push_back({{{width, true}}, width});             // feature
+  layers.push_back({{{width, true}}, 1});                   // sigma
+  layers.push_back({{{width, true}}, width});               // feature
   layers.push_back({{{width, true}, {dir, false}}, view});  // view: [feature, gamma(d)]
-  layers.push_back({{{view, true}}, 3});                  // rgb
+  layers.push_back({{{view, true}}, 3});                    // rgb
 
   std::vector<GemmShape> calls;
   // Forward: Y [rows, out] = X_j [rows, in_j] · W_j^T, one GEMM per input block.
@@ -263,7 +266,8 @@ std::string gemm_tuning_path() {
   // XDG Base Directory: $XDG_CACHE_HOME when set to an absolute path, else ~/.cache.
   if (const char* xdg = std::getenv("XDG_CACHE_HOME"); xdg && xdg[0] == '/')
     return std::string(xdg) + "/nerfcl/gemm_tuning.json";
-  if (const char* home = std::getenv("HOME"); home && *home) return std::string(home) + "/.cache/nerfcl/gemm_tuning.json";
+  if (const char* home = std::getenv("HOME"); home && *home)
+    return std::string(home) + "/.cache/nerfcl/gemm_tuning.json";
   throw Error(std::string("no folder for the GEMM tuning cache: set $") + kTuningFileEnvVar +
               ", $XDG_CACHE_HOME or $HOME");
 }
@@ -285,9 +289,9 @@ std::map<std::string, GemmTuning> read_gemm_tuning_file(const std::string& path)
   try {
     require(json.is_object() && json.value("format", "") == kFileFormat,
             "it is not a " + std::string(kFileFormat) + " file");
-    require(json.value("version", 0) == kFileVersion,
-            "it has format version " + json.value("version", nlohmann::json()).dump() + ", expected " +
-                std::to_string(kFileVersion));
+    require(json.value("version", 0) == kFileVersion, "it has format version " +
+                                                          json.value("version", nlohmann::json()).dump() +
+                                                          ", expected " + std::to_string(kFileVersion));
     const nlohmann::json& devices = json.at("devices");
     require(devices.is_object(), "'devices' must be an object");
     for (const auto& [key, record] : devices.items()) {
@@ -332,7 +336,7 @@ void save_gemm_tuning(const GemmTuning& tuning, const std::string& path) {
   try {
     records = read_gemm_tuning_file(path);
   } catch (const Error& error) {
-    std::cerr << "nerfcl: warning: replacing it: " << error.what() << "\n";
+    std::cerr << "nerfcl: warning: overwriting an unreadable tuning file (" << error.what() << ")\n";
   }
   records[tuning.device_key] = tuning;
   write_gemm_tuning_file(path, records);

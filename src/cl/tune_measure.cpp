@@ -1,5 +1,8 @@
 // GEMM timing and verification (shared by the tuner, the benchmark and the tests), OpenBLAS
 // timing where it is available, and the GEMM benchmark report.
+#include <stdlib.h>
+#include <time.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -7,9 +10,6 @@
 #include <limits>
 #include <random>
 #include <sstream>
-
-#include <stdlib.h>
-#include <time.h>
 
 #include "nerfcl/cl/gemm_tuning.h"
 
@@ -206,9 +206,9 @@ std::string verify_gemm_small_shapes(Context& ctx, std::uint32_t seed) {
       const double error = std::fabs(double(c[index]) - ref) / scale;
       // fp32 rounding over k ≤ 131 terms is ~1e-7 of the scale; 1e-5 leaves a wide margin.
       if (!(error <= 1e-5))
-        return shape.to_string() + " (alpha " + std::to_string(t.alpha) + ", beta " + std::to_string(t.beta) +
-               "): C[" + std::to_string(i) + "," + std::to_string(j) + "] = " + std::to_string(c[index]) +
-               ", expected " + std::to_string(ref);
+        return shape.to_string() + " (alpha " + std::to_string(t.alpha) + ", beta " + std::to_string(t.beta) + "): C[" +
+               std::to_string(i) + "," + std::to_string(j) + "] = " + std::to_string(c[index]) + ", expected " +
+               std::to_string(ref);
     }
   }
   return "";
@@ -371,8 +371,10 @@ std::string GemmBenchReport::format_table() const {
   }
   auto cell = [](double v, int width) {
     std::ostringstream s;
-    if (v > 0) s << std::fixed << std::setprecision(1) << v;
-    else s << "-";
+    if (v > 0)
+      s << std::fixed << std::setprecision(1) << v;
+    else
+      s << "-";
     std::string text = s.str();
     return std::string(text.size() < std::size_t(width) ? width - text.size() : 1, ' ') + text;
   };
@@ -380,8 +382,8 @@ std::string GemmBenchReport::format_table() const {
     return part > 0 && whole > 0 ? cell(100.0 * part / whole, 9) + "%" : cell(0, 10);
   };
   std::ostringstream out;
-  out << "device: " << device << " (driver " << driver << ", CLBlast " << clblast << "), load average "
-      << std::fixed << std::setprecision(1) << load_average << "\n";
+  out << "device: " << device << " (driver " << driver << ", CLBlast " << clblast << "), load average " << std::fixed
+      << std::setprecision(1) << load_average << "\n";
   out << std::left << std::setw(32) << "shape (row-major), GFLOP/s" << std::right << std::setw(6) << "calls"
       << std::setw(10) << "untuned" << std::setw(10) << "tuned" << std::setw(10) << "OpenBLAS" << std::setw(10)
       << "tuned/OB";
@@ -410,8 +412,10 @@ std::string GemmBenchReport::format_table() const {
   out << "\n";
   auto ms = [](double t) {
     std::ostringstream s;
-    if (t > 0) s << std::fixed << std::setprecision(1) << t * 1e3 << " ms";
-    else s << "-";
+    if (t > 0)
+      s << std::fixed << std::setprecision(1) << t * 1e3 << " ms";
+    else
+      s << "-";
     return s.str();
   };
   out << "GEMM time of one training step: untuned " << ms(t_untuned) << ", tuned " << ms(t_tuned) << ", OpenBLAS "

@@ -43,13 +43,17 @@ std::string xgemm_problem(const ClblastParameters& p, const DeviceInfo& d) {
   if (!vector_width(vwm) || !vector_width(vwn)) return "VWM and VWN must be 1, 2, 4, 8 or 16";
   if (!kwg || !kwi || !mdimc || !ndimc || !mdima || !ndimb || !kreg) return "tile parameters must be positive";
   if (!multiple(kwg, kwi)) return "KWG must be a multiple of KWI";
-  if (!multiple(mwg, mdimc * vwm) || !multiple(nwg, ndimc * vwn)) return "MWG/(MDIMC·VWM), NWG/(NDIMC·VWN) must be integers";
-  if (!multiple(mwg, mdima * vwm) || !multiple(nwg, ndimb * vwn)) return "MWG/(MDIMA·VWM), NWG/(NDIMB·VWN) must be integers";
+  if (!multiple(mwg, mdimc * vwm) || !multiple(nwg, ndimc * vwn))
+    return "MWG/(MDIMC·VWM), NWG/(NDIMC·VWN) must be integers";
+  if (!multiple(mwg, mdima * vwm) || !multiple(nwg, ndimb * vwn))
+    return "MWG/(MDIMA·VWM), NWG/(NDIMB·VWN) must be integers";
   if (mdimc * ndimc > d.max_work_group) return "MDIMC·NDIMC exceeds the device's work-group size";
   if (gemmk == 0) {
     if (kreg != 1) return "KREG must be 1 with GEMMK=0";
-    if (!multiple(mdimc * ndimc, mdima) || !multiple(mdimc * ndimc, ndimb)) return "MDIMC·NDIMC must be a multiple of MDIMA and NDIMB";
-    if (!multiple(kwg, mdimc * ndimc / mdima) || !multiple(kwg, mdimc * ndimc / ndimb)) return "KWG must be a multiple of KDIMA and KDIMB";
+    if (!multiple(mdimc * ndimc, mdima) || !multiple(mdimc * ndimc, ndimb))
+      return "MDIMC·NDIMC must be a multiple of MDIMA and NDIMB";
+    if (!multiple(kwg, mdimc * ndimc / mdima) || !multiple(kwg, mdimc * ndimc / ndimb))
+      return "KWG must be a multiple of KDIMA and KDIMB";
   } else {
     if (!multiple(kreg, vwn)) return "KREG must be a multiple of VWN with GEMMK=1";
     if (mdima != mdimc || ndimb != ndimc || sa || sb) return "GEMMK=1 needs MDIMA=MDIMC, NDIMB=NDIMC, SA=SB=0";
@@ -67,10 +71,14 @@ std::string direct_problem(const ClblastParameters& p, const DeviceInfo& d) {
   if (!vector_width(vwmd) || !vector_width(vwnd)) return "VWMD and VWND must be 1, 2, 4, 8 or 16";
   if (!wgd || !mdimcd || !ndimcd || !mdimad || !ndimbd || !kwid) return "tile parameters must be positive";
   if (!multiple(wgd, kwid)) return "WGD must be a multiple of KWID";
-  if (!multiple(wgd, mdimcd * vwmd) || !multiple(wgd, ndimcd * vwnd)) return "WGD/(MDIMCD·VWMD), WGD/(NDIMCD·VWND) must be integers";
-  if (!multiple(wgd, mdimad * vwmd) || !multiple(wgd, ndimbd * vwnd)) return "WGD/(MDIMAD·VWMD), WGD/(NDIMBD·VWND) must be integers";
-  if (!multiple(mdimcd * ndimcd, mdimad) || !multiple(mdimcd * ndimcd, ndimbd)) return "MDIMCD·NDIMCD must be a multiple of MDIMAD and NDIMBD";
-  if (!multiple(wgd, mdimcd * ndimcd / mdimad) || !multiple(wgd, mdimcd * ndimcd / ndimbd)) return "WGD must be a multiple of KDIMAD and KDIMBD";
+  if (!multiple(wgd, mdimcd * vwmd) || !multiple(wgd, ndimcd * vwnd))
+    return "WGD/(MDIMCD·VWMD), WGD/(NDIMCD·VWND) must be integers";
+  if (!multiple(wgd, mdimad * vwmd) || !multiple(wgd, ndimbd * vwnd))
+    return "WGD/(MDIMAD·VWMD), WGD/(NDIMBD·VWND) must be integers";
+  if (!multiple(mdimcd * ndimcd, mdimad) || !multiple(mdimcd * ndimcd, ndimbd))
+    return "MDIMCD·NDIMCD must be a multiple of MDIMAD and NDIMBD";
+  if (!multiple(wgd, mdimcd * ndimcd / mdimad) || !multiple(wgd, mdimcd * ndimcd / ndimbd))
+    return "WGD must be a multiple of KDIMAD and KDIMBD";
   if (mdimcd * ndimcd > d.max_work_group) return "MDIMCD·NDIMCD exceeds the device's work-group size";
   if (4 * (wgd * (wgd + pada) + wgd * (wgd + padb)) > d.local_memory) return "local memory exceeds the device's";
   return "";
@@ -90,14 +98,16 @@ std::string helper_problem(const std::string& kernel, const ClblastParameters& p
     if (get(p, "PAD_DIMX") * get(p, "PAD_DIMY") > d.max_work_group) return "Pad work-group too large";
   } else if (kernel == "Transpose") {
     const std::size_t dim = get(p, "TRA_DIM"), wpt = get(p, "TRA_WPT");
-    if (!dim || !vector_width(wpt) || !flag(get(p, "TRA_PAD")) || !flag(get(p, "TRA_SHUFFLE"))) return "bad Transpose sizes";
+    if (!dim || !vector_width(wpt) || !flag(get(p, "TRA_PAD")) || !flag(get(p, "TRA_SHUFFLE")))
+      return "bad Transpose sizes";
     if (dim * dim > d.max_work_group) return "Transpose work-group too large";
     if (4 * dim * wpt * (dim * wpt + get(p, "TRA_PAD")) > d.local_memory) return "Transpose local memory too large";
   } else if (kernel == "Padtranspose") {
     const std::size_t tile = get(p, "PADTRA_TILE"), wpt = get(p, "PADTRA_WPT");
     if (!tile || !wpt || !flag(get(p, "PADTRA_PAD"))) return "bad Padtranspose sizes";
     if (tile * tile > d.max_work_group) return "Padtranspose work-group too large";
-    if (4 * tile * wpt * (tile * wpt + get(p, "PADTRA_PAD")) > d.local_memory) return "Padtranspose local memory too large";
+    if (4 * tile * wpt * (tile * wpt + get(p, "PADTRA_PAD")) > d.local_memory)
+      return "Padtranspose local memory too large";
   }
   return "";
 }
@@ -108,9 +118,12 @@ std::string gemm_parameters_problem(const GemmParameters& parameters, const Devi
   for (const auto& [kernel, values] : parameters) {
     std::string problem;
     try {
-      if (kernel == "Xgemm") problem = xgemm_problem(values, device);
-      else if (kernel == "XgemmDirect") problem = direct_problem(values, device);
-      else problem = helper_problem(kernel, values, device);
+      if (kernel == "Xgemm")
+        problem = xgemm_problem(values, device);
+      else if (kernel == "XgemmDirect")
+        problem = direct_problem(values, device);
+      else
+        problem = helper_problem(kernel, values, device);
     } catch (const Error& error) {
       problem = error.what();
     }
@@ -142,22 +155,48 @@ std::vector<ClblastParameters> cpu_xgemm_space(const DeviceInfo& d) {
   struct Tile {
     std::size_t wg, mwi, nwi, vwn, kreg;
   };
-  const std::vector<Tile> tiles = {{64, 16, 8, 8, 8},  {128, 32, 8, 8, 8}, {64, 16, 16, 8, 8}, {128, 16, 16, 8, 8},
+  const std::vector<Tile> tiles = {{64, 16, 8, 8, 8},  {128, 32, 8, 8, 8}, {64, 16, 16, 8, 8},  {128, 16, 16, 8, 8},
                                    {64, 32, 8, 8, 8},  {64, 16, 8, 4, 4},  {64, 16, 8, 16, 16}, {128, 16, 8, 8, 8},
-                                   {32, 16, 8, 8, 8},  {64, 8, 8, 8, 8},   {64, 16, 4, 4, 4},  {128, 32, 16, 8, 8},
+                                   {32, 16, 8, 8, 8},  {64, 8, 8, 8, 8},   {64, 16, 4, 4, 4},   {128, 32, 16, 8, 8},
                                    {64, 16, 8, 8, 16}, {64, 32, 4, 4, 4}};
   std::vector<ClblastParameters> space;
   for (const Tile& t : tiles) {
     const std::size_t vwm = std::min(vw, t.mwi);
-    space.push_back({{"GEMMK", 1}, {"MWG", t.wg}, {"NWG", t.wg}, {"KWG", 1}, {"MDIMC", t.wg / t.mwi},
-                     {"NDIMC", t.wg / t.nwi}, {"MDIMA", t.wg / t.mwi}, {"NDIMB", t.wg / t.nwi}, {"KWI", 1},
-                     {"VWM", vwm}, {"VWN", t.vwn}, {"STRM", 0}, {"STRN", 0}, {"SA", 0}, {"SB", 0}, {"KREG", t.kreg}});
+    space.push_back({{"GEMMK", 1},
+                     {"MWG", t.wg},
+                     {"NWG", t.wg},
+                     {"KWG", 1},
+                     {"MDIMC", t.wg / t.mwi},
+                     {"NDIMC", t.wg / t.nwi},
+                     {"MDIMA", t.wg / t.mwi},
+                     {"NDIMB", t.wg / t.nwi},
+                     {"KWI", 1},
+                     {"VWM", vwm},
+                     {"VWN", t.vwn},
+                     {"STRM", 0},
+                     {"STRN", 0},
+                     {"SA", 0},
+                     {"SB", 0},
+                     {"KREG", t.kreg}});
   }
   // Two GEMMK=0 tilings, for CPUs where the kernel-0 path wins.
   for (std::size_t wg : {64, 128})
-    space.push_back({{"GEMMK", 0}, {"MWG", wg}, {"NWG", 64}, {"KWG", 16}, {"MDIMC", wg / 16}, {"NDIMC", 8},
-                     {"MDIMA", wg / 16}, {"NDIMB", 8}, {"KWI", 2}, {"VWM", std::min<std::size_t>(vw, 16)},
-                     {"VWN", 8}, {"STRM", 0}, {"STRN", 0}, {"SA", 0}, {"SB", 0}, {"KREG", 1}});
+    space.push_back({{"GEMMK", 0},
+                     {"MWG", wg},
+                     {"NWG", 64},
+                     {"KWG", 16},
+                     {"MDIMC", wg / 16},
+                     {"NDIMC", 8},
+                     {"MDIMA", wg / 16},
+                     {"NDIMB", 8},
+                     {"KWI", 2},
+                     {"VWM", std::min<std::size_t>(vw, 16)},
+                     {"VWN", 8},
+                     {"STRM", 0},
+                     {"STRN", 0},
+                     {"SA", 0},
+                     {"SB", 0},
+                     {"KREG", 1}});
   return space;
 }
 
@@ -171,15 +210,40 @@ std::vector<ClblastParameters> gpu_xgemm_space(std::uint32_t seed, std::size_t c
   for (std::size_t i = 0; i < count * 4 && space.size() < count; ++i) {
     if (i % 4 != 3) {
       const std::size_t mdimc = pick({8, 16, 32}), ndimc = pick({8, 16, 32}), s = pick({0, 1});
-      space.push_back({{"GEMMK", 0}, {"MWG", pick({32, 64, 128})}, {"NWG", pick({32, 64, 128})}, {"KWG", pick({16, 32})},
-                       {"MDIMC", mdimc}, {"NDIMC", ndimc}, {"MDIMA", mdimc}, {"NDIMB", ndimc}, {"KWI", 2},
-                       {"VWM", pick({1, 2, 4, 8})}, {"VWN", pick({1, 2, 4, 8})}, {"STRM", pick({0, 1})},
-                       {"STRN", pick({0, 1})}, {"SA", s}, {"SB", s}, {"KREG", 1}});
+      space.push_back({{"GEMMK", 0},
+                       {"MWG", pick({32, 64, 128})},
+                       {"NWG", pick({32, 64, 128})},
+                       {"KWG", pick({16, 32})},
+                       {"MDIMC", mdimc},
+                       {"NDIMC", ndimc},
+                       {"MDIMA", mdimc},
+                       {"NDIMB", ndimc},
+                       {"KWI", 2},
+                       {"VWM", pick({1, 2, 4, 8})},
+                       {"VWN", pick({1, 2, 4, 8})},
+                       {"STRM", pick({0, 1})},
+                       {"STRN", pick({0, 1})},
+                       {"SA", s},
+                       {"SB", s},
+                       {"KREG", 1}});
     } else {
       const std::size_t wg = pick({16, 32, 64, 128}), mdimc = pick({4, 8, 16}), ndimc = pick({4, 8, 16});
-      space.push_back({{"GEMMK", 1}, {"MWG", wg}, {"NWG", wg}, {"KWG", 1}, {"MDIMC", mdimc}, {"NDIMC", ndimc},
-                       {"MDIMA", mdimc}, {"NDIMB", ndimc}, {"KWI", 1}, {"VWM", pick({1, 2, 4})},
-                       {"VWN", pick({1, 2, 4})}, {"STRM", 0}, {"STRN", 0}, {"SA", 0}, {"SB", 0}, {"KREG", pick({1, 2, 4})}});
+      space.push_back({{"GEMMK", 1},
+                       {"MWG", wg},
+                       {"NWG", wg},
+                       {"KWG", 1},
+                       {"MDIMC", mdimc},
+                       {"NDIMC", ndimc},
+                       {"MDIMA", mdimc},
+                       {"NDIMB", ndimc},
+                       {"KWI", 1},
+                       {"VWM", pick({1, 2, 4})},
+                       {"VWN", pick({1, 2, 4})},
+                       {"STRM", 0},
+                       {"STRN", 0},
+                       {"SA", 0},
+                       {"SB", 0},
+                       {"KREG", pick({1, 2, 4})}});
     }
   }
   return space;
@@ -209,10 +273,14 @@ std::vector<GemmParameters> helper_space(bool cpu) {
             {{"Padtranspose", padtranspose(16, 4, 0)}},
             {{"Pad", pad(64, 1, 1, 4)}},
             {{"Pad", pad(32, 4, 2, 2)}}};
-  return {{{"Transpose", transpose(16, 4, 1, 0)}}, {{"Transpose", transpose(8, 4, 1, 1)}},
-          {{"Transpose", transpose(32, 2, 1, 0)}}, {{"Padtranspose", padtranspose(16, 2, 1)}},
-          {{"Padtranspose", padtranspose(8, 4, 1)}}, {{"Padtranspose", padtranspose(32, 1, 1)}},
-          {{"Pad", pad(32, 8, 1, 2)}},           {{"Pad", pad(16, 16, 2, 1)}}};
+  return {{{"Transpose", transpose(16, 4, 1, 0)}},
+          {{"Transpose", transpose(8, 4, 1, 1)}},
+          {{"Transpose", transpose(32, 2, 1, 0)}},
+          {{"Padtranspose", padtranspose(16, 2, 1)}},
+          {{"Padtranspose", padtranspose(8, 4, 1)}},
+          {{"Padtranspose", padtranspose(32, 1, 1)}},
+          {{"Pad", pad(32, 8, 1, 2)}},
+          {{"Pad", pad(16, 16, 2, 1)}}};
 }
 
 // Direct kernel: on CPUs only vector widths up to 2, since PoCL builds of the whole GEMM program
@@ -220,11 +288,11 @@ std::vector<GemmParameters> helper_space(bool cpu) {
 std::vector<ClblastParameters> direct_space(bool cpu) {
   auto make = [](std::size_t wgd, std::size_t mdimcd, std::size_t ndimcd, std::size_t kwid, std::size_t vwmd,
                  std::size_t vwnd, std::size_t pad) {
-    return ClblastParameters{{"WGD", wgd},   {"MDIMCD", mdimcd}, {"NDIMCD", ndimcd}, {"MDIMAD", mdimcd},
+    return ClblastParameters{{"WGD", wgd},       {"MDIMCD", mdimcd}, {"NDIMCD", ndimcd}, {"MDIMAD", mdimcd},
                              {"NDIMBD", ndimcd}, {"KWID", kwid},     {"VWMD", vwmd},     {"VWND", vwnd},
-                             {"PADA", pad},  {"PADB", pad}};
+                             {"PADA", pad},      {"PADB", pad}};
   };
-  if (cpu) return {make(32, 8, 8, 2, 2, 2, 0), make(16, 4, 4, 2, 2, 2, 0), make(32, 16, 4, 2, 2, 2, 0)};
+  if (cpu) return {make(32, 8, 8, 2, 2, 2, 0), make(16, 4, 4, 2, 2, 2, 0)};
   return {make(32, 8, 8, 2, 2, 2, 1), make(64, 16, 16, 8, 2, 2, 1), make(32, 16, 16, 2, 1, 1, 1),
           make(64, 8, 8, 2, 4, 4, 1), make(16, 8, 8, 2, 1, 1, 1),   make(32, 8, 8, 8, 4, 4, 1)};
 }
@@ -236,10 +304,10 @@ double now_seconds() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
-constexpr std::size_t kAlwaysIndirect = 0;        // m·n·k < 0³ never holds
-constexpr std::size_t kAlwaysDirect = 1u << 20;   // (2^20)³ = 2^60 exceeds every GEMM here
-constexpr double kPruneFactor = 1.3;              // drop candidates this much slower on the first shape
-constexpr std::size_t kSamples = 48;              // sampled entries checked per shape and candidate
+constexpr std::size_t kAlwaysIndirect = 0;       // m·n·k < 0³ never holds
+constexpr std::size_t kAlwaysDirect = 1u << 20;  // (2^20)³ = 2^60 exceeds every GEMM here
+constexpr double kPruneFactor = 1.3;             // drop candidates this much slower on the first shape
+constexpr std::size_t kSamples = 48;             // sampled entries checked per shape and candidate
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // Per shape: the cost the search minimises and the wall-clock minimum reports show (seconds;
@@ -251,8 +319,12 @@ struct Measured {
 class Search {
  public:
   Search(Context& ctx, const GemmTuneOptions& options)
-      : ctx_(ctx), options_(options), shapes_(options.shapes.empty() ? vanilla_gemm_shapes(options.rows) : options.shapes),
-        operands_(ctx, plain_shapes(shapes_)), start_(now_seconds()), cpu_(ctx.info().is_cpu()) {
+      : ctx_(ctx),
+        options_(options),
+        shapes_(options.shapes.empty() ? vanilla_gemm_shapes(options.rows) : options.shapes),
+        operands_(ctx, plain_shapes(shapes_)),
+        start_(now_seconds()),
+        cpu_(ctx.info().is_cpu()) {
     require(!shapes_.empty(), "tune_gemm: no shapes to tune");
     // The first shape timed per candidate, for pruning: where most of the step's FLOPs are.
     for (std::size_t i = 1; i < shapes_.size(); ++i)
@@ -281,7 +353,7 @@ class Search {
   std::size_t candidates_ = 0, rejected_ = 0;
   std::string stage_;
   std::size_t stage_done_ = 0, stage_total_ = 0;
-  std::string failure_;             // why the last evaluation failed ("" when pruned)
+  std::string failure_;  // why the last evaluation failed ("" when pruned)
 
   static std::vector<GemmShape> plain_shapes(const std::vector<WeightedGemmShape>& shapes) {
     std::vector<GemmShape> plain;
@@ -373,7 +445,7 @@ std::optional<Measured> Search::evaluate(const GemmParameters& parameters, doubl
     apply(parameters);
     for (std::size_t n = 0; n < order_.size(); ++n) {
       const std::size_t i = order_[n];
-      const GemmTiming t = measure(i, 3);
+      const GemmTiming t = measure(i, 2);
       m.cost[i] = cost(t);
       m.wall[i] = t.min_s;
       if (n == 0) {
@@ -409,7 +481,12 @@ std::string Search::try_indirect(const GemmParameters& candidate, double prune_c
     return outcome;
   }
   if (!(challenger < total(best_measured_.cost))) return outcome;
-  // Looks better: measure both again and keep each one's faster measurement per shape.
+  if (challenger < 0.75 * total(best_measured_.cost)) {  // far better: no load change explains that
+    best_ = candidate;
+    best_measured_ = *first;
+    return outcome + ": new best";
+  }
+  // Looks a bit better: measure both again and keep each one's faster measurement per shape.
   const std::optional<Measured> incumbent = evaluate(best_, 0.0);
   const std::optional<Measured> second = evaluate(candidate, 0.0);
   if (!second) return outcome + ", then failed: " + failure_;
@@ -450,15 +527,19 @@ GemmTuning Search::run() {
   stage_done_ = 1;
   report("CLBlast defaults: " + rate(total(before->cost)) + " GFLOP/s over the step's GEMMs");
 
-  // Stage 1: the indirect kernel, every shape forced through it; CLBlast's defaults first.
-  std::vector<ClblastParameters> space = {defaults.at("Xgemm")};
+  // Stage 1: the indirect kernel, every shape forced through it. CLBlast's defaults come first on
+  // GPUs (they are tuned for many) and last on CPUs (where they are slow, so pruning drops them).
+  std::vector<ClblastParameters> space;
+  if (!cpu_) space.push_back(defaults.at("Xgemm"));
   for (const ClblastParameters& p : cpu_ ? cpu_xgemm_space(info) : gpu_xgemm_space(options_.seed, 40))
     if (xgemm_problem(p, info).empty() && p != defaults.at("Xgemm")) space.push_back(p);
+  if (cpu_) space.push_back(defaults.at("Xgemm"));
   begin_stage("Xgemm", space.size());
   for (const ClblastParameters& xgemm : space) {
     if (!may_continue(0.45) && !best_measured_.cost.empty()) break;
     const double prune = best_measured_.cost.empty() ? 0.0 : best_measured_.cost[representative_];
-    const std::string outcome = try_indirect(with(best_.empty() ? defaults : best_, {{"Xgemm", xgemm}}, kAlwaysIndirect), prune);
+    const std::string outcome =
+        try_indirect(with(best_.empty() ? defaults : best_, {{"Xgemm", xgemm}}, kAlwaysIndirect), prune);
     report(format_parameters(xgemm) + ": " + outcome);
   }
   if (best_measured_.cost.empty()) throw Error("no Xgemm parameter set works on " + info.device_name);
@@ -473,7 +554,8 @@ GemmTuning Search::run() {
       if (candidate == best_) continue;
       const std::string outcome = try_indirect(candidate, 0.0);
       std::string label;
-      for (const auto& [kernel, values] : change) label += (label.empty() ? "" : ", ") + kernel + " " + format_parameters(values);
+      for (const auto& [kernel, values] : change)
+        label += (label.empty() ? "" : ", ") + kernel + " " + format_parameters(values);
       report(label + ": " + outcome);
     }
   }
@@ -551,11 +633,16 @@ GemmTuning Search::run() {
     if (cut > 0 && cut < by_size.size() && size_of(cut - 1) == size_of(cut)) continue;
     if (!(t < best_cut)) continue;
     best_cut = t;
-    if (cut == 0) threshold = kAlwaysIndirect;
-    else if (cut == by_size.size()) threshold = kAlwaysDirect;
-    else threshold = static_cast<std::size_t>(std::ceil(std::cbrt(std::sqrt(size_of(cut - 1) * size_of(cut)))));
+    if (cut == 0)
+      threshold = kAlwaysIndirect;
+    else if (cut == by_size.size())
+      threshold = kAlwaysDirect;
+    else
+      threshold = static_cast<std::size_t>(std::ceil(std::cbrt(std::sqrt(size_of(cut - 1) * size_of(cut)))));
   }
   best_["GemmRoutine"]["XGEMM_MIN_INDIRECT_SIZE"] = threshold;
+  // A direct kernel that never runs keeps CLBlast's defaults: its parameters only cost build time.
+  if (threshold == kAlwaysIndirect) best_["XgemmDirect"] = defaults.at("XgemmDirect");
   stage_done_ = 1;
   report("XGEMM_MIN_INDIRECT_SIZE=" + std::to_string(threshold) + " (direct kernel below " + std::to_string(threshold) +
          "³ = m·n·k)");
@@ -569,7 +656,9 @@ GemmTuning Search::run() {
     best_ = defaults;
     after = before;
   } else {
-    const std::optional<Measured> again = evaluate(defaults, 0.0);
+    // The defaults again only where the outcome could be in doubt (they are slow to time).
+    const std::optional<Measured> again =
+        total(after->cost) > 0.75 * total(before->cost) ? evaluate(defaults, 0.0) : std::nullopt;
     if (again)
       for (std::size_t i = 0; i < shapes_.size(); ++i) {
         before->cost[i] = std::min(before->cost[i], again->cost[i]);

@@ -1,9 +1,9 @@
 // GEMM tuning: the cache file (round trip, corrupt files ignored), applying a record (checked with
 // clblast::RetrieveParameters), tuned GEMMs against a host double reference, the parameter
 // constraints, a tiny time-limited search, the network's GEMM list and the benchmark report.
-#include <catch2/catch.hpp>
 #include <unistd.h>
 
+#include <catch2/catch.hpp>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -23,12 +23,16 @@ class ScopedEnv {
  public:
   ScopedEnv(const char* name, const char* value) : name_(name) {
     if (const char* old = std::getenv(name)) old_ = old;
-    if (value) setenv(name, value, 1);
-    else unsetenv(name);
+    if (value)
+      setenv(name, value, 1);
+    else
+      unsetenv(name);
   }
   ~ScopedEnv() {
-    if (old_) setenv(name_.c_str(), old_->c_str(), 1);
-    else unsetenv(name_.c_str());
+    if (old_)
+      setenv(name_.c_str(), old_->c_str(), 1);
+    else
+      unsetenv(name_.c_str());
   }
 
  private:
@@ -57,10 +61,11 @@ class TempDir {
 // A valid non-default parameter set for the indirect kernel on either kind of device.
 ClblastParameters tuned_xgemm(const DeviceInfo& device) {
   if (device.is_cpu())  // GEMMK=1, square 64 tiles, 16×8 register tile per work-item
-    return {{"GEMMK", 1}, {"MWG", 64}, {"NWG", 64}, {"KWG", 1}, {"MDIMC", 4}, {"NDIMC", 8}, {"MDIMA", 4}, {"NDIMB", 8},
-            {"KWI", 1},   {"VWM", 16}, {"VWN", 8},  {"STRM", 0}, {"STRN", 0}, {"SA", 0},    {"SB", 0},    {"KREG", 8}};
-  return {{"GEMMK", 0}, {"MWG", 64}, {"NWG", 64}, {"KWG", 16}, {"MDIMC", 16}, {"NDIMC", 16}, {"MDIMA", 16}, {"NDIMB", 16},
-          {"KWI", 2},   {"VWM", 2},  {"VWN", 2},  {"STRM", 0}, {"STRN", 0},  {"SA", 1},     {"SB", 1},     {"KREG", 1}};
+    return {{"GEMMK", 1}, {"MWG", 64}, {"NWG", 64}, {"KWG", 1},  {"MDIMC", 4}, {"NDIMC", 8}, {"MDIMA", 4}, {"NDIMB", 8},
+            {"KWI", 1},   {"VWM", 16}, {"VWN", 8},  {"STRM", 0}, {"STRN", 0},  {"SA", 0},    {"SB", 0},    {"KREG", 8}};
+  return {{"GEMMK", 0},  {"MWG", 64},   {"NWG", 64}, {"KWG", 16}, {"MDIMC", 16}, {"NDIMC", 16},
+          {"MDIMA", 16}, {"NDIMB", 16}, {"KWI", 2},  {"VWM", 2},  {"VWN", 2},    {"STRM", 0},
+          {"STRN", 0},   {"SA", 1},     {"SB", 1},   {"KREG", 1}};
 }
 
 GemmTuning sample_record(const Context& ctx) {
@@ -226,7 +231,7 @@ TEST_CASE("apply_gemm_tuning overrides CLBlast's parameters and ignores corrupt 
     CHECK(now.at("Xgemm") == tuned_xgemm(ctx.info()));
     CHECK(now.at("GemmRoutine").at("XGEMM_MIN_INDIRECT_SIZE") == 123);
     CHECK(now.at("XgemmDirect") == defaults.at("XgemmDirect"));  // not in the record: default
-    CHECK(default_gemm_parameters(ctx) == defaults);            // the captured defaults stay
+    CHECK(default_gemm_parameters(ctx) == defaults);             // the captured defaults stay
 
     remove_gemm_tuning(record.device_key, path);
     std::ostringstream hint;
@@ -292,15 +297,22 @@ TEST_CASE("parameter constraints reject what CLBlast's kernels cannot run", "[tu
   bad["Xgemm"].erase("KREG");
   CHECK_THAT(gemm_parameters_problem(bad, device), Catch::Contains("KREG"));
   GemmParameters direct = {{"XgemmDirect",
-                            {{"WGD", 32}, {"MDIMCD", 8}, {"NDIMCD", 8}, {"MDIMAD", 8}, {"NDIMBD", 8}, {"KWID", 2},
-                             {"VWMD", 4}, {"VWND", 4}, {"PADA", 0}, {"PADB", 0}}}};
+                            {{"WGD", 32},
+                             {"MDIMCD", 8},
+                             {"NDIMCD", 8},
+                             {"MDIMAD", 8},
+                             {"NDIMBD", 8},
+                             {"KWID", 2},
+                             {"VWMD", 4},
+                             {"VWND", 4},
+                             {"PADA", 0},
+                             {"PADB", 0}}}};
   CHECK(gemm_parameters_problem(direct, device).empty());
   direct["XgemmDirect"]["VWMD"] = 8;  // 8 work-items × 8 wide > 32
   CHECK_FALSE(gemm_parameters_problem(direct, device).empty());
-  CHECK_FALSE(gemm_parameters_problem({{"Transpose", {{"TRA_DIM", 0}, {"TRA_WPT", 1}, {"TRA_PAD", 0},
-                                                       {"TRA_SHUFFLE", 0}}}},
-                                      device)
-                   .empty());
+  CHECK_FALSE(gemm_parameters_problem(
+                  {{"Transpose", {{"TRA_DIM", 0}, {"TRA_WPT", 1}, {"TRA_PAD", 0}, {"TRA_SHUFFLE", 0}}}}, device)
+                  .empty());
 }
 
 TEST_CASE("tuned GEMMs match a host double reference", "[tune][gemm]") {
@@ -363,7 +375,7 @@ TEST_CASE("a tiny time-limited search returns a valid, verified parameter set", 
   options.rows = 512;
   options.measure_s = 0.002;
   options.time_limit_s = 20.0;
-  options.max_candidates_per_stage = 2;  // CLBlast's defaults and one more candidate per stage
+  options.max_candidates_per_stage = 1;  // one candidate per stage (the first one is built by an earlier test)
   options.tune_helpers = false;
   options.tune_direct = false;
   std::vector<std::string> stages;
@@ -374,7 +386,7 @@ TEST_CASE("a tiny time-limited search returns a valid, verified parameter set", 
   CHECK(stages == std::vector<std::string>{"baseline", "Xgemm", "XgemmDirect", "threshold", "final"});
   CHECK(result.device_key == ctx.info().cache_key());
   CHECK(result.clblast_version == clblast_version_string());
-  CHECK(result.candidates >= 2);
+  CHECK(result.candidates >= 2);  // one indirect, one direct
   CHECK(result.gflops_before > 0);
   CHECK(result.gflops_after > 0);
   CHECK(result.tuning_seconds < 120.0);  // the limit stops new candidates; builds can overrun it

@@ -3,13 +3,12 @@
 // `nerfcl tune`, the per-device cache file that apply_gemm_tuning() loads, and the GEMM benchmark.
 #pragma once
 
-#include <nlohmann/json.hpp>
-
 #include <cstddef>
 #include <cstdint>
 #include <functional>
 #include <iosfwd>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
@@ -136,24 +135,24 @@ std::string verify_gemm_small_shapes(Context& ctx, std::uint32_t seed = 11);
 // The parameter search
 
 struct GemmTuneProgress {
-  std::string stage;          // "baseline", "Xgemm", "helpers", "XgemmDirect", "threshold", "final"
-  std::size_t done = 0;       // candidates finished in this stage
-  std::size_t total = 0;      // candidates planned in this stage
+  std::string stage;      // "baseline", "Xgemm", "helpers", "XgemmDirect", "threshold", "final"
+  std::size_t done = 0;   // candidates finished in this stage
+  std::size_t total = 0;  // candidates planned in this stage
   double elapsed_s = 0.0;
   double limit_s = 0.0;
-  double best_gflops = 0.0;   // weighted over the tuning shapes, best so far
-  std::string message;        // what just happened, one line
+  double best_gflops = 0.0;  // weighted over the tuning shapes, best so far
+  std::string message;       // what just happened, one line
 };
 
 struct GemmTuneOptions {
-  std::vector<WeightedGemmShape> shapes;  // what to optimise; empty: vanilla_gemm_shapes(rows)
-  std::size_t rows = 16384;               // rows for the default shapes
-  double time_limit_s = 300.0;            // the search stops starting candidates after this
-  double measure_s = 0.05;                // target timing per shape and candidate
-  std::size_t max_candidates_per_stage = 0;  // 0: no limit (tests use 1-2)
-  bool tune_helpers = true;               // Copy/Pad/Transpose/Padtranspose stage
-  bool tune_direct = true;                // XgemmDirect stage
-  std::uint32_t seed = 1;                 // random sampling of the GPU space
+  std::vector<WeightedGemmShape> shapes;                  // what to optimise; empty: vanilla_gemm_shapes(rows)
+  std::size_t rows = 65536;                               // rows for the default shapes (1024 rays · 64 samples)
+  double time_limit_s = 300.0;                            // the search stops starting candidates after this
+  double measure_s = 0.05;                                // target timing per shape and candidate
+  std::size_t max_candidates_per_stage = 0;               // 0: no limit (tests use 1-2)
+  bool tune_helpers = true;                               // Copy/Pad/Transpose/Padtranspose stage
+  bool tune_direct = true;                                // XgemmDirect stage
+  std::uint32_t seed = 1;                                 // random sampling of the GPU space
   std::function<void(const GemmTuneProgress&)> progress;  // called after every step
 };
 
@@ -162,13 +161,13 @@ struct GemmShapeTiming {
   WeightedGemmShape shape;
   double seconds_before = 0.0;  // wall clock, minimum of the repetitions
   double seconds_after = 0.0;
-  double cost_before = 0.0;     // the search's cost (see GemmTuning::cost_gflops_before)
+  double cost_before = 0.0;  // the search's cost (see GemmTuning::cost_gflops_before)
   double cost_after = 0.0;
 };
 
 // What a search found; also the record saved per device in the cache file.
 struct GemmTuning {
-  std::string device_key;     // DeviceInfo::cache_key()
+  std::string device_key;  // DeviceInfo::cache_key()
   std::string device_name;
   std::string platform;
   std::string driver;
@@ -176,15 +175,15 @@ struct GemmTuning {
   std::string date;             // UTC, ISO 8601
   std::size_t rows = 0;         // rows of the shapes tuned for
   double tuning_seconds = 0.0;
-  double gflops_before = 0.0;   // Σ flops·count / Σ seconds·count over the shapes
+  double gflops_before = 0.0;  // Σ flops·count / Σ seconds·count over the shapes
   double gflops_after = 0.0;
   // The same from the search's cost: on CPU devices process CPU time / compute units, an estimate
   // of the idle-machine figures that wall time gives only when no other process competes.
   double cost_gflops_before = 0.0;
   double cost_gflops_after = 0.0;
-  std::size_t candidates = 0;   // parameter sets timed
-  std::size_t rejected = 0;     // failed to build/run or gave wrong results
-  GemmParameters parameters;    // only the kernels that differ from CLBlast's defaults
+  std::size_t candidates = 0;  // parameter sets timed
+  std::size_t rejected = 0;    // failed to build/run or gave wrong results
+  GemmParameters parameters;   // only the kernels that differ from CLBlast's defaults
   std::vector<GemmShapeTiming> shapes;
 
   nlohmann::json to_json() const;
@@ -219,10 +218,10 @@ bool remove_gemm_tuning(const std::string& device_key, const std::string& path =
 std::optional<GemmTuning> find_gemm_tuning(const DeviceInfo& device, const std::string& path = gemm_tuning_path());
 
 enum class GemmTuningStatus {
-  Applied,         // the device's record was applied
-  Untuned,         // no record: CLBlast's defaults stay (one hint line per process)
-  VersionMismatch, // record made with another CLBlast version: defaults stay (one line)
-  Corrupt,         // unreadable file or record: a warning, defaults stay
+  Applied,          // the device's record was applied
+  Untuned,          // no record: CLBlast's defaults stay (one hint line per process)
+  VersionMismatch,  // record made with another CLBlast version: defaults stay (one line)
+  Corrupt,          // unreadable file or record: a warning, defaults stay
 };
 
 // Call once after opening a context: overrides CLBlast's GEMM parameters with the device's record
@@ -236,10 +235,10 @@ GemmTuningStatus apply_gemm_tuning(Context& ctx);  // logs to std::cerr
 struct GemmBenchOptions {
   std::vector<WeightedGemmShape> shapes;  // empty: vanilla_gemm_shapes(rows)
   std::size_t rows = 65536;
-  double target_s = 0.3;     // timing per shape and configuration
-  bool untuned = true;       // also time CLBlast's defaults
-  bool tuned = true;         // time with the cached tuning (skipped when the device has none)
-  bool openblas = true;      // also time cblas_sgemm where nerfcl was built with OpenBLAS
+  double target_s = 0.3;                             // timing per shape and configuration
+  bool untuned = true;                               // also time CLBlast's defaults
+  bool tuned = true;                                 // time with the cached tuning (skipped when the device has none)
+  bool openblas = true;                              // also time cblas_sgemm where nerfcl was built with OpenBLAS
   std::function<void(const std::string&)> progress;  // one line per measurement
 };
 
@@ -248,7 +247,7 @@ struct GemmBenchRow {
   double count = 1.0;
   bool tuned = false;
   GemmTiming timing;
-  double gflops = 0.0;           // from the minimum time
+  double gflops = 0.0;  // from the minimum time
   // CPU devices: from the smallest process CPU time / compute units, the idle-machine estimate
   // that stays meaningful when other processes load the cores (0 on other devices).
   double cpu_gflops = 0.0;
