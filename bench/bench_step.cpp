@@ -4,9 +4,8 @@
 #include <cstdio>
 #include <cstring>
 #include <iostream>
-#include <string>
-
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "nerfcl/cl/gemm_tuning.h"
 #include "nerfcl/data/scene.h"
@@ -31,13 +30,20 @@ int main(int argc, char** argv) {
     int steps = 5, warmup = 2, batch_rays = 0;
     for (int i = 1; i < argc; ++i) {
       const std::string a = argv[i];
-      if (a == "--preset") preset = arg_value(i, argc, argv);
-      else if (a == "--batch-rays") batch_rays = std::stoi(arg_value(i, argc, argv));
-      else if (a == "--steps") steps = std::stoi(arg_value(i, argc, argv));
-      else if (a == "--warmup") warmup = std::stoi(arg_value(i, argc, argv));
-      else if (a == "--device") device = arg_value(i, argc, argv);
-      else if (a == "--json") json_path = arg_value(i, argc, argv);
-      else throw nerfcl::Error("unknown option '" + a + "'");
+      if (a == "--preset")
+        preset = arg_value(i, argc, argv);
+      else if (a == "--batch-rays")
+        batch_rays = std::stoi(arg_value(i, argc, argv));
+      else if (a == "--steps")
+        steps = std::stoi(arg_value(i, argc, argv));
+      else if (a == "--warmup")
+        warmup = std::stoi(arg_value(i, argc, argv));
+      else if (a == "--device")
+        device = arg_value(i, argc, argv);
+      else if (a == "--json")
+        json_path = arg_value(i, argc, argv);
+      else
+        throw nerfcl::Error("unknown option '" + a + "'");
     }
     if (steps < 1 || warmup < 0) throw nerfcl::Error("--steps must be >= 1 and --warmup >= 0");
     const std::string preset_path = preset.find('/') != std::string::npos || preset.find(".json") != std::string::npos
@@ -70,11 +76,12 @@ int main(int argc, char** argv) {
       pipeline.read_loss();
     }
     const double total = profiler.total_seconds() / steps;
-    const double samples = double(config.batch_rays) *
-                           (config.coarse_samples + (config.hierarchical ? config.samples_per_ray_fine() : 0));
-    std::printf("device: %s (%s), CLBlast %s\npreset: %s, %d rays/step, %d+%d samples/ray, %s\n", ctx->info().device_name.c_str(),
-                ctx->info().driver_version.c_str(), tuned ? "tuned" : "untuned", preset.c_str(), config.batch_rays, config.coarse_samples,
-                config.hierarchical ? config.fine_samples : 0, config.hierarchical ? "coarse + fine" : "coarse only");
+    const double samples =
+        double(config.batch_rays) * (config.coarse_samples + (config.hierarchical ? config.samples_per_ray_fine() : 0));
+    std::printf("device: %s (%s), CLBlast %s\npreset: %s, %d rays/step, %d+%d samples/ray, %s\n",
+                ctx->info().device_name.c_str(), ctx->info().driver_version.c_str(), tuned ? "tuned" : "untuned",
+                preset.c_str(), config.batch_rays, config.coarse_samples, config.hierarchical ? config.fine_samples : 0,
+                config.hierarchical ? "coarse + fine" : "coarse only");
     std::printf("%-24s %10s %7s\n", "phase", "ms/step", "share");
     nlohmann::json json;
     json["device"] = ctx->info().device_name;

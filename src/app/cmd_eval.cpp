@@ -1,8 +1,7 @@
 // nerfcl eval: renders every view of a split with a trained model and reports PSNR, SSIM and speed.
-#include <cxxopts.hpp>
-
 #include <cmath>
 #include <cstdio>
+#include <cxxopts.hpp>
 #include <iostream>
 
 #include "command.h"

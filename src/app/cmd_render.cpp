@@ -1,8 +1,7 @@
 // nerfcl render: colour, depth and opacity images of a split's views, or a 360° orbit as GIF / MP4.
-#include <cxxopts.hpp>
-
 #include <cstdio>
 #include <cstdlib>
+#include <cxxopts.hpp>
 #include <filesystem>
 #include <iostream>
 
@@ -46,8 +45,8 @@ bool have_ffmpeg() { return std::system("command -v ffmpeg >/dev/null 2>&1") == 
 int run_render(int argc, char** argv) {
   cxxopts::Options options(argv[0], "Render a trained model: a split's views, or a 360° orbit video");
   options.add_options()("h,help", "show this help")("model", "model folder written by `nerfcl train`",
-                                                    cxxopts::value<std::string>())(
-      "out", "folder for the images", cxxopts::value<std::string>())(
+                                                    cxxopts::value<std::string>())("out", "folder for the images",
+                                                                                   cxxopts::value<std::string>())(
       "data", "scene whose cameras to render (default: the training scene)", cxxopts::value<std::string>())(
       "split", "render the views of this split (train | val | test)", cxxopts::value<std::string>())(
       "max-views", "only the first N views of the split (0 = all)", cxxopts::value<int>()->default_value("0"))(
@@ -116,8 +115,8 @@ int run_render(int argc, char** argv) {
   std::vector<nerfcl::Image> gif_frames;
   double seconds = 0;
   for (std::size_t i = 0; i < views.size(); ++i) {
-    const nerfcl::RenderedView view =
-        nerfcl::render_view(*ctx, *model.pipeline, cameras.cameras, static_cast<cl_uint>(i), cameras.width, cameras.height);
+    const nerfcl::RenderedView view = nerfcl::render_view(*ctx, *model.pipeline, cameras.cameras,
+                                                          static_cast<cl_uint>(i), cameras.width, cameras.height);
     seconds += view.seconds;
     write_view_outputs(out_dir, frame_stem(views[i].name), view, config);
     if (orbit) gif_frames.push_back(make_image(view.rgb, view.width, view.height, 3));
@@ -134,8 +133,8 @@ int run_render(int argc, char** argv) {
     const std::string mp4 = parsed["mp4"].as<std::string>();
     const std::string tmp = mp4 + ".tmp.mp4";
     const std::string command = "ffmpeg -y -loglevel error -framerate " + std::to_string(fps) + " -i '" +
-                                (out_dir / "orbit_%04d.png").string() + "' -pix_fmt yuv420p -vf 'pad=ceil(iw/2)*2:ceil(ih/2)*2' '" +
-                                tmp + "'";
+                                (out_dir / "orbit_%04d.png").string() +
+                                "' -pix_fmt yuv420p -vf 'pad=ceil(iw/2)*2:ceil(ih/2)*2' '" + tmp + "'";
     if (std::system(command.c_str()) != 0) {
       fs::remove(tmp);
       throw nerfcl::Error("ffmpeg failed to write " + mp4);
@@ -146,5 +145,6 @@ int run_render(int argc, char** argv) {
   return 0;
 }
 
-const nerfcl::app::CommandRegistrar registrar("render", "render views or a 360° orbit (PNG, EXR, GIF, MP4)", run_render);
+const nerfcl::app::CommandRegistrar registrar("render", "render views or a 360° orbit (PNG, EXR, GIF, MP4)",
+                                              run_render);
 }  // namespace

@@ -1,8 +1,7 @@
 // nerfcl train: trains a model on a scene (default: the bundled lego with the CPU preset).
-#include <cxxopts.hpp>
-
 #include <chrono>
 #include <ctime>
+#include <cxxopts.hpp>
 #include <filesystem>
 #include <iostream>
 
@@ -44,7 +43,8 @@ int run_train(int argc, char** argv) {
   nerfcl::TrainOptions train_options;
   train_options.resume = parsed.count("resume") > 0;
   train_options.progress_bar = parsed.count("no-progress") == 0;
-  if (train_options.resume && !parsed.count("out")) throw nerfcl::Error("--resume needs --out DIR (the model to continue)");
+  if (train_options.resume && !parsed.count("out"))
+    throw nerfcl::Error("--resume needs --out DIR (the model to continue)");
   train_options.out_dir = parsed.count("out") ? parsed["out"].as<std::string>() : fresh_run_folder();
 
   nerfcl::TrainConfig config;

@@ -9,8 +9,10 @@ VanillaField::VanillaField(Context& ctx, const VanillaFieldConfig& config, std::
       capacity_(capacity),
       mlp_(std::make_unique<NerfMlp>(ctx, config.mlp, capacity, seed)),
       adam_(ctx, mlp_->parameter_count(), config.adam),
-      position_encoding_(ctx, capacity * static_cast<std::size_t>(config.mlp.position_dim), "vanilla.position_encoding"),
-      direction_encoding_(ctx, config.mlp.use_view_dirs ? capacity * static_cast<std::size_t>(config.mlp.direction_dim) : 0,
+      position_encoding_(ctx, capacity * static_cast<std::size_t>(config.mlp.position_dim),
+                         "vanilla.position_encoding"),
+      direction_encoding_(ctx,
+                          config.mlp.use_view_dirs ? capacity * static_cast<std::size_t>(config.mlp.direction_dim) : 0,
                           "vanilla.direction_encoding"),
       scratch_rgb_(ctx, capacity * 3, "vanilla.scratch_rgb") {
   require(config.position.output_dim() == config.mlp.position_dim,
@@ -21,8 +23,8 @@ VanillaField::VanillaField(Context& ctx, const VanillaFieldConfig& config, std::
 }
 
 void VanillaField::encode(const DeviceBuffer<float>& points, const DeviceBuffer<float>* view_dirs, std::size_t n) {
-  require(n <= capacity_, "vanilla field: " + std::to_string(n) + " samples exceed its capacity of " +
-                              std::to_string(capacity_));
+  require(n <= capacity_,
+          "vanilla field: " + std::to_string(n) + " samples exceed its capacity of " + std::to_string(capacity_));
   const std::size_t position_dim = static_cast<std::size_t>(config_.mlp.position_dim);
   encode_frequency(ctx_, config_.position, points, n, position_encoding_, position_dim, 0);
   if (view_dirs && config_.mlp.use_view_dirs) {
@@ -67,8 +69,8 @@ void VanillaField::load_state(const std::map<std::string, std::vector<float>>& a
   const auto parameters = arrays.find("parameters");
   require(parameters != arrays.end(), "vanilla field state has no 'parameters'");
   require(parameters->second.size() == mlp_->parameter_count(),
-          "saved vanilla network has " + std::to_string(parameters->second.size()) + " parameters, the configured one " +
-              std::to_string(mlp_->parameter_count()));
+          "saved vanilla network has " + std::to_string(parameters->second.size()) +
+              " parameters, the configured one " + std::to_string(mlp_->parameter_count()));
   mlp_->upload_parameters(parameters->second);
   if (with_optimizer) {
     const auto adam = arrays.find("adam");

@@ -125,7 +125,8 @@ Checkpoint load_checkpoint(const std::string& path) {
     const std::string dtype = entry.at("dtype");
     const std::size_t count = entry.at("count");
     const std::size_t element = dtype == "f32" ? sizeof(float) : 1;
-    if (count > (payload.size() - p) / element) throw Error("checkpoint '" + path + "' array '" + name + "' is truncated");
+    if (count > (payload.size() - p) / element)
+      throw Error("checkpoint '" + path + "' array '" + name + "' is truncated");
     if (dtype == "f32") {
       std::vector<float> values(count);
       std::memcpy(values.data(), payload.data() + p, count * sizeof(float));

@@ -11,12 +11,14 @@ namespace nerfcl {
 
 // X-macro of every serialised field: the JSON key is the member name.
 #define NERFCL_TRAIN_CONFIG_FIELDS(X)                                                                              \
-  X(data) X(downscale) X(background) X(near_plane) X(far_plane) X(max_test_views) X(model) X(depth) X(width)     \
-      X(skip_layer) X(view_dirs) X(view_width) X(position_levels) X(direction_levels) X(include_input)           \
-          X(density_activation) X(hash_levels) X(hash_log2_table_size) X(hash_finest_resolution) X(hash_learning_rate) X(scene_box) X(coarse_samples) X(fine_samples) X(hierarchical) X(density_noise) X(batch_rays) \
-              X(batching) X(learning_rate) X(lr_decay_rate) X(lr_decay_steps) X(adam_epsilon) X(steps) X(epochs) \
-                  X(time_budget) X(seed) X(eval_every) X(eval_every_seconds) X(eval_views) X(checkpoint_every)  \
-                      X(log_every) X(device)
+  X(data)                                                                                                          \
+  X(downscale) X(background) X(near_plane) X(far_plane) X(max_test_views) X(model) X(depth) X(width) X(skip_layer) \
+      X(view_dirs) X(view_width) X(position_levels) X(direction_levels) X(include_input) X(density_activation)     \
+          X(hash_levels) X(hash_log2_table_size) X(hash_finest_resolution) X(hash_learning_rate) X(scene_box)      \
+              X(coarse_samples) X(fine_samples) X(hierarchical) X(density_noise) X(batch_rays) X(batching)         \
+                  X(learning_rate) X(lr_decay_rate) X(lr_decay_steps) X(adam_epsilon) X(steps) X(epochs)           \
+                      X(time_budget) X(seed) X(eval_every) X(eval_every_seconds) X(eval_views) X(checkpoint_every) \
+                          X(log_every) X(device)
 
 nlohmann::json TrainConfig::to_json() const {
   nlohmann::json json;
@@ -95,7 +97,8 @@ void TrainConfig::validate() const {
   check_range("hash_finest_resolution", hash_finest_resolution, 16, 1 << 16);
   check_range("hash_learning_rate", hash_learning_rate, 1e-8f, 1.0f);
   require(scene_box.empty() || scene_box.size() == 6, "option scene_box needs 6 values (lo xyz, hi xyz)");
-  for (std::size_t i = 0; i < scene_box.size(); ++i) require(std::isfinite(scene_box[i]), "scene_box values must be finite");
+  for (std::size_t i = 0; i < scene_box.size(); ++i)
+    require(std::isfinite(scene_box[i]), "scene_box values must be finite");
   if (scene_box.size() == 6)
     for (int a = 0; a < 3; ++a) require(scene_box[a] < scene_box[a + 3], "scene_box lo must be below hi on every axis");
   check_range("depth", depth, 1, 32);

@@ -9,8 +9,8 @@ namespace nerfcl {
 std::vector<float> colorize_depth(const std::vector<float>& depth, const std::vector<float>& acc, float near_plane,
                                   float far_plane, float min_acc) {
   // Stops of a jet-like ramp: dark blue, cyan, green, yellow, red.
-  static const float stops[5][3] = {{0.0f, 0.0f, 0.5f}, {0.0f, 0.8f, 1.0f}, {0.1f, 0.9f, 0.1f}, {1.0f, 0.9f, 0.0f},
-                                    {0.8f, 0.0f, 0.0f}};
+  static const float stops[5][3] = {
+      {0.0f, 0.0f, 0.5f}, {0.0f, 0.8f, 1.0f}, {0.1f, 0.9f, 0.1f}, {1.0f, 0.9f, 0.0f}, {0.8f, 0.0f, 0.0f}};
   std::vector<float> rgb(depth.size() * 3, 0.0f);
   const float range = std::max(far_plane - near_plane, 1e-6f);
   for (std::size_t i = 0; i < depth.size(); ++i) {

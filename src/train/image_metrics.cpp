@@ -69,8 +69,8 @@ double ssim(const std::vector<float>& a, const std::vector<float>& b, int width,
             s[m] += kernel[static_cast<std::size_t>(k)] * row[(static_cast<std::size_t>(y + k) * out_w + x) * 5 + m];
         const double mu_a = s[0], mu_b = s[1];
         const double var_a = s[2] - mu_a * mu_a, var_b = s[3] - mu_b * mu_b, cov = s[4] - mu_a * mu_b;
-        channel_sum += ((2 * mu_a * mu_b + c1) * (2 * cov + c2)) /
-                       ((mu_a * mu_a + mu_b * mu_b + c1) * (var_a + var_b + c2));
+        channel_sum +=
+            ((2 * mu_a * mu_b + c1) * (2 * cov + c2)) / ((mu_a * mu_a + mu_b * mu_b + c1) * (var_a + var_b + c2));
       }
     ssim_sum += channel_sum / (static_cast<double>(out_w) * out_h);
   }

@@ -20,7 +20,8 @@ void MetricsLog::load_existing(std::int64_t up_to_step) {
     MetricsRow row;
     char comma = 0;
     std::string test;
-    if (!(in >> row.step >> comma >> row.elapsed_seconds >> comma >> row.train_loss >> comma >> row.train_psnr >> comma))
+    if (!(in >> row.step >> comma >> row.elapsed_seconds >> comma >> row.train_loss >> comma >> row.train_psnr >>
+          comma))
       continue;  // a damaged line is dropped, not fatal: the checkpoint is the source of truth
     std::getline(in, test);
     row.test_psnr = test.empty() ? -1.0 : std::stod(test);

@@ -10,7 +10,8 @@ constexpr int kFormatVersion = 1;
 void save_field(Checkpoint& checkpoint, const std::string& prefix, const RadianceField& field, bool with_optimizer) {
   for (auto& [name, values] : field.state(with_optimizer)) checkpoint.arrays[prefix + "." + name] = std::move(values);
   if (with_optimizer)
-    for (const auto& [name, steps] : field.optimizer_steps()) checkpoint.meta["optimizer_steps"][prefix + "." + name] = steps;
+    for (const auto& [name, steps] : field.optimizer_steps())
+      checkpoint.meta["optimizer_steps"][prefix + "." + name] = steps;
 }
 
 void restore_field(const Checkpoint& checkpoint, const std::string& prefix, RadianceField& field, bool with_optimizer) {
@@ -47,8 +48,8 @@ TrainingProgress restore_checkpoint(const Checkpoint& checkpoint, NerfPipeline& 
   try {
     require(checkpoint.meta.value("format_version", 0) == kFormatVersion, "unsupported checkpoint format version");
     const std::string model = checkpoint.meta.value("model", std::string("?"));
-    require(model == pipeline.coarse_field().type(), "checkpoint holds a '" + model + "' model, the config a '" +
-                                                         pipeline.coarse_field().type() + "' model");
+    require(model == pipeline.coarse_field().type(),
+            "checkpoint holds a '" + model + "' model, the config a '" + pipeline.coarse_field().type() + "' model");
     restore_field(checkpoint, "coarse", pipeline.coarse_field(), with_optimizer);
     if (pipeline.fine_field()) restore_field(checkpoint, "fine", *pipeline.fine_field(), with_optimizer);
     TrainingProgress progress;

@@ -32,7 +32,8 @@ NerfPipeline::NerfPipeline(Context& ctx, const TrainConfig& config, std::size_t 
       config_(config),
       capacity_(capacity_rays),
       rays_(ctx, capacity_rays, "rays"),
-      coarse_field_(make_field(ctx, config, capacity_rays * static_cast<std::size_t>(config.coarse_samples), config.seed)),
+      coarse_field_(
+          make_field(ctx, config, capacity_rays * static_cast<std::size_t>(config.coarse_samples), config.seed)),
       coarse_(ctx, "coarse", capacity_rays, static_cast<std::size_t>(config.coarse_samples)),
       loss_workspace_(ctx) {
   config.validate();
@@ -69,8 +70,8 @@ void NerfPipeline::run_pass(PassBuffers& pass, RadianceField& field, std::size_t
 }
 
 void NerfPipeline::forward(std::size_t n, bool training, RandomKey key) {
-  require(n <= capacity_, "pipeline forward of " + std::to_string(n) + " rays exceeds its capacity of " +
-                              std::to_string(capacity_));
+  require(n <= capacity_,
+          "pipeline forward of " + std::to_string(n) + " rays exceeds its capacity of " + std::to_string(capacity_));
   last_key_ = key;
   last_training_ = training;
   samples_stratified(ctx_, rays_, n, coarse_.samples_per_ray, config_.near_plane, config_.far_plane, training, key,

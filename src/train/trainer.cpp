@@ -75,7 +75,8 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   const fs::path out(options.out_dir);
   const fs::path checkpoint_path = out / kCheckpointFile;
   if (!options.resume && fs::exists(checkpoint_path))
-    throw Error("'" + options.out_dir + "' already holds a trained model; pass --resume to continue it or choose another --out");
+    throw Error("'" + options.out_dir +
+                "' already holds a trained model; pass --resume to continue it or choose another --out");
   if (options.resume && !fs::exists(checkpoint_path))
     throw Error("cannot resume: '" + checkpoint_path.string() + "' does not exist");
 
@@ -98,7 +99,7 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   const std::size_t batch = static_cast<std::size_t>(config.batch_rays);
   BatchSource batches(ctx, train_split, config);
   const std::int64_t total_steps =
-      config.steps > 0 ? config.steps
+      config.steps > 0    ? config.steps
       : config.epochs > 0 ? static_cast<std::int64_t>(std::ceil(config.epochs * double(batches.batches_per_epoch())))
                           : std::int64_t(1) << 40;  // only the time budget ends the run
 
@@ -159,15 +160,17 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
     last_psnr = psnr_from_mse(mse);
     ++window_steps;
     const double window_seconds = seconds_since(window_start);
-    const double rays_per_second = window_seconds > 0 ? double(window_steps * static_cast<std::int64_t>(batch)) / window_seconds : 0;
+    const double rays_per_second =
+        window_seconds > 0 ? double(window_steps * static_cast<std::int64_t>(batch)) / window_seconds : 0;
     if (window_seconds > 5.0) {
       window_start = Clock::now();
       window_steps = 0;
     }
     display.update(progress.step, progress.elapsed_seconds, rays_per_second, loss, last_psnr, config.log_every);
 
-    const bool eval_due = (config.eval_every > 0 && progress.step % config.eval_every == 0) ||
-                          (config.eval_every_seconds > 0 && progress.elapsed_seconds - last_eval_time >= config.eval_every_seconds);
+    const bool eval_due =
+        (config.eval_every > 0 && progress.step % config.eval_every == 0) ||
+        (config.eval_every_seconds > 0 && progress.elapsed_seconds - last_eval_time >= config.eval_every_seconds);
     const bool log_due = progress.step % config.log_every == 0;
     if (eval_due || log_due) {
       MetricsRow row{progress.step, progress.elapsed_seconds, loss, last_psnr, -1.0};
@@ -213,8 +216,8 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   metrics.write();
   std::ostringstream text;
   text.precision(4);
-  text << "trained " << progress.step << " steps in " << format_duration(progress.elapsed_seconds)
-       << "; held-out PSNR " << result.test_psnr << " dB over " << config.eval_views << " view(s)";
+  text << "trained " << progress.step << " steps in " << format_duration(progress.elapsed_seconds) << "; held-out PSNR "
+       << result.test_psnr << " dB over " << config.eval_views << " view(s)";
   result.message = text.str();
   return result;
 }

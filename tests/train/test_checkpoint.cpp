@@ -1,6 +1,5 @@
 // Checkpoint files: exact round trip, and every kind of damage is detected with a clear message.
 #include <catch2/catch.hpp>
-
 #include <filesystem>
 #include <fstream>
 

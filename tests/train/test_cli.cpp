@@ -1,11 +1,11 @@
 // The nerfcl executable: bad options and inputs give a clear message, a non-zero exit and no output.
-#include <catch2/catch.hpp>
+#include <sys/wait.h>
 
 #include <array>
+#include <catch2/catch.hpp>
 #include <cstdio>
 #include <filesystem>
 #include <string>
-#include <sys/wait.h>
 
 namespace {
 struct Run {

@@ -1,6 +1,5 @@
 // TrainConfig: defaults are valid, JSON round-trips, bad values and unknown fields are rejected.
 #include <catch2/catch.hpp>
-
 #include <filesystem>
 
 #include "nerfcl/train/config.h"
@@ -23,7 +22,8 @@ TEST_CASE("default config validates and round-trips through JSON", "[train][conf
 
 TEST_CASE("config rejects unknown fields, wrong types and out-of-range values", "[train][config]") {
   CHECK_THROWS_WITH(TrainConfig::from_json({{"batch_ray", 5}}), Catch::Contains("unknown config field 'batch_ray'"));
-  CHECK_THROWS_WITH(TrainConfig::from_json({{"batch_rays", "many"}}), Catch::Contains("'batch_rays' has the wrong type"));
+  CHECK_THROWS_WITH(TrainConfig::from_json({{"batch_rays", "many"}}),
+                    Catch::Contains("'batch_rays' has the wrong type"));
   TrainConfig config;
   config.batch_rays = 0;
   CHECK_THROWS_WITH(config.validate(), Catch::Contains("batch_rays"));

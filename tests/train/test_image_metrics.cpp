@@ -1,6 +1,5 @@
 // PSNR and SSIM against independent double-precision references.
 #include <catch2/catch.hpp>
-
 #include <cmath>
 #include <random>
 

@@ -1,7 +1,6 @@
 // End-to-end training on the bundled lego (downscaled): a quality threshold, bit-exact resume, and
 // the NaN stop that keeps the last good checkpoint.
 #include <catch2/catch.hpp>
-
 #include <filesystem>
 
 #include "nerfcl/train/checkpoint.h"

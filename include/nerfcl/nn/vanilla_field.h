@@ -12,11 +12,11 @@
 namespace nerfcl {
 
 struct VanillaFieldConfig {
-  MlpConfig mlp;                         // network shape (position_dim/direction_dim must match the encodings)
-  FrequencyEncoding position{10, true, false};   // gamma(x): L = 10, raw input included, no pi
-  FrequencyEncoding direction{4, true, false};   // gamma(d): L = 4
-  AdamConfig adam;                       // optimiser
-  LearningRateSchedule schedule;         // lr(step)
+  MlpConfig mlp;                                // network shape (position_dim/direction_dim must match the encodings)
+  FrequencyEncoding position{10, true, false};  // gamma(x): L = 10, raw input included, no pi
+  FrequencyEncoding direction{4, true, false};  // gamma(d): L = 4
+  AdamConfig adam;                              // optimiser
+  LearningRateSchedule schedule;                // lr(step)
 };
 
 class VanillaField : public RadianceField {
@@ -28,8 +28,7 @@ class VanillaField : public RadianceField {
   std::size_t parameter_count() const override { return mlp_->parameter_count(); }
   void forward(const DeviceBuffer<float>& points, const DeviceBuffer<float>& view_dirs, std::size_t n,
                DeviceBuffer<float>& raw_sigma, DeviceBuffer<float>& rgb) override;
-  void backward(const DeviceBuffer<float>& grad_raw_sigma, const DeviceBuffer<float>& grad_rgb,
-                std::size_t n) override;
+  void backward(const DeviceBuffer<float>& grad_raw_sigma, const DeviceBuffer<float>& grad_rgb, std::size_t n) override;
   void density(const DeviceBuffer<float>& points, std::size_t n, DeviceBuffer<float>& raw_sigma) override;
   void optimizer_step(std::uint64_t step) override;
   std::map<std::string, std::vector<float>> state(bool with_optimizer) const override;

@@ -4,16 +4,15 @@
 
 #include <cstdint>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 namespace nerfcl {
 
 struct Checkpoint {
-  nlohmann::json meta;                                   // step, elapsed seconds, config, model type, ...
-  std::map<std::string, std::vector<float>> arrays;      // parameters and optimiser moments, by name
+  nlohmann::json meta;                                     // step, elapsed seconds, config, model type, ...
+  std::map<std::string, std::vector<float>> arrays;        // parameters and optimiser moments, by name
   std::map<std::string, std::vector<std::uint8_t>> bytes;  // byte arrays (e.g. an occupancy grid)
 
   const std::vector<float>& array(const std::string& name) const;  // throws naming the missing array

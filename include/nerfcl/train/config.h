@@ -4,64 +4,63 @@
 
 #include <array>
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 namespace nerfcl {
 
 struct TrainConfig {
   // --- data ---
-  std::string data = "data/lego_100";         // scene path (Blender folder, Tiny NeRF .npz, or LLFF folder)
-  int downscale = 1;                          // box-filter factor applied at load (focal / K)
-  std::string background = "auto";           // "auto" (white for Blender, black otherwise), "white", "black"
-  float near_plane = -1.0f;                   // < 0: the scene's own near bound
-  float far_plane = -1.0f;                    // < 0: the scene's own far bound
-  int max_test_views = 0;                     // held-out views decoded (0 = all)
+  std::string data = "data/lego_100";  // scene path (Blender folder, Tiny NeRF .npz, or LLFF folder)
+  int downscale = 1;                   // box-filter factor applied at load (focal / K)
+  std::string background = "auto";     // "auto" (white for Blender, black otherwise), "white", "black"
+  float near_plane = -1.0f;            // < 0: the scene's own near bound
+  float far_plane = -1.0f;             // < 0: the scene's own far bound
+  int max_test_views = 0;              // held-out views decoded (0 = all)
 
   // --- model ---
-  std::string model = "vanilla";              // "vanilla": the seed's MLP; "hash": hash grid + small MLPs
-  int depth = 8;                              // hidden ReLU layers of the position MLP
-  int width = 256;                            // width of those layers
-  int skip_layer = 4;                         // layer after which gamma(x) is concatenated again (-1: none)
-  bool view_dirs = true;                      // direction branch (false: one head, like Tiny NeRF)
-  int view_width = 128;                       // width of the direction layer
-  int position_levels = 10;                   // L of gamma(x): 2*3*L values (+3 with the raw input)
-  int direction_levels = 4;                   // L of gamma(d)
-  bool include_input = true;                  // put the raw input in front of gamma (63 / 27 values)
-  std::string density_activation = "relu";    // "relu" (the seed) or "softplus" (use it with "hash")
-  int hash_levels = 16;                       // hash model: resolution levels L
-  int hash_log2_table_size = 19;              // hash model: log2 of entries per level T
-  int hash_finest_resolution = 512;           // hash model: cells across the box at the finest level
-  float hash_learning_rate = 1e-2f;           // hash model: Adam lr (decays by lr_decay_rate over lr_decay_steps)
-  std::vector<float> scene_box;               // [lo x y z, hi x y z] world box; empty: from the dataset / cameras
+  std::string model = "vanilla";            // "vanilla": the seed's MLP; "hash": hash grid + small MLPs
+  int depth = 8;                            // hidden ReLU layers of the position MLP
+  int width = 256;                          // width of those layers
+  int skip_layer = 4;                       // layer after which gamma(x) is concatenated again (-1: none)
+  bool view_dirs = true;                    // direction branch (false: one head, like Tiny NeRF)
+  int view_width = 128;                     // width of the direction layer
+  int position_levels = 10;                 // L of gamma(x): 2*3*L values (+3 with the raw input)
+  int direction_levels = 4;                 // L of gamma(d)
+  bool include_input = true;                // put the raw input in front of gamma (63 / 27 values)
+  std::string density_activation = "relu";  // "relu" (the seed) or "softplus" (use it with "hash")
+  int hash_levels = 16;                     // hash model: resolution levels L
+  int hash_log2_table_size = 19;            // hash model: log2 of entries per level T
+  int hash_finest_resolution = 512;         // hash model: cells across the box at the finest level
+  float hash_learning_rate = 1e-2f;         // hash model: Adam lr (decays by lr_decay_rate over lr_decay_steps)
+  std::vector<float> scene_box;             // [lo x y z, hi x y z] world box; empty: from the dataset / cameras
 
   // --- sampling ---
-  int coarse_samples = 64;                    // stratified samples per ray (N_c)
-  int fine_samples = 128;                     // importance samples per ray (N_f); used when hierarchical
-  bool hierarchical = true;                   // train a fine network on coarse + importance samples
-  float density_noise = 0.0f;                 // std of Gaussian noise on raw density while training
+  int coarse_samples = 64;     // stratified samples per ray (N_c)
+  int fine_samples = 128;      // importance samples per ray (N_f); used when hierarchical
+  bool hierarchical = true;    // train a fine network on coarse + importance samples
+  float density_noise = 0.0f;  // std of Gaussian noise on raw density while training
 
   // --- optimisation ---
-  int batch_rays = 1024;                      // rays per step
-  std::string batching = "all";               // "all": shuffled across all images per epoch; "image": one image per step
-  float learning_rate = 5e-4f;                // Adam lr at step 0
-  float lr_decay_rate = 0.1f;                 // lr(step) = lr * rate^(step / lr_decay_steps)
-  float lr_decay_steps = 250000.0f;           // steps over which lr decays by lr_decay_rate
-  float adam_epsilon = 1e-7f;                 // Adam epsilon
-  std::int64_t steps = 0;                     // total steps (0: derived from epochs)
-  double epochs = 1.0;                        // passes over all training rays, when steps == 0
-  double time_budget = 0.0;                   // wall-clock limit in seconds (0: none); training stops at it
-  std::uint32_t seed = 0;                     // seeds initialisation, shuffles and every sample jitter
+  int batch_rays = 1024;             // rays per step
+  std::string batching = "all";      // "all": shuffled across all images per epoch; "image": one image per step
+  float learning_rate = 5e-4f;       // Adam lr at step 0
+  float lr_decay_rate = 0.1f;        // lr(step) = lr * rate^(step / lr_decay_steps)
+  float lr_decay_steps = 250000.0f;  // steps over which lr decays by lr_decay_rate
+  float adam_epsilon = 1e-7f;        // Adam epsilon
+  std::int64_t steps = 0;            // total steps (0: derived from epochs)
+  double epochs = 1.0;               // passes over all training rays, when steps == 0
+  double time_budget = 0.0;          // wall-clock limit in seconds (0: none); training stops at it
+  std::uint32_t seed = 0;            // seeds initialisation, shuffles and every sample jitter
 
   // --- outputs ---
-  std::int64_t eval_every = 0;                // held-out PSNR every N steps (0: only at the end)
-  double eval_every_seconds = 60.0;           // ... and at least every this many seconds (0: off)
-  int eval_views = 1;                         // held-out views used for the periodic PSNR
-  std::int64_t checkpoint_every = 1000;       // checkpoint every N steps (and at exit)
-  std::int64_t log_every = 50;                // progress/metrics line every N steps
-  std::string device = "";                    // OpenCL device selector ("" = default)
+  std::int64_t eval_every = 0;           // held-out PSNR every N steps (0: only at the end)
+  double eval_every_seconds = 60.0;      // ... and at least every this many seconds (0: off)
+  int eval_views = 1;                    // held-out views used for the periodic PSNR
+  std::int64_t checkpoint_every = 1000;  // checkpoint every N steps (and at exit)
+  std::int64_t log_every = 50;           // progress/metrics line every N steps
+  std::string device = "";               // OpenCL device selector ("" = default)
 
   // Throws nerfcl::Error naming the first field whose value is out of range.
   void validate() const;

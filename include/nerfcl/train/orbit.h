@@ -7,7 +7,7 @@
 namespace nerfcl {
 
 struct OrbitOptions {
-  int frames = 40;              // poses over one full azimuth sweep
+  int frames = 40;               // poses over one full azimuth sweep
   float elevation_deg = -30.0f;  // phi of the Tiny NeRF notebook
   float radius = 4.0f;           // distance from the origin
 };

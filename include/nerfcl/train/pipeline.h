@@ -21,14 +21,14 @@ namespace nerfcl {
 struct PassBuffers {
   PassBuffers(Context& ctx, const std::string& name, std::size_t rays, std::size_t samples_per_ray);
   std::size_t samples_per_ray;
-  SampleLayout layout;             // dense: offset r*n, count n
-  DeviceBuffer<float> t;           // [R*n] sorted depths per ray
-  DeviceBuffer<float> points;      // [R*n*3] x = o + t d
-  DeviceBuffer<float> view_dirs;   // [R*n*3] unit directions
-  DeviceBuffer<float> delta;       // [R*n] (t_{i+1} - t_i)|d|
-  DeviceBuffer<float> raw_sigma;   // [R*n] field output before the density activation
-  DeviceBuffer<float> sample_rgb;  // [R*n*3] field colour in [0, 1]
-  CompositeOutputs composite;      // per-ray colour, depth, acc; per-sample weights
+  SampleLayout layout;                  // dense: offset r*n, count n
+  DeviceBuffer<float> t;                // [R*n] sorted depths per ray
+  DeviceBuffer<float> points;           // [R*n*3] x = o + t d
+  DeviceBuffer<float> view_dirs;        // [R*n*3] unit directions
+  DeviceBuffer<float> delta;            // [R*n] (t_{i+1} - t_i)|d|
+  DeviceBuffer<float> raw_sigma;        // [R*n] field output before the density activation
+  DeviceBuffer<float> sample_rgb;       // [R*n*3] field colour in [0, 1]
+  CompositeOutputs composite;           // per-ray colour, depth, acc; per-sample weights
   DeviceBuffer<float> grad_ray_rgb;     // [R*3] dL/dcolour from the loss
   DeviceBuffer<float> grad_raw_sigma;   // [R*n]
   DeviceBuffer<float> grad_sample_rgb;  // [R*n*3]

@@ -15,8 +15,8 @@ namespace nerfcl {
 class StepProfiler {
  public:
   explicit StepProfiler(Context& ctx) : ctx_(ctx) {}
-  void start();                          // waits for the queue, starts the clock
-  void mark(const std::string& phase);   // waits for the queue, adds the time since the last mark
+  void start();                         // waits for the queue, starts the clock
+  void mark(const std::string& phase);  // waits for the queue, adds the time since the last mark
   const std::vector<std::string>& phases() const { return order_; }  // first-seen order
   double seconds(const std::string& phase) const;
   double total_seconds() const;

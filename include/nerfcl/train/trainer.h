@@ -12,9 +12,9 @@
 namespace nerfcl {
 
 struct TrainOptions {
-  std::string out_dir;              // model folder: config.json, checkpoint.bin, metrics.csv, renders/
-  bool resume = false;              // continue from out_dir/checkpoint.bin
-  bool progress_bar = true;         // on a terminal; plain periodic lines otherwise
+  std::string out_dir;                // model folder: config.json, checkpoint.bin, metrics.csv, renders/
+  bool resume = false;                // continue from out_dir/checkpoint.bin
+  bool progress_bar = true;           // on a terminal; plain periodic lines otherwise
   std::int64_t interrupt_after = -1;  // tests: behave as if SIGINT arrived after this step (-1: never)
   std::int64_t inject_nan_at = -1;    // tests: poison the coarse weights with NaN before this step (-1: never)
 };
@@ -23,11 +23,11 @@ enum class TrainStatus { Finished, Interrupted, NonFinite };
 
 struct TrainResult {
   TrainStatus status = TrainStatus::Finished;
-  std::int64_t steps = 0;          // steps completed in total (resumed steps included)
-  double elapsed_seconds = 0.0;    // training time, evaluation excluded
-  double final_train_psnr = 0.0;   // of the last batch (fine pass)
-  double test_psnr = 0.0;          // mean over config.eval_views held-out views at the end (NaN if none)
-  std::string message;             // why it stopped, for the user
+  std::int64_t steps = 0;         // steps completed in total (resumed steps included)
+  double elapsed_seconds = 0.0;   // training time, evaluation excluded
+  double final_train_psnr = 0.0;  // of the last batch (fine pass)
+  double test_psnr = 0.0;         // mean over config.eval_views held-out views at the end (NaN if none)
+  std::string message;            // why it stopped, for the user
 };
 
 // Runs (or resumes) training as configured. Throws Error on bad input; returns NonFinite (and keeps
