@@ -277,26 +277,30 @@ GemmBenchReport run_gemm_bench(Context& ctx, const GemmBenchOptions& options) {
   std::vector<GemmShape> plain;
   for (const WeightedGemmShape& s : shapes) plain.push_back(s.shape);
   GemmOperands operands(ctx, plain);
+  // OpenBLAS is timed just before and just after the configuration it is compared with (the tuned
+  // one when there is one), shape by shape, keeping its better time: on a shared or heat-limited
+  // machine speed drifts over a minute of benchmarking, and whichever library ran first would
+  // otherwise be favoured.
   std::vector<double> openblas(shapes.size(), 0.0);
-  if (options.openblas && have_openblas())
-    for (std::size_t i = 0; i < shapes.size(); ++i) {
-      const GemmTiming t = time_openblas_gemm(shapes[i].shape, options.target_s);
-      openblas[i] = shapes[i].shape.flops() / t.min_s * 1e-9;
-      if (options.progress)
-        options.progress("openblas " + shapes[i].shape.to_string() + ": " + std::to_string(openblas[i]) + " GFLOP/s");
-    }
-
-  auto measure = [&](bool tuned) {
+  const bool with_openblas = options.openblas && have_openblas();
+  auto time_openblas = [&](std::size_t i) {
+    if (!with_openblas) return;
+    const GemmTiming t = time_openblas_gemm(shapes[i].shape, options.target_s);
+    openblas[i] = std::max(openblas[i], shapes[i].shape.flops() / t.min_s * 1e-9);
+    if (options.progress)
+      options.progress("openblas " + shapes[i].shape.to_string() + ": " + std::to_string(openblas[i]) + " GFLOP/s");
+  };
+  auto measure = [&](bool tuned, bool compare) {
     for (std::size_t i = 0; i < shapes.size(); ++i) {
       GemmBenchRow row;
       row.shape = shapes[i].shape;
       row.count = shapes[i].count;
       row.tuned = tuned;
+      if (compare) time_openblas(i);
       row.timing = time_gemm(operands, row.shape, options.target_s);
       row.gflops = row.shape.flops() / row.timing.min_s * 1e-9;
       if (ctx.info().is_cpu())
         row.cpu_gflops = row.shape.flops() / (row.timing.cpu_min_s / std::max(1u, ctx.info().compute_units)) * 1e-9;
-      row.openblas_gflops = openblas[i];
       const double error = operands.max_error(row.shape, 64);
       if (!(error <= kGemmCheckTolerance))
         throw Error("GEMM " + row.shape.to_string() + (tuned ? " (tuned)" : " (CLBlast defaults)") +
@@ -304,13 +308,10 @@ GemmBenchReport run_gemm_bench(Context& ctx, const GemmBenchOptions& options) {
       if (options.progress)
         options.progress(std::string(tuned ? "tuned   " : "untuned ") + row.shape.to_string() + ": " +
                          std::to_string(row.gflops) + " GFLOP/s");
+      if (compare) time_openblas(i);
       report.rows.push_back(row);
     }
   };
-  if (options.untuned) {
-    restore_default_gemm_parameters(ctx);
-    measure(false);
-  }
   std::optional<GemmTuning> record;
   try {
     record = find_gemm_tuning(ctx.info());
@@ -318,11 +319,21 @@ GemmBenchReport run_gemm_bench(Context& ctx, const GemmBenchOptions& options) {
     record.reset();  // a corrupt file: report untuned only (apply_gemm_tuning warns elsewhere)
   }
   report.have_tuning = record && record->clblast_version == clblast_version_string();
-  if (options.tuned && report.have_tuning) {
+  const bool tuned = options.tuned && report.have_tuning;
+  if (tuned) {
     restore_default_gemm_parameters(ctx);
     override_gemm_parameters(ctx, record->parameters);
-    measure(true);
+    measure(true, true);
   }
+  if (options.untuned) {
+    restore_default_gemm_parameters(ctx);
+    measure(false, !tuned);
+  }
+  if (!tuned && !options.untuned)
+    for (std::size_t i = 0; i < shapes.size(); ++i) time_openblas(i);
+  for (GemmBenchRow& row : report.rows)
+    for (std::size_t i = 0; i < shapes.size(); ++i)
+      if (shapes[i].shape == row.shape) row.openblas_gflops = openblas[i];
   return report;
 }
 

@@ -149,7 +149,7 @@ struct GemmTuneOptions {
   std::size_t rows = 65536;                               // rows for the default shapes (1024 rays · 64 samples)
   double time_limit_s = 300.0;                            // the search stops starting candidates after this
   double measure_s = 0.05;                                // target timing per shape and candidate
-  std::size_t max_candidates_per_stage = 0;               // 0: no limit (tests use 1-2)
+  std::size_t max_candidates_per_stage = 0;               // 0: no limit (the tests use 1)
   bool tune_helpers = true;                               // Copy/Pad/Transpose/Padtranspose stage
   bool tune_direct = true;                                // XgemmDirect stage
   std::uint32_t seed = 1;                                 // random sampling of the GPU space
@@ -235,10 +235,11 @@ GemmTuningStatus apply_gemm_tuning(Context& ctx);  // logs to std::cerr
 struct GemmBenchOptions {
   std::vector<WeightedGemmShape> shapes;  // empty: vanilla_gemm_shapes(rows)
   std::size_t rows = 65536;
-  double target_s = 0.3;                             // timing per shape and configuration
-  bool untuned = true;                               // also time CLBlast's defaults
-  bool tuned = true;                                 // time with the cached tuning (skipped when the device has none)
-  bool openblas = true;                              // also time cblas_sgemm where nerfcl was built with OpenBLAS
+  double target_s = 0.3;  // timing per shape and configuration
+  bool untuned = true;    // also time CLBlast's defaults
+  bool tuned = true;      // time with the cached tuning (skipped when the device has none)
+  bool openblas =
+      true;  // also time cblas_sgemm (where built with OpenBLAS), before and after each shape's CLBlast timing
   std::function<void(const std::string&)> progress;  // one line per measurement
 };
 
