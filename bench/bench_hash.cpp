@@ -14,45 +14,16 @@
 #include <string>
 #include <vector>
 
+#include "bench_timing.h"
 #include "nerfcl/cl/gemm.h"
 #include "nerfcl/nn/encode_sh.h"
 #include "nerfcl/nn/hash_field.h"
 
 using namespace nerfcl;
 
-namespace {
-
-struct Timing {
-  double min = 0, median = 0;
-  int reps = 0;
-};
-
-// Warm-up run (program builds and buffer growth excluded), then repetitions until target seconds
-// (at least min_reps), each ending with finish(): device completion times.
-Timing measure(Context& ctx, const std::function<void()>& fn, double target_seconds, int min_reps = 3) {
-  using clock = std::chrono::steady_clock;
-  fn();
-  ctx.finish();
-  std::vector<double> times;
-  const auto start = clock::now();
-  while (int(times.size()) < min_reps || std::chrono::duration<double>(clock::now() - start).count() < target_seconds) {
-    const auto t0 = clock::now();
-    fn();
-    ctx.finish();
-    times.push_back(std::chrono::duration<double>(clock::now() - t0).count());
-    if (times.size() >= 1000) break;
-  }
-  std::sort(times.begin(), times.end());
-  return Timing{times.front(), times[times.size() / 2], int(times.size())};
-}
-
-std::string arg(int argc, char** argv, const std::string& name, const std::string& fallback) {
-  for (int i = 1; i + 1 < argc; ++i)
-    if (argv[i] == name) return argv[i + 1];
-  return fallback;
-}
-
-}  // namespace
+using nerfcl::bench::arg;
+using nerfcl::bench::measure;
+using nerfcl::bench::Timing;
 
 int main(int argc, char** argv) {
   try {
