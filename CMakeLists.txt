@@ -35,7 +35,7 @@ set(NERFCL_APP_SOURCES "")
 # layers, MLP, Adam), nn_io (encodings, loss), tune, train (trainer, eval, render commands).
 set(NERFCL_FRAGMENTS src/cl/files.cmake src/data/files.cmake src/render/files.cmake src/nn/files.cmake
     src/nn/files_io.cmake src/cl/files_tune.cmake src/train/files.cmake src/render/files_occupancy.cmake
-    src/nn/files_hash.cmake)
+    src/nn/files_hash.cmake src/app/files_bench.cmake)
 foreach(fragment IN LISTS NERFCL_FRAGMENTS)
   if(EXISTS "${CMAKE_SOURCE_DIR}/${fragment}")
     include("${CMAKE_SOURCE_DIR}/${fragment}")

@@ -78,6 +78,34 @@ __kernel void occupancy_threshold(__global const float* density, const uint cell
   occupied[c] = (all_occupied || density[c] > sigma_threshold) ? 1 : 0;
 }
 
+// occupancy_mean: mean[0] = (1/cells) sum_c density[c], by one work-group of NERFCL_MEAN_GROUP items
+// (each sums a strided slice, then a tree in local memory): a fixed order, so the same on every run.
+#define NERFCL_MEAN_GROUP 64
+__kernel __attribute__((reqd_work_group_size(NERFCL_MEAN_GROUP, 1, 1))) void occupancy_mean(
+    __global const float* density, const uint cells, __global float* mean) {
+  __local float partial[NERFCL_MEAN_GROUP];
+  const uint lane = get_local_id(0);
+  float sum = 0.0f;
+  for (uint c = lane; c < cells; c += NERFCL_MEAN_GROUP) sum += density[c];
+  partial[lane] = sum;
+  barrier(CLK_LOCAL_MEM_FENCE);
+  for (uint half_size = NERFCL_MEAN_GROUP / 2; half_size > 0; half_size >>= 1) {
+    if (lane < half_size) partial[lane] += partial[lane + half_size];
+    barrier(CLK_LOCAL_MEM_FENCE);
+  }
+  if (lane == 0) mean[0] = cells > 0 ? partial[0] / (float)cells : 0.0f;  // guarded: no cells, mean 0
+}
+
+// occupancy_threshold_mean: as occupancy_threshold with the threshold min(sigma_threshold, mean[0]) (nerfacc:
+// while the network is young its densities are all small, and the mean keeps the densest cells occupied).
+__kernel void occupancy_threshold_mean(__global const float* density, const uint cells, const float sigma_threshold,
+                                       const int all_occupied, __global const float* mean, __global uchar* occupied) {
+  const uint c = get_global_id(0);
+  if (c >= cells) return;
+  const float threshold = min(sigma_threshold, mean[0]);
+  occupied[c] = (all_occupied || density[c] > threshold) ? 1 : 0;
+}
+
 // occupancy_coarse: coarse[b] = 1 when any cell of block b = (bx, by, bz) is occupied, the block covering
 // cells factor*b_a .. factor*b_a + factor - 1 (clipped to R) on each axis. Shapes: occupied [R^3],
 // coarse [C^3] with C = ceil(R / factor).

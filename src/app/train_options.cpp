@@ -41,6 +41,16 @@ void add_train_config_options(cxxopts::Options& options) {
     ("no-hierarchical", "train the coarse network alone")
     ("hierarchical", "train coarse + fine networks")
     ("density-noise", "std of Gaussian noise on raw density while training", cxxopts::value<float>());
+  options.add_options("empty-space skipping")
+    ("skip-empty", "march an occupancy grid, skip empty space, stop rays early (one network; implies --no-hierarchical)")
+    ("no-skip-empty", "dense stratified samples (the seed's sampling)")
+    ("occupancy-resolution", "occupancy grid cells per axis", cxxopts::value<int>())
+    ("march-samples", "marching step = scene box diagonal / this", cxxopts::value<int>())
+    ("march-budget", "marched samples per ray a step allocates", cxxopts::value<int>())
+    ("early-termination", "stop a ray once transmittance < this (0: off)", cxxopts::value<float>())
+    ("occupancy-threshold", "opacity over one step above which a cell is occupied", cxxopts::value<float>())
+    ("occupancy-update-interval", "grid update every N steps", cxxopts::value<int>())
+    ("occupancy-warmup", "steps during which every cell is probed", cxxopts::value<int>());
   options.add_options("optimisation")
     ("batch-rays", "rays per step", cxxopts::value<int>())
     ("batching", "all (shuffled across images) | image (one image per step)", cxxopts::value<std::string>())
@@ -92,6 +102,20 @@ void apply_train_config_options(const cxxopts::ParseResult& p, TrainConfig& c) {
   if (p.count("no-hierarchical")) c.hierarchical = false;
   if (p.count("hierarchical")) c.hierarchical = true;
   set("density-noise", c.density_noise);
+  if (p.count("skip-empty") && p.count("no-skip-empty"))
+    throw Error("--skip-empty and --no-skip-empty contradict each other");
+  if (p.count("skip-empty")) {
+    c.skip_empty = true;
+    if (!p.count("hierarchical")) c.hierarchical = false;  // skipping trains one network
+  }
+  if (p.count("no-skip-empty")) c.skip_empty = false;
+  set("occupancy-resolution", c.occupancy_resolution);
+  set("march-samples", c.march_samples);
+  set("march-budget", c.march_budget);
+  set("early-termination", c.early_termination);
+  set("occupancy-threshold", c.occupancy_threshold);
+  set("occupancy-update-interval", c.occupancy_update_interval);
+  set("occupancy-warmup", c.occupancy_warmup);
   set("batch-rays", c.batch_rays);
   set("batching", c.batching);
   set("lr", c.learning_rate);

@@ -249,7 +249,6 @@ GemmTiming time_openblas_gemm(const GemmShape& s, double target_seconds) {
 
 std::string nerfcl_git_revision() { return NERFCL_GIT_REVISION; }
 
-namespace {
 std::string pocl_version(const DeviceInfo& info) {
   const std::size_t at = info.platform_version.find("PoCL ");
   if (at == std::string::npos) return "";
@@ -258,7 +257,6 @@ std::string pocl_version(const DeviceInfo& info) {
   words >> version;
   return version;
 }
-}  // namespace
 
 GemmBenchReport run_gemm_bench(Context& ctx, const GemmBenchOptions& options) {
   const std::vector<WeightedGemmShape> shapes =

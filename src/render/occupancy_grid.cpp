@@ -125,8 +125,16 @@ void OccupancyGrid::update_cells(std::uint64_t step, const DensityFn& fn, bool a
             static_cast<cl_uint>(first), static_cast<cl_uint>(count), raw_sigma_, activation_code(config_.activation),
             config_.decay, density_);
   }
-  ctx.run(ctx.kernel("render/occupancy.cl", "occupancy_threshold"), {n, local}, density_, n_cells, sigma_threshold(),
-          cl_int(warm ? 1 : 0), occupancy_);
+  const cl_int all_occupied = (warm && config_.occupied_during_warmup) ? 1 : 0;
+  if (config_.threshold_at_mean) {
+    if (mean_.empty()) mean_ = DeviceBuffer<float>(ctx, 1, "occupancy.mean");
+    ctx.run(ctx.kernel("render/occupancy.cl", "occupancy_mean"), {64, 64}, density_, n_cells, mean_);
+    ctx.run(ctx.kernel("render/occupancy.cl", "occupancy_threshold_mean"), {n, local}, density_, n_cells,
+            sigma_threshold(), all_occupied, mean_, occupancy_);
+  } else {
+    ctx.run(ctx.kernel("render/occupancy.cl", "occupancy_threshold"), {n, local}, density_, n_cells, sigma_threshold(),
+            all_occupied, occupancy_);
+  }
   rebuild_coarse();
 }
 

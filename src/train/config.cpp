@@ -15,7 +15,7 @@ namespace nerfcl {
   X(downscale) X(background) X(near_plane) X(far_plane) X(max_test_views) X(model) X(depth) X(width) X(skip_layer) \
       X(view_dirs) X(view_width) X(position_levels) X(direction_levels) X(include_input) X(density_activation)     \
           X(hash_levels) X(hash_log2_table_size) X(hash_finest_resolution) X(hash_learning_rate) X(scene_box)      \
-              X(coarse_samples) X(fine_samples) X(hierarchical) X(density_noise) X(batch_rays) X(batching)         \
+              X(coarse_samples) X(fine_samples) X(hierarchical) X(density_noise) X(skip_empty) X(occupancy_resolution) X(march_samples) X(march_budget) X(early_termination) X(occupancy_threshold) X(occupancy_decay) X(occupancy_update_interval) X(occupancy_warmup) X(batch_rays) X(batching)         \
                   X(learning_rate) X(lr_decay_rate) X(lr_decay_steps) X(adam_epsilon) X(steps) X(epochs)           \
                       X(time_budget) X(seed) X(eval_every) X(eval_every_seconds) X(eval_views) X(checkpoint_every) \
                           X(log_every) X(device)
@@ -113,6 +113,16 @@ void TrainConfig::validate() const {
   check_range("coarse_samples", coarse_samples, hierarchical ? 3 : 1, 4096);
   if (hierarchical) check_range("fine_samples", fine_samples, 1, 4096);
   check_range("density_noise", density_noise, 0.0f, 1e4f);
+  require(!(skip_empty && hierarchical),
+          "skip_empty trains one network (nerfacc's MLP NeRF): set hierarchical to false (--no-hierarchical)");
+  check_range("occupancy_resolution", occupancy_resolution, 8, 512);
+  check_range("march_samples", march_samples, 8, 1 << 16);
+  check_range("march_budget", march_budget, 1, 1 << 16);
+  check_range("early_termination", early_termination, 0.0f, 0.5f);
+  check_range("occupancy_threshold", occupancy_threshold, 1e-6f, 0.999f);
+  check_range("occupancy_decay", occupancy_decay, 0.0f, 1.0f);
+  check_range("occupancy_update_interval", occupancy_update_interval, 1, 1 << 20);
+  check_range("occupancy_warmup", occupancy_warmup, 0, 1 << 30);
   check_range("batch_rays", batch_rays, 1, 1 << 20);
   check_choice("batching", batching, {"all", "image"});
   check_range("learning_rate", learning_rate, 1e-8f, 1.0f);

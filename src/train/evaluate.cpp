@@ -19,14 +19,17 @@ RenderedView render_view(Context& ctx, NerfPipeline& pipeline, const DeviceBuffe
   view.depth.resize(pixels);
   view.acc.resize(pixels);
   const std::size_t chunk = pipeline.capacity_rays();
-  for (std::size_t first = 0; first < pixels; first += chunk) {
-    const std::size_t n = std::min(chunk, pixels - first);
-    rays_generate_range(ctx, cameras, index, static_cast<cl_uint>(first), n, pipeline.rays());
-    pipeline.forward(n, /*training=*/false, RandomKey{});
-    CompositeOutputs& out = pipeline.final_pass().composite;
+  for (std::size_t first = 0; first < pixels;) {
+    const std::size_t want = std::min(chunk, pixels - first);
+    rays_generate_range(ctx, cameras, index, static_cast<cl_uint>(first), want, pipeline.rays());
+    // With skipping, a chunk whose samples overflow renders a prefix; the rest starts the next chunk.
+    const std::size_t n = pipeline.forward(want, /*training=*/false, RandomKey{});
+    require(n > 0, "render_view: a chunk rendered no rays");
+    CompositeOutputs& out = pipeline.final_composite();
     out.rgb.download(view.rgb.data() + first * 3, n * 3);
     out.depth.download(view.depth.data() + first, n);
     out.acc.download(view.acc.data() + first, n);
+    first += n;
   }
   view.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return view;

@@ -6,6 +6,7 @@
 namespace nerfcl {
 namespace {
 constexpr int kFormatVersion = 1;
+constexpr const char* kOccupancyArray = "occupancy_grid";  // byte array: OccupancyGrid::serialize()
 
 void save_field(Checkpoint& checkpoint, const std::string& prefix, const RadianceField& field, bool with_optimizer) {
   for (auto& [name, values] : field.state(with_optimizer)) checkpoint.arrays[prefix + "." + name] = std::move(values);
@@ -41,6 +42,7 @@ Checkpoint make_checkpoint(NerfPipeline& pipeline, const TrainConfig& config, co
   checkpoint.meta["config"] = config.to_json();
   save_field(checkpoint, "coarse", pipeline.coarse_field(), with_optimizer);
   if (pipeline.fine_field()) save_field(checkpoint, "fine", *pipeline.fine_field(), with_optimizer);
+  if (pipeline.march_pass()) checkpoint.bytes[kOccupancyArray] = pipeline.march_pass()->grid().serialize();
   return checkpoint;
 }
 
@@ -52,6 +54,11 @@ TrainingProgress restore_checkpoint(const Checkpoint& checkpoint, NerfPipeline& 
             "checkpoint holds a '" + model + "' model, the config a '" + pipeline.coarse_field().type() + "' model");
     restore_field(checkpoint, "coarse", pipeline.coarse_field(), with_optimizer);
     if (pipeline.fine_field()) restore_field(checkpoint, "fine", *pipeline.fine_field(), with_optimizer);
+    if (pipeline.march_pass()) {
+      const auto grid = checkpoint.bytes.find(kOccupancyArray);
+      require(grid != checkpoint.bytes.end(), "checkpoint has no occupancy grid, but the config skips empty space");
+      pipeline.march_pass()->grid().deserialize(grid->second);
+    }
     TrainingProgress progress;
     progress.step = checkpoint.meta.at("step").get<std::int64_t>();
     progress.elapsed_seconds = checkpoint.meta.at("elapsed_seconds").get<double>();

@@ -1,6 +1,8 @@
 // The coarse + fine render pipeline on the device (see pipeline.h).
 #include "nerfcl/train/pipeline.h"
 
+#include <algorithm>
+
 #include "nerfcl/render/importance.h"
 #include "nerfcl/train/field_factory.h"
 
@@ -24,6 +26,10 @@ PassBuffers::PassBuffers(Context& ctx, const std::string& name, std::size_t rays
 namespace {
 // Initialisation seeds of the two networks: distinct, both functions of the run seed.
 constexpr cl_uint kFineSeedSalt = 0x5bd1e995u;
+// Samples per ray the first network's buffers hold: the march budget with skipping, else N_c.
+std::size_t samples_per_ray_capacity(const TrainConfig& config) {
+  return static_cast<std::size_t>(config.skip_empty ? config.march_budget : config.coarse_samples);
+}
 }  // namespace
 
 NerfPipeline::NerfPipeline(Context& ctx, const TrainConfig& config, std::size_t capacity_rays,
@@ -32,15 +38,16 @@ NerfPipeline::NerfPipeline(Context& ctx, const TrainConfig& config, std::size_t 
       config_(config),
       capacity_(capacity_rays),
       rays_(ctx, capacity_rays, "rays"),
-      coarse_field_(
-          make_field(ctx, config, capacity_rays * static_cast<std::size_t>(config.coarse_samples), config.seed)),
-      coarse_(ctx, "coarse", capacity_rays, static_cast<std::size_t>(config.coarse_samples)),
+      coarse_field_(make_field(ctx, config, capacity_rays * samples_per_ray_capacity(config), config.seed)),
+      coarse_(ctx, "coarse", capacity_rays, config.skip_empty ? 1 : static_cast<std::size_t>(config.coarse_samples)),
       loss_workspace_(ctx) {
   config.validate();
   require(config.near_plane >= 0 && config.far_plane >= config.near_plane, "pipeline needs resolved near/far bounds");
   composite_params_.activation =
       config.density_activation == "softplus" ? DensityActivation::Softplus : DensityActivation::Relu;
   composite_params_.background = background;
+  if (config.skip_empty)
+    march_ = std::make_unique<MarchPass>(ctx, config, capacity_rays, capacity_rays * samples_per_ray_capacity(config));
   if (config.hierarchical) {
     const std::size_t n_fine = static_cast<std::size_t>(config.samples_per_ray_fine());
     fine_field_ = make_field(ctx, config, capacity_rays * n_fine, config.seed ^ kFineSeedSalt);
@@ -69,11 +76,26 @@ void NerfPipeline::run_pass(PassBuffers& pass, RadianceField& field, std::size_t
   mark("composite");
 }
 
-void NerfPipeline::forward(std::size_t n, bool training, RandomKey key) {
+void NerfPipeline::update_occupancy(std::uint64_t step) {
+  if (!march_) return;
+  RadianceField& field = *coarse_field_;
+  march_->grid().update(step, [&field](const DeviceBuffer<float>& points, std::size_t n, DeviceBuffer<float>& raw) {
+    field.density(points, n, raw);
+  });
+  mark("occupancy update");
+}
+
+std::size_t NerfPipeline::forward(std::size_t n, bool training, RandomKey key) {
   require(n <= capacity_,
           "pipeline forward of " + std::to_string(n) + " rays exceeds its capacity of " + std::to_string(capacity_));
   last_key_ = key;
   last_training_ = training;
+  if (march_) {
+    last_rays_ = march_->forward(ctx_, rays_, n, *coarse_field_, params_for(key), training, key);
+    mark("march + field forward + composite");
+    return last_rays_;
+  }
+  last_rays_ = n;
   samples_stratified(ctx_, rays_, n, coarse_.samples_per_ray, config_.near_plane, config_.far_plane, training, key,
                      coarse_.t);
   run_pass(coarse_, *coarse_field_, n, key, "coarse field forward");
@@ -84,9 +106,17 @@ void NerfPipeline::forward(std::size_t n, bool training, RandomKey key) {
     mark("importance sampling");
     run_pass(*fine_, *fine_field_, n, key, "fine field forward");
   }
+  return n;
 }
 
 void NerfPipeline::loss(std::size_t n, const DeviceBuffer<float>& target) {
+  n = std::min(n, last_rays_);
+  if (march_) {
+    mse_loss(ctx_, march_->composite().rgb, target, n, 1.0f, march_->grad_ray_rgb(), march_->loss(), 0,
+             loss_workspace_);
+    mark("loss");
+    return;
+  }
   mse_loss(ctx_, coarse_.composite.rgb, target, n, 1.0f, coarse_.grad_ray_rgb, coarse_.loss, 0, loss_workspace_);
   if (fine_)
     mse_loss(ctx_, fine_->composite.rgb, target, n, 1.0f, fine_->grad_ray_rgb, fine_->loss, 0, loss_workspace_);
@@ -104,6 +134,13 @@ void NerfPipeline::backward_pass(PassBuffers& pass, RadianceField& field, std::s
 
 void NerfPipeline::backward_and_step(std::size_t n, std::uint64_t step) {
   require(last_training_, "backward needs a training forward");
+  if (march_) {
+    // No samples (every ray missed or the grid is empty): nothing to learn from this batch.
+    if (march_->backward(ctx_, rays_, *coarse_field_, params_for(last_key_))) coarse_field_->optimizer_step(step);
+    mark("backward + optimizer");
+    return;
+  }
+  n = std::min(n, last_rays_);
   if (fine_) backward_pass(*fine_, *fine_field_, n);
   backward_pass(coarse_, *coarse_field_, n);
   coarse_field_->optimizer_step(step);
@@ -113,6 +150,10 @@ void NerfPipeline::backward_and_step(std::size_t n, std::uint64_t step) {
 
 std::pair<double, double> NerfPipeline::read_loss() {
   float coarse = 0, fine = 0;
+  if (march_) {
+    march_->loss().download(&coarse, 1);
+    return {coarse, coarse};
+  }
   coarse_.loss.download(&coarse, 1);
   if (!fine_) return {coarse, coarse};
   fine_->loss.download(&fine, 1);

@@ -60,6 +60,7 @@ void enqueue_train_step(Context& ctx, NerfPipeline& pipeline, const DeviceSplit&
   rays_generate(ctx, split.cameras, buffers.pixel_ids, batch, pipeline.rays());
   gather_pixels(ctx, split.images, buffers.pixel_ids, batch, buffers.target);
   pipeline.mark("rays + batch");
+  pipeline.update_occupancy(static_cast<std::uint64_t>(step));
   pipeline.forward(batch, /*training=*/true, RandomKey{seed, static_cast<cl_uint>(step)});
   pipeline.loss(batch, buffers.target);
   pipeline.backward_and_step(batch, static_cast<std::uint64_t>(step));

@@ -2,6 +2,7 @@
 // kernels and reads one loss value back to detect NaN and to log.
 #include "nerfcl/train/trainer.h"
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -131,6 +132,19 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   TrainResult result;
   double last_loss = 0, last_psnr = 0, last_eval_time = progress.elapsed_seconds;
   std::int64_t last_checkpoint_step = progress.step;
+  std::vector<double> eval_marks = options.eval_at_seconds;
+  std::sort(eval_marks.begin(), eval_marks.end());
+  std::size_t next_mark = 0;
+  while (next_mark < eval_marks.size() && eval_marks[next_mark] <= progress.elapsed_seconds) ++next_mark;
+  double skip_rays = 0, skip_marched = 0, skip_kept = 0;  // skip_empty sample statistics of this run
+  auto skip_summary = [&]() {
+    std::ostringstream text;
+    text.precision(3);
+    if (skip_rays > 0)
+      text << "; " << skip_kept / skip_rays << " samples/ray evaluated (" << skip_marched / skip_rays
+           << " marched), grid " << 100.0 * pipeline.march_pass()->grid().occupied_fraction() << "% occupied";
+    return text.str();
+  };
   auto window_start = Clock::now();
   std::int64_t window_steps = 0;
 
@@ -146,6 +160,11 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
     if (step == options.inject_nan_at) inject_nan(pipeline.coarse_field());
     enqueue_train_step(ctx, pipeline, train_split, batches, step_buffers, step, config.seed);
     const auto [loss, mse] = pipeline.read_loss();  // the step's one host sync
+    if (const MarchPass* march = pipeline.march_pass()) {
+      skip_rays += double(march->rays_done());
+      skip_marched += double(march->marched_samples());
+      skip_kept += double(march->kept_samples());
+    }
 
     if (!std::isfinite(loss)) {
       result.status = TrainStatus::NonFinite;
@@ -168,8 +187,13 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
     }
     display.update(progress.step, progress.elapsed_seconds, rays_per_second, loss, last_psnr, config.log_every);
 
+    bool mark_due = false;
+    while (next_mark < eval_marks.size() && progress.elapsed_seconds >= eval_marks[next_mark]) {
+      mark_due = true;
+      ++next_mark;
+    }
     const bool eval_due =
-        (config.eval_every > 0 && progress.step % config.eval_every == 0) ||
+        mark_due || (config.eval_every > 0 && progress.step % config.eval_every == 0) ||
         (config.eval_every_seconds > 0 && progress.elapsed_seconds - last_eval_time >= config.eval_every_seconds);
     const bool log_due = progress.step % config.log_every == 0;
     if (eval_due || log_due) {
@@ -177,10 +201,11 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
       if (eval_due) {
         row.test_psnr = evaluate(progress.step, true);
         last_eval_time = progress.elapsed_seconds;
+        result.evaluations.push_back(EvalPoint{progress.step, progress.elapsed_seconds, row.test_psnr});
         if (std::isfinite(row.test_psnr)) {
           std::ostringstream text;
           text.precision(4);
-          text << "step " << progress.step << ": held-out PSNR " << row.test_psnr << " dB";
+          text << "step " << progress.step << ": held-out PSNR " << row.test_psnr << " dB" << skip_summary();
           display.message(text.str());
         }
         if (!std::isfinite(row.test_psnr)) row.test_psnr = -1.0;
@@ -195,6 +220,10 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   }
   display.finish();
 
+  if (skip_rays > 0) {
+    result.marched_per_ray = skip_marched / skip_rays;
+    result.kept_per_ray = skip_kept / skip_rays;
+  }
   result.steps = progress.step;
   result.elapsed_seconds = progress.elapsed_seconds;
   result.final_train_psnr = last_psnr;
@@ -211,13 +240,14 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
     return result;
   }
   result.test_psnr = evaluate(progress.step, true);
+  result.evaluations.push_back(EvalPoint{progress.step, progress.elapsed_seconds, result.test_psnr});
   metrics.upsert(MetricsRow{progress.step, progress.elapsed_seconds, last_loss, last_psnr,
                             std::isfinite(result.test_psnr) ? result.test_psnr : -1.0});
   metrics.write();
   std::ostringstream text;
   text.precision(4);
   text << "trained " << progress.step << " steps in " << format_duration(progress.elapsed_seconds) << "; held-out PSNR "
-       << result.test_psnr << " dB over " << config.eval_views << " view(s)";
+       << result.test_psnr << " dB over " << config.eval_views << " view(s)" << skip_summary();
   result.message = text.str();
   return result;
 }

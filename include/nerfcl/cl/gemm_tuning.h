@@ -272,9 +272,11 @@ GemmTiming time_openblas_gemm(const GemmShape& shape, double target_seconds);
 // Runs the benchmark; leaves the GEMM parameters as it found them.
 GemmBenchReport run_gemm_bench(Context& ctx, const GemmBenchOptions& options);
 
-// Build facts recorded in reports.
+// Build facts recorded in reports (every benchmark's result file carries them).
 std::string nerfcl_git_revision();
 std::string clblast_version_string();
 std::string utc_timestamp();
+// "3.1" from a PoCL platform's version string ("OpenCL 3.0 PoCL 3.1 ..."); "" on other platforms.
+std::string pocl_version(const DeviceInfo& info);
 
 }  // namespace nerfcl

@@ -35,6 +35,10 @@ struct OccupancyConfig {
   std::size_t chunk = 65536;           // points per DensityFn call (<= the field's capacity)
   DensityActivation activation = DensityActivation::Relu;  // raw -> sigma, as the compositor applies it
   std::uint32_t seed = 0;                                  // Philox seed of the probes (stream NERFCL_STREAM_OCCUPANCY)
+  bool occupied_during_warmup = true;  // every cell counts as occupied before warmup_steps (false: nerfacc,
+                                       // warm-up only probes every cell and the threshold applies from step 0)
+  bool threshold_at_mean = false;      // threshold min(sigma_threshold(), mean cell density) (nerfacc), so a
+                                       // young network with small densities keeps its densest cells
 
   void validate() const;  // throws Error naming the bad field
 };
@@ -106,6 +110,7 @@ class OccupancyGrid {
   DeviceBuffer<cl_uchar> occupancy_, coarse_;
   DeviceBuffer<cl_uint> flags_, offsets_, cell_list_;  // probe picks [cells], their scan [cells + 1], picked cells
   DeviceBuffer<float> points_, raw_sigma_;             // one chunk of probe points and their raw density
+  DeviceBuffer<float> mean_;                           // [1] mean cell density (threshold_at_mean)
   ScanWorkspace scan_;
   std::size_t last_probed_ = 0;
 

@@ -13,6 +13,7 @@
 #include "nerfcl/render/rays.h"
 #include "nerfcl/render/samplers.h"
 #include "nerfcl/train/config.h"
+#include "nerfcl/train/march_pass.h"
 #include "nerfcl/train/step_profiler.h"
 
 namespace nerfcl {
@@ -49,13 +50,24 @@ class NerfPipeline {
   RadianceField& coarse_field() { return *coarse_field_; }
   RadianceField* fine_field() { return fine_field_.get(); }
 
+  bool skip_empty() const { return march_ != nullptr; }
+  // The skipping pass (occupancy grid, packed samples), or nullptr for the dense pipeline.
+  MarchPass* march_pass() { return march_.get(); }
+
+  // Occupancy-grid update of training step `step` (on its schedule; no-op without skipping).
+  void update_occupancy(std::uint64_t step);
   // Renders rays [0, n) of rays(): training adds jitter and density noise and keeps what backward needs.
-  void forward(std::size_t n, bool training, RandomKey key);
-  // Outputs of the last forward: the fine pass when hierarchical, else the coarse one.
+  // Returns how many rays were rendered: n, or with skipping a prefix whose samples fit the capacity
+  // (>= 1 when n >= 1; render the rest in another call).
+  std::size_t forward(std::size_t n, bool training, RandomKey key);
+  // Per-ray colour, depth and opacity of the last forward (the fine pass when hierarchical).
+  CompositeOutputs& final_composite() { return march_ ? march_->composite() : final_pass().composite; }
+  // Dense pass buffers (the fine pass when hierarchical, else the coarse one).
   PassBuffers& final_pass() { return fine_ ? *fine_ : coarse_; }
   PassBuffers& coarse_pass() { return coarse_; }
 
-  // Loss = MSE(coarse) + MSE(fine) against target [n*3]: each pass's loss buffer and grad_ray_rgb.
+  // Loss = MSE(coarse) + MSE(fine) against target [n*3] over the rays the last forward rendered:
+  // each pass's loss buffer and grad_ray_rgb.
   void loss(std::size_t n, const DeviceBuffer<float>& target);
   // Backward through both passes into the fields' gradients, then one optimiser step each.
   void backward_and_step(std::size_t n, std::uint64_t step);
@@ -77,7 +89,9 @@ class NerfPipeline {
   std::unique_ptr<RadianceField> coarse_field_, fine_field_;
   PassBuffers coarse_;
   std::unique_ptr<PassBuffers> fine_;
+  std::unique_ptr<MarchPass> march_;
   LossWorkspace loss_workspace_;
+  std::size_t last_rays_ = 0;
   RandomKey last_key_{};
   bool last_training_ = false;
   StepProfiler* profiler_ = nullptr;

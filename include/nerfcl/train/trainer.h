@@ -17,6 +17,16 @@ struct TrainOptions {
   bool progress_bar = true;           // on a terminal; plain periodic lines otherwise
   std::int64_t interrupt_after = -1;  // tests: behave as if SIGINT arrived after this step (-1: never)
   std::int64_t inject_nan_at = -1;    // tests: poison the coarse weights with NaN before this step (-1: never)
+  // Extra held-out evaluations once training time first reaches each of these seconds (bench quality's
+  // budgets: one run gives the whole PSNR-against-time curve). Evaluation time is never counted.
+  std::vector<double> eval_at_seconds;
+};
+
+// One held-out evaluation during a run.
+struct EvalPoint {
+  std::int64_t step = 0;
+  double seconds = 0.0;  // training time when it was taken
+  double psnr = 0.0;     // mean over config.eval_views held-out views
 };
 
 enum class TrainStatus { Finished, Interrupted, NonFinite };
@@ -28,6 +38,11 @@ struct TrainResult {
   double final_train_psnr = 0.0;  // of the last batch (fine pass)
   double test_psnr = 0.0;         // mean over config.eval_views held-out views at the end (NaN if none)
   std::string message;            // why it stopped, for the user
+  std::vector<EvalPoint> evaluations;  // every held-out evaluation, in order (the final one last)
+  // With skip_empty, over this run's steps: samples marched (density queries) and kept (full field
+  // evaluations) per rendered ray; 0 for the dense pipeline.
+  double marched_per_ray = 0.0;
+  double kept_per_ray = 0.0;
 };
 
 // Runs (or resumes) training as configured. Throws Error on bad input; returns NonFinite (and keeps

@@ -1,0 +1,235 @@
+// Time of one training step split by phase (sampling, coarse field, composite, importance sampling,
+// fine field, loss, backward, optimiser), so the slowest phase is visible; --compare-untuned times
+// the same steps with CLBlast's default GEMM parameters and with the tuning `nerfcl tune` saved.
+#include "bench_step_main.h"
+
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "../src/app/bench_metadata.h"
+#include "nerfcl/cl/gemm_tuning.h"
+#include "nerfcl/data/scene.h"
+#include "nerfcl/train/checkpoint.h"
+#include "nerfcl/train/model_io.h"
+#include "nerfcl/train/step_profiler.h"
+#include "nerfcl/train/train_step.h"
+
+#ifndef NERFCL_SOURCE_DIR
+#define NERFCL_SOURCE_DIR "."
+#endif
+
+namespace nerfcl::bench {
+
+namespace {
+
+const char* kUsage =
+    " [--preset cpu|seed|FILE] [--batch-rays N] [--steps N] [--warmup N] [--compare-untuned] [--device SEL] "
+    "[--json FILE]\n"
+    "  --preset           configs/<NAME>.json or a config file (default cpu)\n"
+    "  --batch-rays N     rays per step (default: the preset's)\n"
+    "  --steps N          timed steps (default 5); --warmup N untimed steps before them (default 2)\n"
+    "  --compare-untuned  time the steps with CLBlast's default GEMM parameters and with the saved tuning\n"
+    "  --device SEL       OpenCL device: index or name substring\n"
+    "  --json FILE        also write the results (with device, driver, CLBlast, PoCL, git, date)\n";
+
+const char* arg_value(int& i, int argc, char** argv) {
+  if (i + 1 >= argc) throw Error(std::string("option ") + argv[i] + " needs a value");
+  return argv[++i];
+}
+
+// A path as given when it exists, else inside the source tree (configs/ and data/ from anywhere).
+std::string in_project(const std::string& path) {
+  namespace fs = std::filesystem;
+  if (path.empty() || fs::path(path).is_absolute() || fs::exists(path)) return path;
+  const fs::path in_tree = fs::path(NERFCL_SOURCE_DIR) / path;
+  return fs::exists(in_tree) ? in_tree.string() : path;
+}
+
+// Per-phase milliseconds of one step, averaged over the timed steps.
+struct StepTiming {
+  std::vector<std::string> phases;  // first-seen order
+  std::map<std::string, double> ms;
+  double step_ms = 0.0;
+
+  nlohmann::json to_json(const TrainConfig& config) const {
+    nlohmann::json json;
+    for (const std::string& phase : phases) json["phases_ms"][phase] = ms.at(phase);
+    json["step_ms"] = step_ms;
+    json["rays_per_second"] = config.batch_rays / (step_ms * 1e-3);
+    return json;
+  }
+};
+
+// Everything one step needs, built once; time() runs warm-up steps (program builds, CLBlast kernel
+// compiles for the current GEMM parameters) and then the profiled steps.
+struct StepBench {
+  StepBench(Context& ctx, const Scene& scene, const TrainConfig& config)
+      : ctx(ctx),
+        config(config),
+        split(ctx, scene.train, "train", true),
+        pipeline(ctx, config, static_cast<std::size_t>(config.batch_rays), scene.background),
+        batches(ctx, split, config),
+        buffers(ctx, batches.batch()) {}
+
+  StepTiming time(int warmup, int steps) {
+    pipeline.set_profiler(nullptr);
+    for (int s = 0; s < warmup; ++s) run_step();
+    StepProfiler profiler(ctx);
+    pipeline.set_profiler(&profiler);
+    profiler.start();
+    for (int s = 0; s < steps; ++s) run_step();
+    pipeline.set_profiler(nullptr);
+    StepTiming timing;
+    timing.phases = profiler.phases();
+    for (const std::string& phase : timing.phases) timing.ms[phase] = profiler.seconds(phase) / steps * 1e3;
+    timing.step_ms = profiler.total_seconds() / steps * 1e3;
+    return timing;
+  }
+
+  void run_step() {
+    enqueue_train_step(ctx, pipeline, split, batches, buffers, next_step++, config.seed);
+    pipeline.read_loss();
+  }
+
+  Context& ctx;
+  const TrainConfig& config;
+  DeviceSplit split;
+  NerfPipeline pipeline;
+  BatchSource batches;
+  TrainStepBuffers buffers;
+  std::int64_t next_step = 0;
+};
+
+void print_single(const StepTiming& t) {
+  std::printf("%-24s %10s %7s\n", "phase", "ms/step", "share");
+  for (const std::string& phase : t.phases)
+    std::printf("%-24s %10.2f %6.1f%%\n", phase.c_str(), t.ms.at(phase), 100.0 * t.ms.at(phase) / t.step_ms);
+  std::printf("%-24s %10.2f\n", "step", t.step_ms);
+}
+
+void print_comparison(const StepTiming& untuned, const StepTiming& tuned) {
+  std::printf("%-24s %12s %12s %9s\n", "phase (ms/step)", "untuned", "tuned", "speed-up");
+  std::vector<std::string> phases = untuned.phases;
+  for (const std::string& phase : tuned.phases)
+    if (!untuned.ms.count(phase)) phases.push_back(phase);
+  auto ms = [](const StepTiming& t, const std::string& phase) { return t.ms.count(phase) ? t.ms.at(phase) : 0.0; };
+  for (const std::string& phase : phases) {
+    const double a = ms(untuned, phase), b = ms(tuned, phase);
+    std::printf("%-24s %12.2f %12.2f %8.2fx\n", phase.c_str(), a, b, b > 0 ? a / b : 0.0);
+  }
+  std::printf("%-24s %12.2f %12.2f %8.2fx\n", "step", untuned.step_ms, tuned.step_ms, untuned.step_ms / tuned.step_ms);
+}
+
+}  // namespace
+
+int bench_step_main(int argc, char** argv) {
+  const std::string program = argc > 0 ? argv[0] : "bench_step";
+  try {
+    std::string preset = "cpu", device, json_path;
+    int steps = 5, warmup = 2, batch_rays = 0;
+    bool compare_untuned = false;
+    for (int i = 1; i < argc; ++i) {
+      const std::string a = argv[i];
+      if (a == "--preset")
+        preset = arg_value(i, argc, argv);
+      else if (a == "--batch-rays")
+        batch_rays = std::stoi(arg_value(i, argc, argv));
+      else if (a == "--steps")
+        steps = std::stoi(arg_value(i, argc, argv));
+      else if (a == "--warmup")
+        warmup = std::stoi(arg_value(i, argc, argv));
+      else if (a == "--compare-untuned")
+        compare_untuned = true;
+      else if (a == "--device")
+        device = arg_value(i, argc, argv);
+      else if (a == "--json")
+        json_path = arg_value(i, argc, argv);
+      else if (a == "--help" || a == "-h") {
+        std::cout << "usage: " << program << kUsage;
+        return 0;
+      } else
+        throw Error("unknown option '" + a + "' (see --help)");
+    }
+    if (steps < 1 || warmup < 0) throw Error("--steps must be >= 1 and --warmup >= 0");
+    const std::string preset_path = std::filesystem::exists(preset) ? preset
+                                    : preset.find('/') != std::string::npos || preset.find(".json") != std::string::npos
+                                        ? in_project(preset)
+                                        : in_project("configs/" + preset + ".json");
+    if (!std::filesystem::exists(preset_path)) throw Error("no preset or config file '" + preset + "' (see configs/)");
+    TrainConfig config = TrainConfig::load(preset_path);
+    if (batch_rays > 0) config.batch_rays = batch_rays;
+    config.data = in_project(config.data);
+    Scene scene = load_scene(config.data, scene_load_options(config, {"train"}));
+    if (config.near_plane < 0) config.near_plane = scene.near_plane;
+    if (config.far_plane < 0) config.far_plane = scene.far_plane;
+    if (config.scene_box.empty()) config.scene_box = resolve_scene_box(scene, config.near_plane);
+    config.validate();
+
+    auto ctx = Context::open(device);
+    const app::BenchMetadata meta = app::bench_metadata(ctx->info());
+    const bool have_tuning = apply_gemm_tuning(*ctx) == GemmTuningStatus::Applied;
+    StepBench bench(*ctx, scene, config);
+    std::printf("device: %s (driver %s, CLBlast %s)\npreset: %s, %d rays/step, %d+%d samples/ray, %s\n",
+                meta.device.c_str(), meta.driver.c_str(), meta.clblast.c_str(), preset.c_str(), config.batch_rays,
+                config.coarse_samples, config.hierarchical ? config.fine_samples : 0,
+                config.hierarchical ? "coarse + fine" : "coarse only");
+
+    nlohmann::json json = meta.to_json();
+    json["preset"] = preset;
+    json["batch_rays"] = config.batch_rays;
+    json["coarse_samples"] = config.coarse_samples;
+    json["fine_samples"] = config.hierarchical ? config.fine_samples : 0;
+    json["steps"] = steps;
+    StepTiming last;
+    if (compare_untuned) {
+      // The untuned steps first: CLBlast rebuilds its GEMM kernels for each parameter set in the
+      // warm-up steps, so each measurement excludes those builds.
+      restore_default_gemm_parameters(*ctx);
+      const StepTiming untuned = bench.time(warmup, steps);
+      json["runs"].push_back(untuned.to_json(config));
+      json["runs"].back()["gemm"] = "untuned";
+      last = untuned;
+      if (have_tuning) {
+        apply_gemm_tuning(*ctx, nullptr);
+        const StepTiming tuned = bench.time(warmup, steps);
+        json["runs"].push_back(tuned.to_json(config));
+        json["runs"].back()["gemm"] = "tuned";
+        json["speedup"] = untuned.step_ms / tuned.step_ms;
+        print_comparison(untuned, tuned);
+        std::printf("tuned GEMMs: %.2fx faster steps (%.0f -> %.0f rays/s)\n", untuned.step_ms / tuned.step_ms,
+                    config.batch_rays / (untuned.step_ms * 1e-3), config.batch_rays / (tuned.step_ms * 1e-3));
+        last = tuned;
+      } else {
+        json["speedup"] = nullptr;
+        std::printf("CLBlast defaults (no tuning saved for this device: run `nerfcl tune` to compare)\n");
+        print_single(untuned);
+      }
+    } else {
+      last = bench.time(warmup, steps);
+      std::printf("CLBlast %s\n", have_tuning ? "tuned" : "untuned");
+      print_single(last);
+    }
+    const double samples =
+        double(config.batch_rays) * (config.coarse_samples + (config.hierarchical ? config.samples_per_ray_fine() : 0));
+    std::printf("%.0f rays/s, %.0f samples/s\n", config.batch_rays / (last.step_ms * 1e-3),
+                samples / (last.step_ms * 1e-3));
+    // Top level: the last configuration timed (the saved tuning where there is one).
+    json["gemm_tuned"] = have_tuning && (!compare_untuned || json["runs"].size() == 2);
+    json.update(last.to_json(config));
+    if (!json_path.empty()) {
+      write_file_atomic(json_path, json.dump(2) + "\n");
+      std::printf("wrote %s\n", json_path.c_str());
+    }
+    return 0;
+  } catch (const std::exception& error) {
+    std::cerr << program << ": error: " << error.what() << "\n";
+    return 1;
+  }
+}
+
+}  // namespace nerfcl::bench

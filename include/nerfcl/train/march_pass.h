@@ -1,0 +1,66 @@
+// The empty-space-skipping pass of the pipeline (one network, like nerfacc's MLP NeRF): rays clipped to
+// the scene box, marched through the occupancy grid into packed samples, density at every marched
+// sample, early termination, the field on the samples that stay visible, composite on their layout.
+#pragma once
+
+#include <cstddef>
+
+#include "nerfcl/nn/field.h"
+#include "nerfcl/render/composite.h"
+#include "nerfcl/render/occupancy_grid.h"
+#include "nerfcl/render/ray_march.h"
+#include "nerfcl/train/config.h"
+
+namespace nerfcl {
+
+// The scene box of a config (its resolved scene_box field).
+Aabb config_box(const TrainConfig& config);
+// The grid's schedule and threshold from a config (nerfacc's: decayed maximum, mean-clamped threshold,
+// warm-up probing every cell); chunk is the most points one density call may take.
+OccupancyConfig occupancy_config(const TrainConfig& config, std::size_t chunk);
+
+// Samples, densities and gradients of one skipping pass over up to `rays` rays of budget samples each.
+class MarchPass {
+ public:
+  MarchPass(Context& ctx, const TrainConfig& config, std::size_t rays, std::size_t sample_capacity);
+
+  OccupancyGrid& grid() { return grid_; }
+  const OccupancyGrid& grid() const { return grid_; }
+
+  // Renders rays [0, n): returns how many of them (a prefix, >= 1 when n >= 1) had all their marched
+  // samples fit the sample capacity; only those have outputs. training jitters the march.
+  std::size_t forward(Context& ctx, const RayBuffers& rays, std::size_t n, RadianceField& field,
+                      const CompositeParams& params, bool training, RandomKey key);
+  // Gradients of the last forward's rays from grad_ray_rgb into the field; false when it had no samples
+  // (nothing to learn: the caller skips the optimiser step).
+  bool backward(Context& ctx, const RayBuffers& rays, RadianceField& field, const CompositeParams& params);
+
+  CompositeOutputs& composite() { return composite_; }
+  DeviceBuffer<float>& grad_ray_rgb() { return grad_ray_rgb_; }
+  DeviceBuffer<float>& loss() { return loss_; }
+  std::size_t rays_done() const { return rays_done_; }
+  // Samples of the last forward: marched (each cost a density query) and kept (the full field).
+  std::size_t marched_samples() const { return marched_samples_; }
+  std::size_t kept_samples() const { return active_ ? active_->samples : 0; }
+  // The samples the field saw in the last forward, and its outputs there.
+  const PackedSamples& kept() const { return *active_; }
+  const DeviceBuffer<float>& raw_sigma() const { return raw_sigma_; }
+  const DeviceBuffer<float>& sample_rgb() const { return sample_rgb_; }
+
+ private:
+  OccupancyGrid grid_;
+  float near_, far_;
+  MarchParams march_;
+  VisibilityParams visibility_;
+  DeviceBuffer<float> t_near_, t_far_;
+  PackedSamples marched_, kept_;
+  PackedSamples* active_ = nullptr;  // kept_ after early termination, marched_ without it
+  DeviceBuffer<float> marched_sigma_;  // [S] raw density at each marched sample (saves nothing for backward)
+  DeviceBuffer<float> raw_sigma_;      // [S] field output at the active samples
+  DeviceBuffer<float> sample_rgb_;     // [S*3]
+  CompositeOutputs composite_;
+  DeviceBuffer<float> grad_ray_rgb_, grad_raw_sigma_, grad_sample_rgb_, loss_;
+  std::size_t rays_done_ = 0, marched_samples_ = 0;
+};
+
+}  // namespace nerfcl

@@ -1,0 +1,101 @@
+// nerfcl bench quality: the time-against-error study (quality_study.h) from the command line:
+// presets or config files, budgets, scene overrides; prints the table and writes OUT/quality.*.
+#include <ctime>
+#include <cxxopts.hpp>
+#include <filesystem>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "bench_registry.h"
+#include "nerfcl/util/error.h"
+#include "quality_study.h"
+#include "session.h"
+#include "train_options.h"
+
+namespace {
+
+// The configurations compared by default (preset names or config files, comma-separated).
+constexpr const char* kDefaultConfigs = "cpu,cpu-hash";
+// Budgets in seconds: with two to four configurations the default study takes ~15 minutes.
+constexpr const char* kDefaultBudgets = "20,45,100,210";
+
+std::string fresh_study_folder() {
+  const std::time_t now = std::time(nullptr);
+  char stamp[32];
+  std::strftime(stamp, sizeof(stamp), "%Y%m%d-%H%M%S", std::localtime(&now));
+  std::string base = std::string("runs/quality-") + stamp, path = base;
+  for (int i = 2; std::filesystem::exists(path); ++i) path = base + "-" + std::to_string(i);
+  return path;
+}
+
+int run_bench_quality(int argc, char** argv) {
+  cxxopts::Options options(argv[0],
+                           "Time against error: trains each configuration for the largest budget on the same scene, "
+                           "scores held-out views as training time crosses each budget, and writes "
+                           "OUT/quality.csv, quality.json and quality.svg (PSNR against log seconds)");
+  options.add_options()("configs", "comma-separated presets (configs/<name>.json) or config files",
+                        cxxopts::value<std::string>()->default_value(kDefaultConfigs))(
+      "budgets", "comma-separated training-time budgets in seconds",
+      cxxopts::value<std::string>()->default_value(kDefaultBudgets))(
+      "data", "scene for every configuration (default: each one's own)", cxxopts::value<std::string>())(
+      "downscale", "box-filter the images by K at load", cxxopts::value<int>())(
+      "eval-views", "held-out views scored at each budget", cxxopts::value<int>()->default_value("1"))(
+      "out", "folder to write (default: a fresh runs/quality-<date-time>)", cxxopts::value<std::string>())(
+      "device", "OpenCL device: index or name substring (see `nerfcl devices`)", cxxopts::value<std::string>())(
+      "seed", "random seed of every run (default: each configuration's)", cxxopts::value<std::uint32_t>())(
+      "h,help", "show this help");
+  const auto parsed = options.parse(argc, argv);
+  if (parsed.count("help")) {
+    std::cout << options.help() << "\n";
+    return 0;
+  }
+  if (!parsed.unmatched().empty()) throw nerfcl::Error("unexpected argument '" + parsed.unmatched().front() + "'");
+
+  // Everything is checked before the device opens, so a typo costs nothing.
+  const std::vector<std::string> names = nerfcl::app::split_list(parsed["configs"].as<std::string>(), "--configs");
+  nerfcl::app::QualityStudy study;
+  study.budgets = nerfcl::app::parse_budgets(parsed["budgets"].as<std::string>());
+  const int eval_views = parsed["eval-views"].as<int>();
+  nerfcl::require(eval_views >= 1, "--eval-views must be at least 1 (the study scores held-out views)");
+  const std::vector<std::string> labels = nerfcl::app::quality_labels(names);
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    nerfcl::TrainConfig config = nerfcl::app::load_preset(names[i]);
+    if (parsed.count("data")) config.data = parsed["data"].as<std::string>();
+    if (parsed.count("downscale")) config.downscale = parsed["downscale"].as<int>();
+    if (parsed.count("seed")) config.seed = parsed["seed"].as<std::uint32_t>();
+    config.eval_views = eval_views;
+    config.data = nerfcl::app::resolve_project_path(config.data);
+    nerfcl::app::quality_train_config(config, study.budgets.back()).validate();
+    study.entries.push_back({labels[i], config});
+  }
+  study.out_dir = parsed.count("out") ? parsed["out"].as<std::string>() : fresh_study_folder();
+  study.log = &std::cerr;
+
+  const std::string device =
+      parsed.count("device") ? parsed["device"].as<std::string>() : study.entries.front().config.device;
+  auto ctx = nerfcl::app::open_device(device);
+  const nerfcl::app::QualityResult result = nerfcl::app::run_quality_study(*ctx, study);
+  std::cout << "device: " << result.meta.device << " (driver " << result.meta.driver << ", CLBlast "
+            << result.meta.clblast << ")\n"
+            << nerfcl::app::format_quality_table(result.rows);
+  const std::filesystem::path out(study.out_dir);
+  std::cout << "wrote " << (out / "quality.csv").string() << ", " << (out / "quality.json").string() << ", "
+            << (out / "quality.svg").string() << "\n";
+  if (!result.message.empty()) std::cerr << result.message << "\n";
+  switch (result.status) {
+    case nerfcl::TrainStatus::Finished:
+      return 0;
+    case nerfcl::TrainStatus::Interrupted:
+      return 130;
+    case nerfcl::TrainStatus::NonFinite:
+      return 3;
+  }
+  return 1;
+}
+
+const nerfcl::app::BenchRegistrar quality_bench("quality",
+                                                "held-out PSNR against training time for several configurations",
+                                                run_bench_quality);
+
+}  // namespace

@@ -1,0 +1,237 @@
+// The quality study (see quality_study.h): one time-budgeted training per configuration, rows from
+// its evaluations at the budget marks, and the CSV / JSON / SVG result files.
+#include "quality_study.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <iomanip>
+#include <ostream>
+#include <sstream>
+
+#include "nerfcl/train/checkpoint.h"
+#include "nerfcl/train/model_io.h"
+#include "nerfcl/util/error.h"
+#include "svg_plot.h"
+
+namespace nerfcl::app {
+
+namespace {
+
+std::string trim(const std::string& text) {
+  const auto first = text.find_first_not_of(" \t");
+  if (first == std::string::npos) return "";
+  return text.substr(first, text.find_last_not_of(" \t") - first + 1);
+}
+
+// A CSV field, quoted when it holds a separator, quote or line break.
+std::string csv_field(const std::string& text) {
+  if (text.find_first_of(",\"\n\r") == std::string::npos) return text;
+  std::string out = "\"";
+  for (char c : text) out += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return out + "\"";
+}
+
+std::string number(double value, int decimals) {
+  if (!std::isfinite(value)) return "nan";
+  char text[64];
+  std::snprintf(text, sizeof(text), "%.*f", decimals, value);
+  return text;
+}
+
+}  // namespace
+
+std::vector<std::string> split_list(const std::string& text, const std::string& what) {
+  std::vector<std::string> items;
+  if (trim(text).empty()) throw Error(what + ": the list is empty");
+  std::stringstream stream(text);
+  std::string item;
+  while (std::getline(stream, item, ',')) {
+    item = trim(item);
+    if (item.empty()) throw Error(what + ": empty item in '" + text + "'");
+    items.push_back(item);
+  }
+  if (!text.empty() && text.back() == ',') throw Error(what + ": empty item in '" + text + "'");
+  return items;
+}
+
+std::vector<double> parse_budgets(const std::string& text) {
+  std::vector<double> budgets;
+  for (const std::string& word : split_list(text, "--budgets")) {
+    double value = 0.0;
+    std::size_t used = 0;
+    try {
+      value = std::stod(word, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used != word.size()) throw Error("--budgets: '" + word + "' is not a number of seconds");
+    if (!std::isfinite(value) || value <= 0)
+      throw Error("--budgets: " + word + " is not a positive, finite number of seconds");
+    budgets.push_back(value);
+  }
+  std::sort(budgets.begin(), budgets.end());
+  budgets.erase(std::unique(budgets.begin(), budgets.end()), budgets.end());
+  return budgets;
+}
+
+std::vector<std::string> quality_labels(const std::vector<std::string>& names_or_paths) {
+  namespace fs = std::filesystem;
+  std::vector<std::string> labels;
+  for (const std::string& name : names_or_paths) {
+    const fs::path path(name);
+    const bool is_path = name.find('/') != std::string::npos || path.extension() == ".json";
+    const std::string base = is_path ? path.stem().string() : name;
+    std::string label = base;
+    for (int i = 2; std::find(labels.begin(), labels.end(), label) != labels.end(); ++i)
+      label = base + "-" + std::to_string(i);
+    labels.push_back(label);
+  }
+  return labels;
+}
+
+TrainConfig quality_train_config(TrainConfig config, double max_budget) {
+  config.time_budget = max_budget;
+  config.steps = 0;
+  config.epochs = 0;
+  config.eval_every = 0;
+  config.eval_every_seconds = 0;
+  config.checkpoint_every = std::int64_t(1) << 40;  // the checkpoint at the end only
+  return config;
+}
+
+std::vector<QualityRow> quality_rows(const std::string& label, const std::vector<double>& budgets,
+                                     const std::vector<EvalPoint>& evaluations) {
+  std::vector<QualityRow> rows;
+  if (evaluations.empty()) return rows;
+  const double largest = budgets.empty() ? 0.0 : *std::max_element(budgets.begin(), budgets.end());
+  for (double budget : budgets) {
+    const EvalPoint* chosen = nullptr;
+    if (budget == largest && evaluations.back().seconds >= budget) {
+      chosen = &evaluations.back();  // the final evaluation
+    } else {
+      for (const EvalPoint& e : evaluations)
+        if (e.seconds >= budget) {
+          chosen = &e;
+          break;
+        }
+    }
+    if (chosen) rows.push_back(QualityRow{label, budget, chosen->seconds, chosen->step, chosen->psnr});
+  }
+  return rows;
+}
+
+std::string quality_csv(const BenchMetadata& meta, const std::vector<QualityRow>& rows) {
+  std::string out = meta.csv_comments() + "config,budget_s,seconds,steps,psnr_db\n";
+  for (const QualityRow& r : rows)
+    out += csv_field(r.config) + "," + number(r.budget_s, 3) + "," + number(r.seconds, 3) + "," +
+           std::to_string(r.steps) + "," + number(r.psnr_db, 4) + "\n";
+  return out;
+}
+
+nlohmann::json quality_json(const BenchMetadata& meta, const std::vector<double>& budgets,
+                            const std::vector<QualityRow>& rows) {
+  nlohmann::json json = meta.to_json();
+  json["budgets_s"] = budgets;
+  json["timing"] = "training wall-clock seconds, held-out evaluation excluded";
+  nlohmann::json list = nlohmann::json::array();
+  for (const QualityRow& r : rows)
+    list.push_back({{"config", r.config},
+                    {"budget_s", r.budget_s},
+                    {"seconds", r.seconds},
+                    {"steps", r.steps},
+                    {"psnr_db", std::isfinite(r.psnr_db) ? nlohmann::json(r.psnr_db) : nlohmann::json()}});
+  json["rows"] = list;
+  return json;
+}
+
+std::string quality_svg(const BenchMetadata& meta, const std::vector<QualityRow>& rows) {
+  Plot plot;
+  plot.title = "Held-out PSNR against training time on " + meta.device;
+  plot.x = PlotAxis{"training time (s, log scale)", true};
+  plot.y = PlotAxis{"held-out PSNR (dB)", false};
+  for (const QualityRow& r : rows) {
+    auto it =
+        std::find_if(plot.series.begin(), plot.series.end(), [&](const PlotSeries& s) { return s.label == r.config; });
+    if (it == plot.series.end()) it = plot.series.insert(plot.series.end(), PlotSeries{r.config, {}});
+    // Budgets reached by the same evaluation (one long step crossed several) give one point.
+    if (it->points.empty() || it->points.back()[0] != r.seconds) it->points.push_back({r.seconds, r.psnr_db});
+  }
+  return render_svg(plot);
+}
+
+std::string format_quality_table(const std::vector<QualityRow>& rows) {
+  std::size_t width = 6;
+  for (const QualityRow& r : rows) width = std::max(width, r.config.size());
+  std::ostringstream out;
+  out << std::left << std::setw(int(width)) << "config" << std::right << std::setw(10) << "budget_s" << std::setw(10)
+      << "seconds" << std::setw(8) << "steps" << std::setw(9) << "psnr_db"
+      << "\n";
+  for (const QualityRow& r : rows)
+    out << std::left << std::setw(int(width)) << r.config << std::right << std::setw(10) << number(r.budget_s, 1)
+        << std::setw(10) << number(r.seconds, 1) << std::setw(8) << r.steps << std::setw(9) << number(r.psnr_db, 2)
+        << "\n";
+  return out.str();
+}
+
+void write_quality_outputs(const std::string& out_dir, const QualityResult& result,
+                           const std::vector<double>& budgets) {
+  namespace fs = std::filesystem;
+  fs::create_directories(out_dir);
+  const fs::path out(out_dir);
+  write_file_atomic((out / "quality.csv").string(), quality_csv(result.meta, result.rows));
+  write_file_atomic((out / "quality.json").string(), quality_json(result.meta, budgets, result.rows).dump(2) + "\n");
+  write_file_atomic((out / "quality.svg").string(), quality_svg(result.meta, result.rows));
+}
+
+QualityResult run_quality_study(Context& ctx, const QualityStudy& study) {
+  namespace fs = std::filesystem;
+  require(!study.entries.empty(), "the quality study needs at least one configuration");
+  require(!study.budgets.empty(), "the quality study needs at least one budget");
+  require(!study.out_dir.empty(), "the quality study needs an output folder");
+  for (double b : study.budgets) require(std::isfinite(b) && b > 0, "budgets must be positive and finite");
+  std::vector<double> budgets = study.budgets;
+  std::sort(budgets.begin(), budgets.end());
+  for (const QualityEntry& entry : study.entries) {
+    const fs::path folder = fs::path(study.out_dir) / entry.label;
+    if (fs::exists(folder / kCheckpointFile))
+      throw Error("'" + folder.string() + "' already holds a trained model; choose another --out");
+  }
+
+  QualityResult result;
+  result.meta = bench_metadata(ctx.info());
+  for (std::size_t i = 0; i < study.entries.size(); ++i) {
+    const QualityEntry& entry = study.entries[i];
+    TrainOptions options;
+    options.out_dir = (fs::path(study.out_dir) / entry.label).string();
+    options.progress_bar = false;
+    options.eval_at_seconds = budgets;
+    const TrainConfig config = quality_train_config(entry.config, budgets.back());
+    if (study.log)
+      *study.log << "[" << i + 1 << "/" << study.entries.size() << "] " << entry.label << ": " << config.model << ", "
+                 << config.coarse_samples
+                 << (config.hierarchical ? "+" + std::to_string(config.fine_samples) : std::string())
+                 << " samples/ray, " << config.batch_rays << " rays/step, " << budgets.back() << " s into "
+                 << options.out_dir << std::endl;
+    const TrainResult run = train(ctx, config, options);
+    for (const EvalPoint& e : run.evaluations)
+      if (!std::isfinite(e.psnr))
+        throw Error("configuration '" + entry.label + "': no held-out PSNR (does '" + config.data +
+                    "' have test views, and eval_views > 0?)");
+    const std::vector<QualityRow> rows = quality_rows(entry.label, budgets, run.evaluations);
+    result.rows.insert(result.rows.end(), rows.begin(), rows.end());
+    result.status = run.status;
+    write_quality_outputs(study.out_dir, result, budgets);
+    if (study.log)
+      *study.log << "[" << i + 1 << "/" << study.entries.size() << "] " << entry.label << ": " << run.message
+                 << std::endl;
+    if (run.status != TrainStatus::Finished) {
+      result.message = "stopped at configuration '" + entry.label + "': " + run.message;
+      break;
+    }
+  }
+  return result;
+}
+
+}  // namespace nerfcl::app

@@ -1,0 +1,113 @@
+// The skipping pass (see march_pass.h): clip, march, density, compaction, field, composite.
+#include "nerfcl/train/march_pass.h"
+
+#include <algorithm>
+
+#include "nerfcl/render/aabb.h"
+
+namespace nerfcl {
+
+Aabb config_box(const TrainConfig& config) {
+  require(config.scene_box.size() == 6, "skip_empty needs a resolved scene_box (6 values)");
+  Aabb box;
+  for (int a = 0; a < 3; ++a) {
+    box.lo[a] = config.scene_box[a];
+    box.hi[a] = config.scene_box[a + 3];
+  }
+  validate_box(box, "skip_empty");
+  return box;
+}
+
+namespace {
+DensityActivation activation_of(const TrainConfig& config) {
+  return config.density_activation == "softplus" ? DensityActivation::Softplus : DensityActivation::Relu;
+}
+// Marching step in t: box diagonal / march_samples (|d| ~ 1 for pinhole rays, so also a world step).
+float march_step(const TrainConfig& config) {
+  return aabb_diagonal(config_box(config)) / static_cast<float>(config.march_samples);
+}
+}  // namespace
+
+OccupancyConfig occupancy_config(const TrainConfig& config, std::size_t chunk) {
+  OccupancyConfig grid;
+  grid.resolution = config.occupancy_resolution;
+  grid.decay = config.occupancy_decay;
+  grid.opacity_threshold = config.occupancy_threshold;
+  grid.step_size = march_step(config);  // the opacity threshold refers to one marching step
+  grid.update_interval = static_cast<std::uint32_t>(config.occupancy_update_interval);
+  grid.warmup_steps = static_cast<std::uint32_t>(config.occupancy_warmup);
+  grid.chunk = std::max<std::size_t>(1, std::min<std::size_t>(65536, chunk));
+  grid.activation = activation_of(config);
+  grid.seed = config.seed;
+  grid.occupied_during_warmup = false;  // nerfacc: warm-up probes every cell, the threshold applies at once
+  grid.threshold_at_mean = true;
+  return grid;
+}
+
+MarchPass::MarchPass(Context& ctx, const TrainConfig& config, std::size_t rays, std::size_t sample_capacity)
+    : grid_(ctx, config_box(config), occupancy_config(config, sample_capacity)),
+      near_(config.near_plane),
+      far_(config.far_plane),
+      t_near_(ctx, rays, "march.t_near"),
+      t_far_(ctx, rays, "march.t_far"),
+      marched_(ctx, rays, sample_capacity, "march.marched"),
+      kept_(ctx, rays, config.early_termination > 0 ? sample_capacity : 1, "march.kept"),
+      marched_sigma_(ctx, config.early_termination > 0 ? sample_capacity : 1, "march.marched_sigma"),
+      raw_sigma_(ctx, sample_capacity, "march.raw_sigma"),
+      sample_rgb_(ctx, sample_capacity * 3, "march.sample_rgb"),
+      composite_(ctx, rays, sample_capacity, "march.composite"),
+      grad_ray_rgb_(ctx, rays * 3, "march.grad_ray_rgb"),
+      grad_raw_sigma_(ctx, sample_capacity, "march.grad_raw_sigma"),
+      grad_sample_rgb_(ctx, sample_capacity * 3, "march.grad_sample_rgb"),
+      loss_(ctx, 1, "march.loss") {
+  require(config.near_plane >= 0 && config.far_plane > config.near_plane, "skip_empty needs resolved near/far bounds");
+  march_.dt_min = march_step(config);
+  // One ray never emits more than the whole capacity, so a forward always completes at least one ray.
+  march_.max_steps = static_cast<cl_uint>(std::min<std::size_t>(sample_capacity, UINT32_MAX));
+  visibility_.activation = activation_of(config);
+  visibility_.transmittance_threshold = config.early_termination;
+}
+
+std::size_t MarchPass::forward(Context& ctx, const RayBuffers& rays, std::size_t n, RadianceField& field,
+                               const CompositeParams& params, bool training, RandomKey key) {
+  rays_clip_box(ctx, rays, n, grid_.box(), near_, far_, t_near_, t_far_);
+  march_.jitter = training;
+  march_.key = key;
+  ray_march(ctx, rays, n, t_near_, t_far_, grid_, march_, marched_);
+  rays_done_ = n;
+  if (marched_.truncated()) {
+    // Rays are packed in order: keep the prefix whose samples all fit (offsets are the scanned counts,
+    // scratch[r + 1] = end of ray r). One small read, only when the batch overflowed.
+    std::vector<cl_uint> ends(n + 1);
+    marched_.scratch.download(ends.data(), n + 1);
+    const std::size_t capacity = marched_.sample_capacity();
+    rays_done_ = static_cast<std::size_t>(
+        std::upper_bound(ends.begin() + 1, ends.end(), static_cast<cl_uint>(capacity)) - (ends.begin() + 1));
+    require(rays_done_ > 0 || n == 0, "ray marching: the first ray alone exceeds the sample capacity");
+    marched_.samples = ends[rays_done_];  // drop the cut ray's partial samples: nothing else reads them
+  }
+  marched_samples_ = marched_.samples;
+  active_ = &marched_;
+  if (visibility_.transmittance_threshold > 0) {
+    // Early termination: density alone at every marched sample, then keep those still visible.
+    if (marched_.samples > 0) field.density(marched_.points, marched_.samples, marched_sigma_);
+    samples_compact_visible(ctx, marched_, rays_done_, marched_sigma_, visibility_, kept_);
+    active_ = &kept_;
+  }
+  if (active_->samples > 0)
+    field.forward(active_->points, active_->view_dirs, active_->samples, raw_sigma_, sample_rgb_);
+  composite_forward(ctx, active_->layout, rays, rays_done_, raw_sigma_, sample_rgb_, active_->delta, active_->t, params,
+                    composite_);
+  return rays_done_;
+}
+
+bool MarchPass::backward(Context& ctx, const RayBuffers& rays, RadianceField& field, const CompositeParams& params) {
+  require(active_ != nullptr, "MarchPass::backward needs a forward");
+  if (active_->samples == 0) return false;
+  composite_backward(ctx, active_->layout, rays, rays_done_, raw_sigma_, sample_rgb_, active_->delta, active_->t,
+                     params, grad_ray_rgb_, nullptr, nullptr, grad_raw_sigma_, grad_sample_rgb_);
+  field.backward(grad_raw_sigma_, grad_sample_rgb_, active_->samples);
+  return true;
+}
+
+}  // namespace nerfcl

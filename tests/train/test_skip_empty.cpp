@@ -1,0 +1,251 @@
+// The empty-space-skipping pipeline: with every cell occupied and no early termination it renders
+// exactly the dense pipeline's samples, and composites them as the double reference does; trained on
+// the lego it beats a measured PSNR with far fewer field evaluations per ray; its grid travels with
+// the checkpoint.
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <filesystem>
+
+#include "nerfcl/render/aabb.h"
+#include "nerfcl/train/checkpoint.h"
+#include "nerfcl/train/evaluate.h"
+#include "nerfcl/train/model_io.h"
+#include "nerfcl/train/pipeline.h"
+#include "nerfcl/train/scene_device.h"
+#include "nerfcl/train/trainer.h"
+#include "render/reference.h"
+#include "support/test_context.h"
+
+using namespace nerfcl;
+using namespace nerfcl::testing::ref;
+namespace fs = std::filesystem;
+
+namespace {
+// Measured: 22.3 dB held-out after 150 steps (seed 5; "skipping trains the lego..."); margin kept.
+constexpr double kSkipThresholdPsnr = 18.0;
+
+TrainConfig tiny_network() {
+  TrainConfig c;
+  c.depth = 2;
+  c.width = 32;
+  c.skip_layer = 0;
+  c.view_width = 16;
+  c.position_levels = 4;
+  c.direction_levels = 2;
+  c.hierarchical = false;
+  c.near_plane = 2.0f;
+  c.far_plane = 6.0f;
+  c.steps = 1;
+  c.seed = 11;
+  return c;
+}
+
+// Rays from random origins on a sphere of radius 4 towards random points near the centre, with
+// unnormalised directions (|d| in [0.8, 1.3]) as pinhole rays have.
+struct HostRays {
+  std::vector<float> o, d;
+  std::vector<cl_uint> keys;
+};
+HostRays make_rays(std::size_t n) {
+  const std::vector<float> u = testing::random_floats(n * 6, -1.0f, 1.0f, 77);
+  HostRays rays{std::vector<float>(n * 3), std::vector<float>(n * 3), std::vector<cl_uint>(n)};
+  for (std::size_t r = 0; r < n; ++r) {
+    double p[3] = {u[6 * r], u[6 * r + 1], u[6 * r + 2] + 0.1};
+    const double len = std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
+    double target[3] = {0.3 * u[6 * r + 3], 0.3 * u[6 * r + 4], 0.3 * u[6 * r + 5]};
+    const double scale = 1.05 + 0.25 * u[6 * r + 3];
+    double dir[3], dlen = 0;
+    for (int a = 0; a < 3; ++a) {
+      rays.o[3 * r + a] = float(4.0 * p[a] / len);
+      dir[a] = target[a] - rays.o[3 * r + a];
+      dlen += dir[a] * dir[a];
+    }
+    for (int a = 0; a < 3; ++a) rays.d[3 * r + a] = float(dir[a] / std::sqrt(dlen) * scale);
+    rays.keys[r] = cl_uint(1000 + r);
+  }
+  return rays;
+}
+// Uploads rays [first, first + count) of host into the first slots of the device rays.
+void upload_rays(const HostRays& host, std::size_t first, std::size_t count, RayBuffers& rays) {
+  rays.origins.upload(host.o.data() + first * 3, count * 3);
+  rays.directions.upload(host.d.data() + first * 3, count * 3);
+  rays.keys.upload(host.keys.data() + first, count);
+}
+void random_rays(std::size_t n, RayBuffers& rays) { upload_rays(make_rays(n), 0, n, rays); }
+
+fs::path fresh_dir(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("nerfcl_skip_" + name);
+  fs::remove_all(dir);
+  return dir;
+}
+}  // namespace
+
+TEST_CASE("skipping with every cell occupied and no termination equals the dense path on the same samples",
+          "[skip][dense]") {
+  Context& ctx = testing::test_context();
+  const std::size_t rays = 48, n = 16;
+  TrainConfig dense = tiny_network();
+  dense.coarse_samples = int(n);
+  TrainConfig skip = dense;
+  skip.skip_empty = true;
+  skip.early_termination = 0;
+  skip.march_budget = int(n);
+  skip.occupancy_resolution = 16;
+  skip.march_samples = 512;
+  // A cube whose diagonal / march_samples is the dense bin (far - near) / n, holding every ray's [near,
+  // far] segment: clipping keeps [near, far] and the march visits the dense bins' midpoints.
+  const float side = (skip.far_plane - skip.near_plane) / float(n) * float(skip.march_samples) / std::sqrt(3.0f);
+  skip.scene_box = {-side / 2, -side / 2, -side / 2, side / 2, side / 2, side / 2};
+  const std::array<float, 3> background{0.2f, 0.5f, 0.9f};
+  NerfPipeline dense_pipeline(ctx, dense, rays, background);
+  NerfPipeline skip_pipeline(ctx, skip, rays, background);
+  random_rays(rays, dense_pipeline.rays());
+  random_rays(rays, skip_pipeline.rays());
+  skip_pipeline.final_composite().rgb.fill(testing::kPoison);
+  REQUIRE(dense_pipeline.forward(rays, false, RandomKey{}) == rays);
+  REQUIRE(skip_pipeline.forward(rays, false, RandomKey{}) == rays);
+
+  const MarchPass& march = *skip_pipeline.march_pass();
+  REQUIRE(march.kept_samples() == rays * n);
+  const PackedSamples& kept = march.kept();
+  const std::vector<cl_uint> offset = kept.layout.ray_offset.download(), count = kept.layout.ray_count.download();
+  const std::vector<float> t_skip = kept.t.download(), t_dense = dense_pipeline.coarse_pass().t.download();
+  const std::vector<float> sigma_skip = march.raw_sigma().download(),
+                           sigma_dense = dense_pipeline.coarse_pass().raw_sigma.download();
+  const std::vector<float> rgb_skip = march.sample_rgb().download(),
+                           rgb_dense = dense_pipeline.coarse_pass().sample_rgb.download();
+  const std::vector<float> delta_skip = kept.delta.download(), d = skip_pipeline.rays().directions.download();
+  PackedRays reference;
+  reference.samples = rays * n;
+  for (std::size_t r = 0; r < rays; ++r) {
+    REQUIRE(count[r] == n);
+    REQUIRE(offset[r] == r * n);
+    const double dnorm = std::sqrt(double(d[3 * r]) * d[3 * r] + double(d[3 * r + 1]) * d[3 * r + 1] +
+                                   double(d[3 * r + 2]) * d[3 * r + 2]);
+    reference.offset.push_back(cl_uint(r * n));
+    reference.count.push_back(cl_uint(n));
+    reference.keys.push_back(cl_uint(1000 + r));
+    for (std::size_t k = 0; k < n; ++k) {
+      const std::size_t s = r * n + k;
+      INFO("ray " << r << " sample " << k);
+      CHECK(t_skip[s] == Approx(t_dense[s]).epsilon(1e-5));
+      CHECK(sigma_skip[s] == Approx(sigma_dense[s]).margin(1e-4));
+      for (int c = 0; c < 3; ++c) CHECK(rgb_skip[3 * s + c] == Approx(rgb_dense[3 * s + c]).margin(1e-5));
+      // The march's delta is its step times |d| for every sample (the dense path's last is 1e10 |d|).
+      CHECK(delta_skip[s] == Approx((skip.far_plane - skip.near_plane) / double(n) * dnorm).epsilon(1e-5));
+      // The reference composites the DENSE field outputs on the marched deltas.
+      reference.raw_sigma.push_back(sigma_dense[s]);
+      reference.t.push_back(t_dense[s]);
+      reference.delta.push_back((skip.far_plane - skip.near_plane) / double(n) * dnorm);
+      for (int c = 0; c < 3; ++c) reference.rgb.push_back(rgb_dense[3 * s + c]);
+    }
+  }
+  CompositeSettings settings;
+  for (int c = 0; c < 3; ++c) settings.background[c] = background[c];
+  const CompositeResult expected = composite(reference, settings);
+  const std::vector<float> rgb = skip_pipeline.final_composite().rgb.download(),
+                           depth = skip_pipeline.final_composite().depth.download(),
+                           acc = skip_pipeline.final_composite().acc.download();
+  for (std::size_t r = 0; r < rays; ++r) {
+    INFO("ray " << r);
+    for (int c = 0; c < 3; ++c) CHECK(rgb[3 * r + c] == Approx(expected.rgb[3 * r + c]).margin(1e-4));
+    CHECK(depth[r] == Approx(expected.depth[r]).margin(1e-3));
+    CHECK(acc[r] == Approx(expected.acc[r]).margin(1e-4));
+    REQUIRE(std::isfinite(rgb[3 * r]));
+  }
+}
+
+TEST_CASE("skipping renders rays that overflow the sample budget in later chunks, never dropping one", "[skip][chunks]") {
+  Context& ctx = testing::test_context();
+  const std::size_t rays = 40;
+  TrainConfig skip = tiny_network();
+  skip.skip_empty = true;
+  skip.early_termination = 0;
+  skip.occupancy_resolution = 16;
+  skip.march_samples = 64;
+  skip.scene_box = {-1.5f, -1.5f, -1.5f, 1.5f, 1.5f, 1.5f};
+  const HostRays host = make_rays(rays);
+  // One pass with room for everything...
+  skip.march_budget = 128;
+  NerfPipeline roomy(ctx, skip, rays, {1, 1, 1});
+  upload_rays(host, 0, rays, roomy.rays());
+  REQUIRE(roomy.forward(rays, false, RandomKey{}) == rays);
+  const std::vector<float> expected = roomy.final_composite().rgb.download();
+  // ... and with far fewer samples than a ray marches through the fully occupied grid: prefixes.
+  skip.march_budget = 6;
+  NerfPipeline tight(ctx, skip, rays, {1, 1, 1});
+  std::vector<float> rgb(rays * 3, testing::kPoison);
+  std::size_t first = 0, chunks = 0;
+  while (first < rays) {
+    upload_rays(host, first, rays - first, tight.rays());
+    const std::size_t done = tight.forward(rays - first, false, RandomKey{});
+    REQUIRE(done >= 1);
+    const MarchPass& march = *tight.march_pass();
+    CHECK(march.marched_samples() <= rays * 6);
+    const std::vector<cl_uint> offset = march.kept().layout.ray_offset.download(),
+                               count = march.kept().layout.ray_count.download();
+    CHECK(offset[done - 1] + count[done - 1] == march.marched_samples());  // nothing past the prefix
+    tight.final_composite().rgb.download(rgb.data() + first * 3, done * 3);
+    first += done;
+    REQUIRE(++chunks < 100);
+  }
+  CHECK(chunks > 1);
+  // The same network (same seed), the same samples: the chunked render equals the one-pass render.
+  for (std::size_t i = 0; i < rays * 3; ++i) CHECK(rgb[i] == Approx(expected[i]).margin(1e-5));
+}
+
+TEST_CASE("skipping trains the lego past a measured PSNR with few samples per ray; its grid is saved",
+          "[skip][e2e]") {
+  TrainConfig c;
+  c.data = std::string(NERFCL_SOURCE_DIR) + "/data/lego_100";
+  c.downscale = 4;  // 25 x 25
+  c.depth = 4;
+  c.width = 64;
+  c.skip_layer = 2;
+  c.view_width = 32;
+  c.hierarchical = false;
+  c.skip_empty = true;
+  c.occupancy_resolution = 32;
+  c.march_samples = 128;
+  c.march_budget = 48;
+  c.occupancy_warmup = 64;
+  c.occupancy_update_interval = 8;
+  c.batch_rays = 512;
+  c.learning_rate = 5e-3f;
+  c.steps = 150;
+  c.eval_views = 2;
+  c.max_test_views = 2;
+  c.eval_every_seconds = 0;
+  c.log_every = 50;
+  c.checkpoint_every = 100000;
+  c.seed = 5;
+  const fs::path dir = fresh_dir("e2e");
+  TrainOptions options;
+  options.out_dir = dir.string();
+  options.progress_bar = false;
+  Context& ctx = testing::test_context();
+  const TrainResult result = train(ctx, c, options);
+  REQUIRE(result.status == TrainStatus::Finished);
+  INFO(result.message);
+  CHECK(result.test_psnr > kSkipThresholdPsnr);
+  // The box diagonal holds 128 marching steps and a ray crosses ~70 of them; the grid skips more than
+  // half of those (measured: 31.4 marched and kept per ray, 28% of the cells occupied at step 150).
+  CHECK(result.kept_per_ray > 0.5);
+  CHECK(result.kept_per_ray <= result.marched_per_ray);
+  CHECK(result.marched_per_ray < 40.0);
+
+  // eval rebuilds the grid from the checkpoint and renders the same held-out PSNR.
+  const Checkpoint checkpoint = load_checkpoint((dir / kCheckpointFile).string());
+  CHECK(checkpoint.bytes.count("occupancy_grid") == 1);
+  LoadedModel model = load_model(ctx, dir.string(), {1, 1, 1});
+  Scene scene = load_scene(model.config.data, scene_load_options(model.config, {"test"}));
+  scene.test.resize(2);
+  DeviceSplit split(ctx, scene.test, "test", false);
+  const double psnr = mean_psnr(evaluate_views(ctx, *model.pipeline, scene.test, split, 2, false, nullptr));
+  CHECK(psnr == Approx(result.test_psnr).margin(1e-3));
+
+  // A checkpoint without its grid is refused with a clear message.
+  Checkpoint stripped = checkpoint;
+  stripped.bytes.clear();
+  CHECK_THROWS_WITH(restore_checkpoint(stripped, *model.pipeline, false), Catch::Contains("occupancy grid"));
+}
