@@ -16,7 +16,7 @@
 namespace {
 
 // The configurations compared by default (preset names or config files, comma-separated).
-constexpr const char* kDefaultConfigs = "cpu,cpu-hash";
+constexpr const char* kDefaultConfigs = "cpu,cpu-skip,cpu-hash,cpu-hash-skip";
 // Budgets in seconds: with two to four configurations the default study takes ~15 minutes.
 constexpr const char* kDefaultBudgets = "20,45,100,210";
 

@@ -60,10 +60,14 @@ int run_train(int argc, char** argv) {
   config.validate();
 
   auto ctx = nerfcl::app::open_device(config.device);
-  std::cerr << "training '" << config.data << "' into " << train_options.out_dir << " ("
-            << (config.hierarchical ? "coarse + fine" : "coarse only") << ", " << config.coarse_samples
-            << (config.hierarchical ? "+" + std::to_string(config.fine_samples) : std::string()) << " samples/ray, "
-            << config.batch_rays << " rays/step)\n";
+  std::cerr << "training '" << config.data << "' into " << train_options.out_dir << " (" << config.model << ", ";
+  if (config.skip_empty)
+    std::cerr << "empty-space skipping: " << config.occupancy_resolution << "^3 grid, step = box diagonal / "
+              << config.march_samples << ", budget " << config.march_budget << " samples/ray, ";
+  else
+    std::cerr << (config.hierarchical ? "coarse + fine, " : "coarse only, ") << config.coarse_samples
+              << (config.hierarchical ? "+" + std::to_string(config.fine_samples) : std::string()) << " samples/ray, ";
+  std::cerr << config.batch_rays << " rays/step)\n";
   const nerfcl::TrainResult result = nerfcl::train(*ctx, config, train_options);
   std::cerr << result.message << "\n";
   switch (result.status) {

@@ -122,11 +122,17 @@ std::vector<QualityRow> quality_rows(const std::string& label, const std::vector
   return rows;
 }
 
+double evaluations_per_ray(const TrainConfig& config, const TrainResult& result) {
+  if (config.skip_empty) return result.marched_per_ray + result.kept_per_ray;
+  const double coarse = config.coarse_samples;
+  return config.hierarchical ? coarse + coarse + config.fine_samples : coarse;
+}
+
 std::string quality_csv(const BenchMetadata& meta, const std::vector<QualityRow>& rows) {
-  std::string out = meta.csv_comments() + "config,budget_s,seconds,steps,psnr_db\n";
+  std::string out = meta.csv_comments() + "config,budget_s,seconds,steps,psnr_db,evals_per_ray\n";
   for (const QualityRow& r : rows)
     out += csv_field(r.config) + "," + number(r.budget_s, 3) + "," + number(r.seconds, 3) + "," +
-           std::to_string(r.steps) + "," + number(r.psnr_db, 4) + "\n";
+           std::to_string(r.steps) + "," + number(r.psnr_db, 4) + "," + number(r.evals_per_ray, 2) + "\n";
   return out;
 }
 
@@ -141,7 +147,8 @@ nlohmann::json quality_json(const BenchMetadata& meta, const std::vector<double>
                     {"budget_s", r.budget_s},
                     {"seconds", r.seconds},
                     {"steps", r.steps},
-                    {"psnr_db", std::isfinite(r.psnr_db) ? nlohmann::json(r.psnr_db) : nlohmann::json()}});
+                    {"psnr_db", std::isfinite(r.psnr_db) ? nlohmann::json(r.psnr_db) : nlohmann::json()},
+                    {"evals_per_ray", r.evals_per_ray}});
   json["rows"] = list;
   return json;
 }
@@ -166,12 +173,12 @@ std::string format_quality_table(const std::vector<QualityRow>& rows) {
   for (const QualityRow& r : rows) width = std::max(width, r.config.size());
   std::ostringstream out;
   out << std::left << std::setw(int(width)) << "config" << std::right << std::setw(10) << "budget_s" << std::setw(10)
-      << "seconds" << std::setw(8) << "steps" << std::setw(9) << "psnr_db"
+      << "seconds" << std::setw(8) << "steps" << std::setw(9) << "psnr_db" << std::setw(14) << "evals_per_ray"
       << "\n";
   for (const QualityRow& r : rows)
     out << std::left << std::setw(int(width)) << r.config << std::right << std::setw(10) << number(r.budget_s, 1)
         << std::setw(10) << number(r.seconds, 1) << std::setw(8) << r.steps << std::setw(9) << number(r.psnr_db, 2)
-        << "\n";
+        << std::setw(14) << number(r.evals_per_ray, 1) << "\n";
   return out.str();
 }
 
@@ -219,7 +226,8 @@ QualityResult run_quality_study(Context& ctx, const QualityStudy& study) {
       if (!std::isfinite(e.psnr))
         throw Error("configuration '" + entry.label + "': no held-out PSNR (does '" + config.data +
                     "' have test views, and eval_views > 0?)");
-    const std::vector<QualityRow> rows = quality_rows(entry.label, budgets, run.evaluations);
+    std::vector<QualityRow> rows = quality_rows(entry.label, budgets, run.evaluations);
+    for (QualityRow& row : rows) row.evals_per_ray = evaluations_per_ray(config, run);
     result.rows.insert(result.rows.end(), rows.begin(), rows.end());
     result.status = run.status;
     write_quality_outputs(study.out_dir, result, budgets);

@@ -30,7 +30,13 @@ struct QualityRow {
   double seconds = 0.0;   // training time when evaluated (>= budget_s: a step is not cut short)
   std::int64_t steps = 0;
   double psnr_db = 0.0;  // mean over config.eval_views held-out views
+  // Network evaluations per ray over the run: N_c (+ N_c + N_f for the fine network) when dense; marched
+  // samples (density queries) + kept samples (full field) per ray with skip_empty.
+  double evals_per_ray = 0.0;
 };
+
+// Network evaluations per ray of a finished run (see QualityRow::evals_per_ray).
+double evaluations_per_ray(const TrainConfig& config, const TrainResult& result);
 
 // "a, b,c" -> {"a", "b", "c"}; an empty list or item throws Error naming `what`.
 std::vector<std::string> split_list(const std::string& text, const std::string& what);
@@ -50,7 +56,7 @@ TrainConfig quality_train_config(TrainConfig config, double max_budget);
 std::vector<QualityRow> quality_rows(const std::string& label, const std::vector<double>& budgets,
                                      const std::vector<EvalPoint>& evaluations);
 
-// The result files' text. CSV: metadata comment lines, then "config,budget_s,seconds,steps,psnr_db".
+// The result files' text. CSV: metadata comment lines, then "config,budget_s,seconds,steps,psnr_db,evals_per_ray".
 std::string quality_csv(const BenchMetadata& meta, const std::vector<QualityRow>& rows);
 nlohmann::json quality_json(const BenchMetadata& meta, const std::vector<double>& budgets,
                             const std::vector<QualityRow>& rows);

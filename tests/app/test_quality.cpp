@@ -115,11 +115,11 @@ TEST_CASE("the CSV, JSON and SVG carry the metadata and the rows", "[bench]") {
   CHECK(csv ==
         "# device: Test Device <x>\n# driver: 9.9\n# clblast: 1.5.3\n# pocl: 3.1\n# git: abc1234\n"
         "# date: 2024-01-02T03:04:05Z\n"
-        "config,budget_s,seconds,steps,psnr_db\n"
-        "cpu,2.000,2.500,3,10.0000\n"
-        "cpu,4.000,4.250,5,12.5000\n"
-        "\"hash, small\",2.000,3.000,2,11.0000\n"
-        "\"hash, small\",4.000,3.000,2,11.0000\n");
+        "config,budget_s,seconds,steps,psnr_db,evals_per_ray\n"
+        "cpu,2.000,2.500,3,10.0000,0.00\n"
+        "cpu,4.000,4.250,5,12.5000,0.00\n"
+        "\"hash, small\",2.000,3.000,2,11.0000,0.00\n"
+        "\"hash, small\",4.000,3.000,2,11.0000,0.00\n");
   auto other = meta;
   other.pocl = "";
   CHECK(nerfcl::app::quality_csv(other, {}).find("# pocl: none\n") != std::string::npos);
@@ -234,7 +234,7 @@ TEST_CASE("a short quality study on a tiny scene gives ordered, finite rows", "[
   }
   const std::string csv = read_text(out / "quality.csv");
   CHECK(csv.rfind("# device: " + result.meta.device + "\n", 0) == 0);
-  CHECK(csv.find("\nconfig,budget_s,seconds,steps,psnr_db\n") != std::string::npos);
+  CHECK(csv.find("\nconfig,budget_s,seconds,steps,psnr_db,evals_per_ray\n") != std::string::npos);
   CHECK(csv.find("\nvanilla,2.000,") != std::string::npos);
   CHECK(nlohmann::json::parse(read_text(out / "quality.json"))["rows"].size() == 4);
   CHECK(read_text(out / "quality.svg").find("</svg>") != std::string::npos);
