@@ -23,10 +23,13 @@ std::string fresh_run_folder() {
 }
 
 int run_train(int argc, char** argv) {
-  cxxopts::Options options(argv[0], "Train a NeRF (coarse + fine networks by default) on a scene");
+  // The default preset is the fastest measured way to a good model on a CPU (README: "Measured").
+  cxxopts::Options options(argv[0], "Train a NeRF on a scene (the seed's coarse + fine networks, or the hash grid)");
   options.add_options()("h,help", "show this help")(
-      "preset", "configs/<NAME>.json to start from: cpu (default), seed, seed-no-hierarchical, ...",
-      cxxopts::value<std::string>()->default_value("cpu"))("config", "JSON config applied over the preset",
+      "preset",
+      "configs/<NAME>.json to start from: cpu-hash-skip (default), cpu-hash, cpu-skip, cpu, seed, "
+      "seed-no-hierarchical",
+      cxxopts::value<std::string>()->default_value("cpu-hash-skip"))("config", "JSON config applied over the preset",
                                                            cxxopts::value<std::string>())(
       "out", "model folder to write (default: a fresh runs/<date-time>)", cxxopts::value<std::string>())(
       "resume", "continue the model in --out from its last checkpoint")(
