@@ -167,7 +167,7 @@ int bench_step_main(int argc, char** argv) {
     Scene scene = load_scene(config.data, scene_load_options(config, {"train"}));
     if (config.near_plane < 0) config.near_plane = scene.near_plane;
     if (config.far_plane < 0) config.far_plane = scene.far_plane;
-    if (config.scene_box.empty()) config.scene_box = resolve_scene_box(scene, config.near_plane);
+    if (config.scene_box.empty()) config.scene_box = resolve_scene_box(scene, config.near_plane, config.far_plane);
     config.validate();
 
     auto ctx = Context::open(device);

@@ -30,7 +30,7 @@ int run_train(int argc, char** argv) {
       "configs/<NAME>.json to start from: cpu-hash-skip (default), cpu-hash, cpu-skip, cpu, seed, "
       "seed-no-hierarchical",
       cxxopts::value<std::string>()->default_value("cpu-hash-skip"))("config", "JSON config applied over the preset",
-                                                           cxxopts::value<std::string>())(
+                                                                     cxxopts::value<std::string>())(
       "out", "model folder to write (default: a fresh runs/<date-time>)", cxxopts::value<std::string>())(
       "resume", "continue the model in --out from its last checkpoint")(
       "device", "OpenCL device: index or name substring (see `nerfcl devices`)", cxxopts::value<std::string>())(

@@ -123,7 +123,10 @@ std::vector<QualityRow> quality_rows(const std::string& label, const std::vector
 }
 
 double evaluations_per_ray(const TrainConfig& config, const TrainResult& result) {
-  if (config.skip_empty) return result.marched_per_ray + result.kept_per_ray;
+  // Skipping: full evaluations at kept samples, plus density queries at every marched sample when early
+  // termination runs a density pass, plus the grid updates' probes.
+  if (config.skip_empty)
+    return result.kept_per_ray + (config.early_termination > 0 ? result.marched_per_ray : 0.0) + result.probes_per_ray;
   const double coarse = config.coarse_samples;
   return config.hierarchical ? coarse + coarse + config.fine_samples : coarse;
 }

@@ -30,8 +30,9 @@ struct QualityRow {
   double seconds = 0.0;   // training time when evaluated (>= budget_s: a step is not cut short)
   std::int64_t steps = 0;
   double psnr_db = 0.0;  // mean over config.eval_views held-out views
-  // Network evaluations per ray over the run: N_c (+ N_c + N_f for the fine network) when dense; marched
-  // samples (density queries) + kept samples (full field) per ray with skip_empty.
+  // Network evaluations per ray over the run: N_c (+ N_c + N_f for the fine network) when dense; with
+  // skip_empty the kept samples (full field), the marched ones when early termination queries their
+  // density, and the occupancy grid's probes, amortised.
   double evals_per_ray = 0.0;
 };
 

@@ -79,9 +79,11 @@ void NerfPipeline::run_pass(PassBuffers& pass, RadianceField& field, std::size_t
 void NerfPipeline::update_occupancy(std::uint64_t step) {
   if (!march_) return;
   RadianceField& field = *coarse_field_;
-  march_->grid().update(step, [&field](const DeviceBuffer<float>& points, std::size_t n, DeviceBuffer<float>& raw) {
-    field.density(points, n, raw);
-  });
+  const bool updated =
+      march_->grid().update(step, [&field](const DeviceBuffer<float>& points, std::size_t n, DeviceBuffer<float>& raw) {
+        field.density(points, n, raw);
+      });
+  if (updated) march_->count_probes(march_->grid().last_probed());
   mark("occupancy update");
 }
 

@@ -1,6 +1,8 @@
 // Uploading a split's cameras and images.
 #include "nerfcl/train/scene_device.h"
 
+#include "nerfcl/render/aabb.h"
+
 #include <algorithm>
 #include <cmath>
 
@@ -21,19 +23,9 @@ nerfcl_camera camera_from_view(const std::array<float, 16>& c2w, const Intrinsic
   return camera;
 }
 
-std::vector<float> resolve_scene_box(const Scene& scene, float near_plane) {
-  if (scene.bounds) {
-    const Aabb& b = *scene.bounds;
-    return {b.lo[0], b.lo[1], b.lo[2], b.hi[0], b.hi[1], b.hi[2]};
-  }
-  float reach = 0.0f;
-  for (const std::vector<View>* split : {&scene.train, &scene.val, &scene.test})
-    for (const View& v : *split) {
-      const float x = v.camera_to_world[3], y = v.camera_to_world[7], z = v.camera_to_world[11];
-      reach = std::max(reach, std::sqrt(x * x + y * y + z * z));
-    }
-  const float half = std::max(reach - near_plane, 1e-3f);
-  return {-half, -half, -half, half, half, half};
+std::vector<float> resolve_scene_box(const Scene& scene, float near_plane, float far_plane) {
+  const Aabb b = scene_box(scene, near_plane, far_plane);
+  return {b.lo[0], b.lo[1], b.lo[2], b.hi[0], b.hi[1], b.hi[2]};
 }
 
 DeviceSplit::DeviceSplit(Context& ctx, const std::vector<View>& split, const std::string& name, bool upload_images) {

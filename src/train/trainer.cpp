@@ -88,7 +88,7 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
     scene.test.resize(static_cast<std::size_t>(config.max_test_views));
   if (config.near_plane < 0) config.near_plane = scene.near_plane;
   if (config.far_plane < 0) config.far_plane = scene.far_plane;
-  if (config.scene_box.empty()) config.scene_box = resolve_scene_box(scene, config.near_plane);
+  if (config.scene_box.empty()) config.scene_box = resolve_scene_box(scene, config.near_plane, config.far_plane);
   config.validate();
 
   fs::create_directories(out / "renders");
@@ -141,8 +141,9 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
     std::ostringstream text;
     text.precision(3);
     if (skip_rays > 0)
-      text << "; " << skip_kept / skip_rays << " samples/ray evaluated (" << skip_marched / skip_rays
-           << " marched), grid " << 100.0 * pipeline.march_pass()->grid().occupied_fraction() << "% occupied";
+      text << "; " << skip_kept / skip_rays << " samples/ray evaluated (" << skip_marched / skip_rays << " marched, "
+           << double(pipeline.march_pass()->probes()) / skip_rays << " grid probes), grid "
+           << 100.0 * pipeline.march_pass()->grid().occupied_fraction() << "% occupied";
     return text.str();
   };
   auto window_start = Clock::now();
@@ -223,6 +224,7 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   if (skip_rays > 0) {
     result.marched_per_ray = skip_marched / skip_rays;
     result.kept_per_ray = skip_kept / skip_rays;
+    result.probes_per_ray = double(pipeline.march_pass()->probes()) / skip_rays;
   }
   result.steps = progress.step;
   result.elapsed_seconds = progress.elapsed_seconds;

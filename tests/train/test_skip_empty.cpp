@@ -155,7 +155,8 @@ TEST_CASE("skipping with every cell occupied and no termination equals the dense
   }
 }
 
-TEST_CASE("skipping renders rays that overflow the sample budget in later chunks, never dropping one", "[skip][chunks]") {
+TEST_CASE("skipping renders rays that overflow the sample budget in later chunks, never dropping one",
+          "[skip][chunks]") {
   Context& ctx = testing::test_context();
   const std::size_t rays = 40;
   TrainConfig skip = tiny_network();
@@ -194,8 +195,7 @@ TEST_CASE("skipping renders rays that overflow the sample budget in later chunks
   for (std::size_t i = 0; i < rays * 3; ++i) CHECK(rgb[i] == Approx(expected[i]).margin(1e-5));
 }
 
-TEST_CASE("skipping trains the lego past a measured PSNR with few samples per ray; its grid is saved",
-          "[skip][e2e]") {
+TEST_CASE("skipping trains the lego past a measured PSNR with few samples per ray; its grid is saved", "[skip][e2e]") {
   TrainConfig c;
   c.data = std::string(NERFCL_SOURCE_DIR) + "/data/lego_100";
   c.downscale = 4;  // 25 x 25
@@ -248,4 +248,48 @@ TEST_CASE("skipping trains the lego past a measured PSNR with few samples per ra
   Checkpoint stripped = checkpoint;
   stripped.bytes.clear();
   CHECK_THROWS_WITH(restore_checkpoint(stripped, *model.pipeline, false), Catch::Contains("occupancy grid"));
+}
+
+TEST_CASE("a skipping run resumed after an interruption ends bit-exact, occupancy grid included", "[skip][resume]") {
+  TrainConfig c;
+  c.data = std::string(NERFCL_SOURCE_DIR) + "/data/lego_100";
+  c.downscale = 4;
+  c.depth = 2;
+  c.width = 32;
+  c.skip_layer = 0;
+  c.view_width = 16;
+  c.hierarchical = false;
+  c.skip_empty = true;
+  c.occupancy_resolution = 16;
+  c.march_samples = 64;
+  c.march_budget = 24;
+  c.occupancy_update_interval = 4;  // updates at steps 0, 4, 8: one after the resume point
+  c.occupancy_warmup = 4;           // and the random-subset probing from step 4 on
+  c.batch_rays = 128;
+  c.steps = 12;
+  c.eval_views = 0;
+  c.eval_every_seconds = 0;
+  c.checkpoint_every = 100000;
+  c.seed = 9;
+  Context& ctx = testing::test_context();
+  const fs::path straight = fresh_dir("straight"), resumed = fresh_dir("resumed");
+  TrainOptions options;
+  options.progress_bar = false;
+  options.out_dir = straight.string();
+  REQUIRE(train(ctx, c, options).status == TrainStatus::Finished);
+  options.out_dir = resumed.string();
+  options.interrupt_after = 6;
+  REQUIRE(train(ctx, c, options).status == TrainStatus::Interrupted);
+  options.interrupt_after = -1;
+  options.resume = true;
+  REQUIRE(train(ctx, read_model_config(resumed.string()), options).status == TrainStatus::Finished);
+  const Checkpoint a = load_checkpoint((straight / kCheckpointFile).string());
+  const Checkpoint b = load_checkpoint((resumed / kCheckpointFile).string());
+  for (const auto& [name, values] : a.arrays) {
+    INFO(name);
+    CHECK(values == b.array(name));
+  }
+  REQUIRE(a.bytes.count("occupancy_grid") == 1);
+  REQUIRE(b.bytes.count("occupancy_grid") == 1);
+  CHECK(a.bytes.at("occupancy_grid") == b.bytes.at("occupancy_grid"));
 }

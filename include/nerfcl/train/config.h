@@ -43,16 +43,16 @@ struct TrainConfig {
   float density_noise = 0.0f;  // std of Gaussian noise on raw density while training
 
   // --- empty-space skipping (one network, nerfacc style; needs hierarchical = false) ---
-  bool skip_empty = false;               // march an occupancy grid instead of stratified samples
-  int occupancy_resolution = 128;        // grid cells per axis over the scene box
-  int march_samples = 512;               // marching step = box diagonal / this (candidates across the box)
-  int march_budget = 64;                 // samples per ray a step allocates (batch_rays * this in all); rays
-                                         // whose marched samples do not fit are left for a later chunk
-  float early_termination = 1e-4f;       // drop samples once transmittance < this (0 = off)
-  float occupancy_threshold = 0.01f;     // a cell is occupied when its opacity over one step exceeds this
-  float occupancy_decay = 0.95f;         // decayed running maximum of each cell's density
-  int occupancy_update_interval = 16;    // grid update every this many steps
-  int occupancy_warmup = 256;            // steps during which every cell is probed at each update
+  bool skip_empty = false;             // march an occupancy grid instead of stratified samples
+  int occupancy_resolution = 128;      // grid cells per axis over the scene box
+  int march_samples = 512;             // marching step = box diagonal / this (candidates across the box)
+  int march_budget = 64;               // samples per ray a step allocates (batch_rays * this in all); rays
+                                       // whose marched samples do not fit are left for a later chunk
+  float early_termination = 1e-4f;     // drop samples once transmittance < this (0 = off)
+  float occupancy_threshold = 0.01f;   // a cell is occupied when its opacity over one step exceeds this
+  float occupancy_decay = 0.95f;       // decayed running maximum of each cell's density
+  int occupancy_update_interval = 16;  // grid update every this many steps
+  int occupancy_warmup = 256;          // steps during which every cell is probed at each update
 
   // --- optimisation ---
   int batch_rays = 1024;             // rays per step

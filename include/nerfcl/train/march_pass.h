@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 
 #include "nerfcl/nn/field.h"
 #include "nerfcl/render/composite.h"
@@ -44,6 +45,9 @@ class MarchPass {
   std::size_t kept_samples() const { return active_ ? active_->samples : 0; }
   // The samples the field saw in the last forward, and its outputs there.
   const PackedSamples& kept() const { return *active_; }
+  // Density queries of the grid updates so far (each update probes grid().last_probed() cells).
+  std::uint64_t probes() const { return probes_; }
+  void count_probes(std::size_t probed) { probes_ += probed; }
   const DeviceBuffer<float>& raw_sigma() const { return raw_sigma_; }
   const DeviceBuffer<float>& sample_rgb() const { return sample_rgb_; }
 
@@ -54,13 +58,14 @@ class MarchPass {
   VisibilityParams visibility_;
   DeviceBuffer<float> t_near_, t_far_;
   PackedSamples marched_, kept_;
-  PackedSamples* active_ = nullptr;  // kept_ after early termination, marched_ without it
+  PackedSamples* active_ = nullptr;    // kept_ after early termination, marched_ without it
   DeviceBuffer<float> marched_sigma_;  // [S] raw density at each marched sample (saves nothing for backward)
   DeviceBuffer<float> raw_sigma_;      // [S] field output at the active samples
   DeviceBuffer<float> sample_rgb_;     // [S*3]
   CompositeOutputs composite_;
   DeviceBuffer<float> grad_ray_rgb_, grad_raw_sigma_, grad_sample_rgb_, loss_;
   std::size_t rays_done_ = 0, marched_samples_ = 0;
+  std::uint64_t probes_ = 0;
 };
 
 }  // namespace nerfcl

@@ -13,10 +13,11 @@ namespace nerfcl {
 // Camera of a view in the layout the ray kernels read (rotation, origin, fx, fy, cx, cy, W, H).
 nerfcl_camera camera_from_view(const std::array<float, 16>& camera_to_world, const Intrinsics& intrinsics);
 
-// The world box a model covers: the dataset's bounds when it states them, else (object-centric
-// captures, cameras around the origin) the cube at the origin whose half-size is the largest camera
-// distance minus near. Returned as [lo x y z, hi x y z].
-std::vector<float> resolve_scene_box(const Scene& scene, float near_plane);
+// The world box a model covers (hash grid, occupancy grid): the dataset's bounds when it states them,
+// else the hull of every camera frustum between near and far (render/aabb.h scene_box), which holds
+// every sample of every ray for object-centric and forward-facing captures alike.
+// Returned as [lo x y z, hi x y z].
+std::vector<float> resolve_scene_box(const Scene& scene, float near_plane, float far_plane);
 
 struct DeviceSplit {
   DeviceSplit(Context& ctx, const std::vector<View>& views, const std::string& name, bool upload_images);

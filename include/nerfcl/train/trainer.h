@@ -33,16 +33,17 @@ enum class TrainStatus { Finished, Interrupted, NonFinite };
 
 struct TrainResult {
   TrainStatus status = TrainStatus::Finished;
-  std::int64_t steps = 0;         // steps completed in total (resumed steps included)
-  double elapsed_seconds = 0.0;   // training time, evaluation excluded
-  double final_train_psnr = 0.0;  // of the last batch (fine pass)
-  double test_psnr = 0.0;         // mean over config.eval_views held-out views at the end (NaN if none)
-  std::string message;            // why it stopped, for the user
+  std::int64_t steps = 0;              // steps completed in total (resumed steps included)
+  double elapsed_seconds = 0.0;        // training time, evaluation excluded
+  double final_train_psnr = 0.0;       // of the last batch (fine pass)
+  double test_psnr = 0.0;              // mean over config.eval_views held-out views at the end (NaN if none)
+  std::string message;                 // why it stopped, for the user
   std::vector<EvalPoint> evaluations;  // every held-out evaluation, in order (the final one last)
   // With skip_empty, over this run's steps: samples marched (density queries) and kept (full field
   // evaluations) per rendered ray; 0 for the dense pipeline.
   double marched_per_ray = 0.0;
   double kept_per_ray = 0.0;
+  double probes_per_ray = 0.0;  // occupancy-grid density queries per rendered ray, amortised
 };
 
 // Runs (or resumes) training as configured. Throws Error on bad input; returns NonFinite (and keeps
