@@ -20,14 +20,7 @@ constexpr const char* kDefaultConfigs = "cpu,cpu-skip,cpu-hash,cpu-hash-skip";
 // Budgets in seconds: with two to four configurations the default study takes ~15 minutes.
 constexpr const char* kDefaultBudgets = "20,45,100,210";
 
-std::string fresh_study_folder() {
-  const std::time_t now = std::time(nullptr);
-  char stamp[32];
-  std::strftime(stamp, sizeof(stamp), "%Y%m%d-%H%M%S", std::localtime(&now));
-  std::string base = std::string("runs/quality-") + stamp, path = base;
-  for (int i = 2; std::filesystem::exists(path); ++i) path = base + "-" + std::to_string(i);
-  return path;
-}
+std::string fresh_study_folder() { return nerfcl::app::fresh_stamped_folder("runs/quality-"); }
 
 int run_bench_quality(int argc, char** argv) {
   cxxopts::Options options(argv[0],

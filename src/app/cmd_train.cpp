@@ -13,14 +13,7 @@
 
 namespace {
 
-std::string fresh_run_folder() {
-  const std::time_t now = std::time(nullptr);
-  char stamp[32];
-  std::strftime(stamp, sizeof(stamp), "%Y%m%d-%H%M%S", std::localtime(&now));
-  std::string base = std::string("runs/") + stamp, path = base;
-  for (int i = 2; std::filesystem::exists(path); ++i) path = base + "-" + std::to_string(i);
-  return path;
-}
+std::string fresh_run_folder() { return nerfcl::app::fresh_stamped_folder("runs/"); }
 
 int run_train(int argc, char** argv) {
   // The default preset is the fastest measured way to a good model on a CPU (README: "Measured").

@@ -1,6 +1,7 @@
 // TrainConfig <-> command-line options.
 #include "train_options.h"
 
+#include <ctime>
 #include <filesystem>
 
 #include "nerfcl/util/error.h"
@@ -139,6 +140,16 @@ std::string resolve_project_path(const std::string& path) {
   if (path.empty() || fs::path(path).is_absolute() || fs::exists(path)) return path;
   const fs::path in_tree = fs::path(NERFCL_SOURCE_DIR) / path;
   return fs::exists(in_tree) ? in_tree.string() : path;
+}
+
+std::string fresh_stamped_folder(const std::string& prefix) {
+  const std::time_t now = std::time(nullptr);
+  char stamp[32];
+  std::strftime(stamp, sizeof(stamp), "%Y%m%d-%H%M%S", std::localtime(&now));
+  const std::string base = prefix + stamp;
+  std::string path = base;
+  for (int i = 2; std::filesystem::exists(path); ++i) path = base + "-" + std::to_string(i);
+  return path;
 }
 
 TrainConfig load_preset(const std::string& name_or_path) {

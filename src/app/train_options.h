@@ -16,6 +16,10 @@ void apply_train_config_options(const cxxopts::ParseResult& parsed, TrainConfig&
 // when nerfcl runs from elsewhere); returns it unchanged when neither exists.
 std::string resolve_project_path(const std::string& path);
 
+// A folder name that does not exist yet: prefix + local date-time (e.g. "runs/20261213-171500"), with
+// "-2", "-3", ... appended when that exists.
+std::string fresh_stamped_folder(const std::string& prefix);
+
 // configs/<name>.json of a preset ("cpu", "seed", "seed-no-hierarchical", ...), or a file path.
 TrainConfig load_preset(const std::string& name_or_path);
 

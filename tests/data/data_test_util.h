@@ -19,6 +19,7 @@
 #include "nerfcl/data/image_io.h"
 #include "nerfcl/data/npy.h"
 #include "nerfcl/data/npz.h"
+#include "support/test_context.h"
 
 namespace nerfcl::testing {
 
@@ -132,22 +133,6 @@ inline std::vector<Image> make_blender_scene(const std::string& folder, int trai
                transforms_json(camera_angle_x, split, poses));
   }
   return images;
-}
-
-struct CommandResult {
-  int exit_code = -1;
-  std::string output;  // stdout and stderr together
-};
-inline CommandResult run_command(const std::string& command) {
-  CommandResult result;
-  FILE* pipe = popen((command + " 2>&1").c_str(), "r");
-  if (pipe == nullptr) return result;
-  char buffer[4096];
-  std::size_t got;
-  while ((got = fread(buffer, 1, sizeof(buffer), pipe)) > 0) result.output.append(buffer, got);
-  const int status = pclose(pipe);
-  result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return result;
 }
 
 inline std::string shared_data_dir() { return NERFCL_SHARED_DATA_DIR; }

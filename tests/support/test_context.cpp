@@ -1,6 +1,10 @@
 // Shared test context and helpers.
 #include "test_context.h"
 
+#include <sys/wait.h>
+
+#include <cstdio>
+
 namespace nerfcl::testing {
 
 Context& test_context() {
@@ -15,5 +19,19 @@ std::vector<float> random_floats(std::size_t count, float lo, float hi, std::uin
   for (float& v : values) v = distribution(generator);
   return values;
 }
+
+CommandResult run_command(const std::string& command) {
+  CommandResult result;
+  FILE* pipe = popen((command + " 2>&1").c_str(), "r");
+  if (pipe == nullptr) return result;
+  char buffer[4096];
+  std::size_t got;
+  while ((got = fread(buffer, 1, sizeof(buffer), pipe)) > 0) result.output.append(buffer, got);
+  const int status = pclose(pipe);
+  result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return result;
+}
+
+CommandResult run_nerfcl(const std::string& args) { return run_command(std::string(NERFCL_BINARY) + " " + args); }
 
 }  // namespace nerfcl::testing

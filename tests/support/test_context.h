@@ -4,6 +4,7 @@
 
 #include <cstdint>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "nerfcl/cl/context.h"
@@ -17,5 +18,15 @@ constexpr float kPoison = 1.2345678e30f;
 
 // Seeded random floats in [lo, hi) (std::mt19937 with a fixed seed per call site).
 std::vector<float> random_floats(std::size_t count, float lo, float hi, std::uint32_t seed);
+
+// Exit code and output (stdout and stderr together) of a shell command; exit_code -1 when it did not
+// exit normally or could not start.
+struct CommandResult {
+  int exit_code = -1;
+  std::string output;
+};
+CommandResult run_command(const std::string& command);
+// run_command of the nerfcl executable under test with the given arguments.
+CommandResult run_nerfcl(const std::string& args);
 
 }  // namespace nerfcl::testing

@@ -7,22 +7,11 @@
 #include <filesystem>
 #include <string>
 
-namespace {
-struct Run {
-  int exit_code;
-  std::string output;  // stdout + stderr
-};
+#include "support/test_context.h"
 
-Run run_nerfcl(const std::string& args) {
-  const std::string command = std::string(NERFCL_BINARY) + " " + args + " 2>&1";
-  FILE* pipe = popen(command.c_str(), "r");
-  REQUIRE(pipe != nullptr);
-  std::string output;
-  std::array<char, 4096> buffer;
-  while (std::fgets(buffer.data(), static_cast<int>(buffer.size()), pipe)) output += buffer.data();
-  const int status = pclose(pipe);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, output};
-}
+namespace {
+using Run = nerfcl::testing::CommandResult;
+using nerfcl::testing::run_nerfcl;
 }  // namespace
 
 TEST_CASE("nerfcl rejects bad commands and options with a message and a non-zero exit", "[train][cli]") {
