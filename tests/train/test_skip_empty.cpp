@@ -73,6 +73,22 @@ void upload_rays(const HostRays& host, std::size_t first, std::size_t count, Ray
 }
 void random_rays(std::size_t n, RayBuffers& rays) { upload_rays(make_rays(n), 0, n, rays); }
 
+// A skipping run on the bundled lego at 25 x 25 with one network of the given size; the tests set the rest.
+TrainConfig lego_skip_config(int depth, int width, int skip_layer, int view_width) {
+  TrainConfig c;
+  c.data = std::string(NERFCL_SOURCE_DIR) + "/data/lego_100";
+  c.downscale = 4;  // 25 x 25
+  c.depth = depth;
+  c.width = width;
+  c.skip_layer = skip_layer;
+  c.view_width = view_width;
+  c.hierarchical = false;
+  c.skip_empty = true;
+  c.eval_every_seconds = 0;
+  c.checkpoint_every = 100000;
+  return c;
+}
+
 fs::path fresh_dir(const std::string& name) {
   const fs::path dir = fs::temp_directory_path() / ("nerfcl_skip_" + name);
   fs::remove_all(dir);
@@ -196,15 +212,7 @@ TEST_CASE("skipping renders rays that overflow the sample budget in later chunks
 }
 
 TEST_CASE("skipping trains the lego past a measured PSNR with few samples per ray; its grid is saved", "[skip][e2e]") {
-  TrainConfig c;
-  c.data = std::string(NERFCL_SOURCE_DIR) + "/data/lego_100";
-  c.downscale = 4;  // 25 x 25
-  c.depth = 4;
-  c.width = 64;
-  c.skip_layer = 2;
-  c.view_width = 32;
-  c.hierarchical = false;
-  c.skip_empty = true;
+  TrainConfig c = lego_skip_config(4, 64, 2, 32);
   c.occupancy_resolution = 32;
   c.march_samples = 128;
   c.march_budget = 48;
@@ -215,9 +223,7 @@ TEST_CASE("skipping trains the lego past a measured PSNR with few samples per ra
   c.steps = 150;
   c.eval_views = 2;
   c.max_test_views = 2;
-  c.eval_every_seconds = 0;
   c.log_every = 50;
-  c.checkpoint_every = 100000;
   c.seed = 5;
   const fs::path dir = fresh_dir("e2e");
   TrainOptions options;
@@ -251,15 +257,7 @@ TEST_CASE("skipping trains the lego past a measured PSNR with few samples per ra
 }
 
 TEST_CASE("a skipping run resumed after an interruption ends bit-exact, occupancy grid included", "[skip][resume]") {
-  TrainConfig c;
-  c.data = std::string(NERFCL_SOURCE_DIR) + "/data/lego_100";
-  c.downscale = 4;
-  c.depth = 2;
-  c.width = 32;
-  c.skip_layer = 0;
-  c.view_width = 16;
-  c.hierarchical = false;
-  c.skip_empty = true;
+  TrainConfig c = lego_skip_config(2, 32, 0, 16);
   c.occupancy_resolution = 16;
   c.march_samples = 64;
   c.march_budget = 24;
@@ -268,8 +266,6 @@ TEST_CASE("a skipping run resumed after an interruption ends bit-exact, occupanc
   c.batch_rays = 128;
   c.steps = 12;
   c.eval_views = 0;
-  c.eval_every_seconds = 0;
-  c.checkpoint_every = 100000;
   c.seed = 9;
   Context& ctx = testing::test_context();
   const fs::path straight = fresh_dir("straight"), resumed = fresh_dir("resumed");
