@@ -147,7 +147,7 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
     return text.str();
   };
   auto window_start = Clock::now();
-  std::int64_t window_steps = 0;
+  double window_rays = 0;  // rays rendered since window_start (skipping may render a prefix of a batch)
 
   while (progress.step < total_steps) {
     if (g_stop_signal.load() != 0 || (options.interrupt_after >= 0 && progress.step >= options.interrupt_after)) {
@@ -178,13 +178,12 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
     progress.elapsed_seconds += seconds_since(step_start);
     last_loss = loss;
     last_psnr = psnr_from_mse(mse);
-    ++window_steps;
+    window_rays += pipeline.march_pass() ? double(pipeline.march_pass()->rays_done()) : double(batch);
     const double window_seconds = seconds_since(window_start);
-    const double rays_per_second =
-        window_seconds > 0 ? double(window_steps * static_cast<std::int64_t>(batch)) / window_seconds : 0;
+    const double rays_per_second = window_seconds > 0 ? window_rays / window_seconds : 0;
     if (window_seconds > 5.0) {
       window_start = Clock::now();
-      window_steps = 0;
+      window_rays = 0;
     }
     display.update(progress.step, progress.elapsed_seconds, rays_per_second, loss, last_psnr, config.log_every);
 
