@@ -532,3 +532,50 @@ TEST_CASE("scene boxes: the dataset's bounds, else the hull of every camera frus
   CHECK(stated.hi == blender_box().hi);
   CHECK_THROWS_WITH(frustum_box({}, near, far), Catch::Contains("no views"));
 }
+
+TEST_CASE("occupancy threshold at the mean: min(sigma threshold, mean density), no forced warm-up occupancy",
+          "[occupancy][grid][mean]") {
+  Context& ctx = test_context();
+  Aabb box;
+  box.lo = {-1.0f, -1.0f, -1.0f};
+  box.hi = {1.0f, 1.0f, 1.0f};
+  OccupancyConfig cfg;
+  cfg.resolution = 20;
+  cfg.step_size = 0.05f;  // sigma threshold -ln(0.99) / 0.05 = 0.201
+  cfg.warmup_steps = 100;
+  cfg.occupied_during_warmup = false;
+  cfg.threshold_at_mean = true;
+  cfg.chunk = 1000;
+  // Density sigma(p) = amplitude * exp(-|p - c|^2 / 0.1): a blob whose tail crosses any threshold.
+  for (double amplitude : {50.0, 0.15}) {  // above the sigma threshold near its centre / below it everywhere
+    INFO("amplitude " << amplitude);
+    OccupancyGrid grid(ctx, box, cfg);
+    const DensityFn fn = [&](const DeviceBuffer<float>& points, std::size_t n, DeviceBuffer<float>& raw) {
+      const std::vector<float> p = points.download();
+      std::vector<float> sigma(n);
+      for (std::size_t i = 0; i < n; ++i) {
+        const double dx = p[3 * i] - 0.2, dy = p[3 * i + 1] + 0.1, dz = p[3 * i + 2];
+        sigma[i] = float(amplitude * std::exp(-(dx * dx + dy * dy + dz * dz) / 0.1));  // ReLU keeps it
+      }
+      raw.upload(sigma);
+    };
+    grid.update(0, fn);  // step 0 < warm-up: every cell probed, the threshold applies at once
+    const std::vector<float> density = grid.density().download();
+    const std::vector<cl_uchar> occupied = grid.occupancy().download();
+    double mean = 0;
+    for (float d : density) mean += d;
+    mean /= double(density.size());
+    const double threshold = std::min(double(grid.sigma_threshold()), mean);
+    if (amplitude < 1) CHECK(threshold < grid.sigma_threshold());  // the mean takes over for a faint field
+    std::size_t count = 0;
+    for (std::size_t c = 0; c < density.size(); ++c) {
+      if (std::fabs(density[c] - threshold) <= 1e-5 * threshold) continue;  // fp32 mean vs double mean
+      INFO("cell " << c << " density " << density[c] << " threshold " << threshold);
+      REQUIRE(int(occupied[c]) == int(density[c] > threshold));
+      count += occupied[c];
+    }
+    // Neither everything (no forced warm-up occupancy) nor nothing (the mean keeps the densest cells).
+    CHECK(count > 0);
+    CHECK(count < density.size() / 2);
+  }
+}
