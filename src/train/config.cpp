@@ -13,8 +13,9 @@ namespace nerfcl {
 #define NERFCL_TRAIN_CONFIG_FIELDS(X)                                                                                  \
   X(data)                                                                                                              \
   X(downscale)                                                                                                         \
-  X(background) X(near_plane) X(far_plane) X(max_test_views) X(model) X(depth) X(width) X(skip_layer) X(view_dirs)     \
-      X(view_width) X(position_levels) X(direction_levels) X(include_input) X(density_activation) X(hash_levels)       \
+  X(background)                                                                                                        \
+  X(near_plane) X(far_plane) X(max_test_views) X(model) X(depth) X(width) X(skip_layer) X(view_dirs) X(view_width)     \
+      X(position_levels) X(direction_levels) X(include_input) X(density_activation) X(hash_levels)                     \
           X(hash_log2_table_size) X(hash_finest_resolution) X(hash_learning_rate) X(scene_box) X(coarse_samples)       \
               X(fine_samples) X(hierarchical) X(density_noise) X(skip_empty) X(occupancy_resolution) X(march_samples)  \
                   X(march_budget) X(early_termination) X(occupancy_threshold) X(occupancy_decay)                       \

@@ -1,10 +1,10 @@
 // Uploading a split's cameras and images.
 #include "nerfcl/train/scene_device.h"
 
-#include "nerfcl/render/aabb.h"
-
 #include <algorithm>
 #include <cmath>
+
+#include "nerfcl/render/aabb.h"
 
 namespace nerfcl {
 
