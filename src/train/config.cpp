@@ -9,20 +9,19 @@
 
 namespace nerfcl {
 
-// X-macro of every serialised field: the JSON key is the member name.
-#define NERFCL_TRAIN_CONFIG_FIELDS(X)                                                                                  \
-  X(data)                                                                                                              \
-  X(downscale)                                                                                                         \
-  X(background)                                                                                                        \
-  X(near_plane) X(far_plane) X(max_test_views) X(model) X(depth) X(width) X(skip_layer) X(view_dirs) X(view_width)     \
-      X(position_levels) X(direction_levels) X(include_input) X(density_activation) X(hash_levels)                     \
-          X(hash_log2_table_size) X(hash_finest_resolution) X(hash_learning_rate) X(scene_box) X(coarse_samples)       \
-              X(fine_samples) X(hierarchical) X(density_noise) X(skip_empty) X(occupancy_resolution) X(march_samples)  \
-                  X(march_budget) X(early_termination) X(occupancy_threshold) X(occupancy_decay)                       \
-                      X(occupancy_update_interval) X(occupancy_warmup) X(batch_rays) X(batching) X(learning_rate)      \
-                          X(lr_decay_rate) X(lr_decay_steps) X(adam_epsilon) X(steps) X(epochs) X(time_budget) X(seed) \
-                              X(eval_every) X(eval_every_seconds) X(eval_views) X(checkpoint_every) X(log_every)       \
-                                  X(device)
+// X-macro of every serialised field: the JSON key is the member name. Laid out by hand, one group of
+// TrainConfig per line (clang-format reflows macro continuations differently on every pass).
+// clang-format off
+#define NERFCL_TRAIN_CONFIG_FIELDS(X) \
+  X(data) X(downscale) X(background) X(near_plane) X(far_plane) X(max_test_views) \
+  X(model) X(depth) X(width) X(skip_layer) X(view_dirs) X(view_width) X(position_levels) X(direction_levels) X(include_input) \
+  X(density_activation) X(hash_levels) X(hash_log2_table_size) X(hash_finest_resolution) X(hash_learning_rate) X(scene_box) \
+  X(coarse_samples) X(fine_samples) X(hierarchical) X(density_noise) \
+  X(skip_empty) X(occupancy_resolution) X(march_samples) X(march_budget) X(early_termination) X(occupancy_threshold) \
+  X(occupancy_decay) X(occupancy_update_interval) X(occupancy_warmup) \
+  X(batch_rays) X(batching) X(learning_rate) X(lr_decay_rate) X(lr_decay_steps) X(adam_epsilon) X(steps) X(epochs) X(time_budget) X(seed) \
+  X(eval_every) X(eval_every_seconds) X(eval_views) X(checkpoint_every) X(log_every) X(device)
+// clang-format on
 
 nlohmann::json TrainConfig::to_json() const {
   nlohmann::json json;
