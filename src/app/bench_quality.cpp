@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "bench_registry.h"
+#include "command_line.h"
 #include "nerfcl/util/error.h"
 #include "quality_study.h"
 #include "session.h"
@@ -38,12 +39,9 @@ int run_bench_quality(int argc, char** argv) {
       "device", "OpenCL device: index or name substring (see `nerfcl devices`)", cxxopts::value<std::string>())(
       "seed", "random seed of every run (default: each configuration's)", cxxopts::value<std::uint32_t>())(
       "h,help", "show this help");
-  const auto parsed = options.parse(argc, argv);
-  if (parsed.count("help")) {
-    std::cout << options.help() << "\n";
-    return 0;
-  }
-  if (!parsed.unmatched().empty()) throw nerfcl::Error("unexpected argument '" + parsed.unmatched().front() + "'");
+  const auto parsed_or_help = nerfcl::app::parse_command_line(options, argc, argv);
+  if (!parsed_or_help) return 0;
+  const cxxopts::ParseResult& parsed = *parsed_or_help;
 
   // Everything is checked before the device opens, so a typo costs nothing.
   const std::vector<std::string> names = nerfcl::app::split_list(parsed["configs"].as<std::string>(), "--configs");

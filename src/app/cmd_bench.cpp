@@ -8,6 +8,7 @@
 
 #include "bench_registry.h"
 #include "command.h"
+#include "command_line.h"
 #include "nerfcl/cl/gemm_tuning.h"
 #include "nerfcl/util/error.h"
 
@@ -68,12 +69,9 @@ int run_bench_gemm(int argc, char** argv) {
       w = w.size() == 3 ? w.substr(1) : "-" + w.substr(2, 1) + w.substr(4);
   std::vector<char*> args;
   for (std::string& w : words) args.push_back(w.data());
-  const auto parsed = options.parse(static_cast<int>(args.size()), args.data());
-  if (parsed.count("help")) {
-    std::cout << options.help() << "\n";
-    return 0;
-  }
-  if (!parsed.unmatched().empty()) throw nerfcl::Error("unexpected argument '" + parsed.unmatched().front() + "'");
+  const auto parsed_or_help = nerfcl::app::parse_command_line(options, static_cast<int>(args.size()), args.data());
+  if (!parsed_or_help) return 0;
+  const cxxopts::ParseResult& parsed = *parsed_or_help;
   nerfcl::GemmBenchOptions bench;
   bench.rows = parsed["rows"].as<std::size_t>();
   bench.target_s = parsed["target-time"].as<double>();

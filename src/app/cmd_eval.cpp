@@ -5,6 +5,7 @@
 #include <iostream>
 
 #include "command.h"
+#include "command_line.h"
 #include "nerfcl/data/scene.h"
 #include "nerfcl/train/checkpoint.h"
 #include "nerfcl/train/evaluate.h"
@@ -26,12 +27,9 @@ int run_eval(int argc, char** argv) {
       "max-views", "score only the first N views (0 = all)", cxxopts::value<int>()->default_value("0"))(
       "json", "write the results as JSON to FILE", cxxopts::value<std::string>())(
       "device", "OpenCL device: index or name substring", cxxopts::value<std::string>());
-  const auto parsed = options.parse(argc, argv);
-  if (parsed.count("help")) {
-    std::cout << options.help();
-    return 0;
-  }
-  if (!parsed.unmatched().empty()) throw nerfcl::Error("unexpected argument '" + parsed.unmatched().front() + "'");
+  const auto parsed_or_help = nerfcl::app::parse_command_line(options, argc, argv);
+  if (!parsed_or_help) return 0;
+  const cxxopts::ParseResult& parsed = *parsed_or_help;
   if (!parsed.count("model")) throw nerfcl::Error("--model DIR is required");
   const std::string model_dir = parsed["model"].as<std::string>();
   const std::string split = parsed["split"].as<std::string>();

@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "command.h"
+#include "command_line.h"
 #include "nerfcl/data/scene_export.h"
 #include "nerfcl/util/error.h"
 
@@ -28,12 +29,9 @@ int run_export_scene(int argc, char** argv) {
       "test-every", "keep every K-th frame of val and test", cxxopts::value<int>()->default_value("1"))(
       "max-per-split", "keep at most N frames per split (0 = all)", cxxopts::value<int>()->default_value("0"))(
       "h,help", "show this help");
-  const auto parsed = options.parse(argc, argv);
-  if (parsed.count("help")) {
-    std::cout << options.help() << "\n";
-    return 0;
-  }
-  if (!parsed.unmatched().empty()) throw nerfcl::Error("unexpected argument '" + parsed.unmatched().front() + "'");
+  const auto parsed_or_help = nerfcl::app::parse_command_line(options, argc, argv);
+  if (!parsed_or_help) return 0;
+  const cxxopts::ParseResult& parsed = *parsed_or_help;
   if (!parsed.count("data") || !parsed.count("out")) throw nerfcl::Error("--data SRC and --out DIR are required");
   nerfcl::ExportOptions export_options;
   export_options.out_dir = parsed["out"].as<std::string>();

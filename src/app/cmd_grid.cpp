@@ -4,6 +4,7 @@
 #include <iostream>
 
 #include "command.h"
+#include "command_line.h"
 #include "nerfcl/train/model_io.h"
 #include "session.h"
 
@@ -15,12 +16,9 @@ int run_grid(int argc, char** argv) {
       "png", "slice mosaic to write (default: MODEL/occupancy.png)", cxxopts::value<std::string>())(
       "ply", "also write the occupied cell centres as a PLY point list", cxxopts::value<std::string>())(
       "device", "OpenCL device: index or name substring", cxxopts::value<std::string>());
-  const auto parsed = options.parse(argc, argv);
-  if (parsed.count("help")) {
-    std::cout << options.help();
-    return 0;
-  }
-  if (!parsed.unmatched().empty()) throw nerfcl::Error("unexpected argument '" + parsed.unmatched().front() + "'");
+  const auto parsed_or_help = nerfcl::app::parse_command_line(options, argc, argv);
+  if (!parsed_or_help) return 0;
+  const cxxopts::ParseResult& parsed = *parsed_or_help;
   if (!parsed.count("model")) throw nerfcl::Error("--model DIR is required");
   const std::string model_dir = parsed["model"].as<std::string>();
   const nerfcl::TrainConfig config = nerfcl::read_model_config(model_dir);

@@ -4,6 +4,7 @@
 #include <iostream>
 
 #include "command.h"
+#include "command_line.h"
 #include "nerfcl/data/scene.h"
 #include "nerfcl/util/error.h"
 
@@ -15,12 +16,9 @@ int run_info(int argc, char** argv) {
       "llff-factor", "LLFF: read images_<K>/ (1 = images/)", cxxopts::value<int>()->default_value("8"))(
       "background", "white | black | gray | r,g,b (default: white for Blender, else black)",
       cxxopts::value<std::string>())("h,help", "show this help");
-  const auto parsed = options.parse(argc, argv);
-  if (parsed.count("help")) {
-    std::cout << options.help() << "\n";
-    return 0;
-  }
-  if (!parsed.unmatched().empty()) throw nerfcl::Error("unexpected argument '" + parsed.unmatched().front() + "'");
+  const auto parsed_or_help = nerfcl::app::parse_command_line(options, argc, argv);
+  if (!parsed_or_help) return 0;
+  const cxxopts::ParseResult& parsed = *parsed_or_help;
   if (!parsed.count("data")) throw nerfcl::Error("--data PATH is required");
   nerfcl::LoadOptions load;
   load.downscale = parsed["downscale"].as<int>();

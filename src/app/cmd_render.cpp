@@ -6,6 +6,7 @@
 #include <iostream>
 
 #include "command.h"
+#include "command_line.h"
 #include "nerfcl/data/image_io.h"
 #include "nerfcl/data/scene.h"
 #include "nerfcl/train/depth_colormap.h"
@@ -57,12 +58,9 @@ int run_render(int argc, char** argv) {
       "gif", "write the orbit as an animated GIF", cxxopts::value<std::string>())(
       "mp4", "write the orbit as an MP4 (needs ffmpeg on PATH)", cxxopts::value<std::string>())(
       "device", "OpenCL device: index or name substring", cxxopts::value<std::string>());
-  const auto parsed = options.parse(argc, argv);
-  if (parsed.count("help")) {
-    std::cout << options.help();
-    return 0;
-  }
-  if (!parsed.unmatched().empty()) throw nerfcl::Error("unexpected argument '" + parsed.unmatched().front() + "'");
+  const auto parsed_or_help = nerfcl::app::parse_command_line(options, argc, argv);
+  if (!parsed_or_help) return 0;
+  const cxxopts::ParseResult& parsed = *parsed_or_help;
   if (!parsed.count("model")) throw nerfcl::Error("--model DIR is required");
   if (!parsed.count("out")) throw nerfcl::Error("--out DIR is required");
   const bool orbit = parsed.count("orbit") > 0;

@@ -6,6 +6,7 @@
 #include <iostream>
 
 #include "command.h"
+#include "command_line.h"
 #include "nerfcl/train/model_io.h"
 #include "nerfcl/train/trainer.h"
 #include "session.h"
@@ -29,12 +30,9 @@ int run_train(int argc, char** argv) {
       "device", "OpenCL device: index or name substring (see `nerfcl devices`)", cxxopts::value<std::string>())(
       "no-progress", "plain log lines even on a terminal");
   nerfcl::app::add_train_config_options(options);
-  const auto parsed = options.parse(argc, argv);
-  if (parsed.count("help")) {
-    std::cout << options.help({"", "data", "model", "sampling", "optimisation", "output"});
-    return 0;
-  }
-  if (!parsed.unmatched().empty()) throw nerfcl::Error("unexpected argument '" + parsed.unmatched().front() + "'");
+  const auto parsed_or_help = nerfcl::app::parse_command_line(options, argc, argv);
+  if (!parsed_or_help) return 0;
+  const cxxopts::ParseResult& parsed = *parsed_or_help;
 
   nerfcl::TrainOptions train_options;
   train_options.resume = parsed.count("resume") > 0;

@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "command.h"
+#include "command_line.h"
 #include "nerfcl/cl/gemm_tuning.h"
 #include "nerfcl/util/error.h"
 
@@ -81,13 +82,12 @@ int run_tune(int argc, char** argv) {
                                                              cxxopts::value<double>()->default_value("300"))(
       "show", "print the saved tuning of the device and the parameters CLBlast uses")(
       "reset", "delete the saved tuning of the device (CLBlast's defaults return)")("h,help", "show this help");
-  const auto parsed = options.parse(argc, argv);
-  if (parsed.count("help")) {
-    std::cout << options.help() << "\nThe tuning is saved in " << nerfcl::gemm_tuning_path() << "\n($"
-              << nerfcl::kTuningFileEnvVar << " overrides; else $XDG_CACHE_HOME/nerfcl or ~/.cache/nerfcl)\n";
-    return 0;
-  }
-  if (!parsed.unmatched().empty()) throw nerfcl::Error("unexpected argument '" + parsed.unmatched().front() + "'");
+  const auto parsed_or_help = nerfcl::app::parse_command_line(
+      options, argc, argv,
+      std::string("The tuning is saved in ") + nerfcl::gemm_tuning_path() + "\n($" + nerfcl::kTuningFileEnvVar +
+          " overrides; else $XDG_CACHE_HOME/nerfcl or ~/.cache/nerfcl)\n");
+  if (!parsed_or_help) return 0;
+  const cxxopts::ParseResult& parsed = *parsed_or_help;
   const std::string path = nerfcl::gemm_tuning_path();
   auto ctx = nerfcl::Context::open(parsed["device"].as<std::string>());
   const nerfcl::DeviceInfo& info = ctx->info();

@@ -1,7 +1,6 @@
 // nerfcl <command> [options]: dispatches to the registered subcommands; the only place that turns
 // exceptions into a message and a non-zero exit.
 #include <cxxopts.hpp>
-
 #include <exception>
 #include <iostream>
 

@@ -60,10 +60,14 @@ TEST_CASE("nerfcl devices and --help succeed", "[train][cli]") {
   CHECK(devices.exit_code == 0);
   CHECK(devices.output.find("[0]") != std::string::npos);
   CHECK(devices.output.find("OpenCL C") != std::string::npos);
-  for (const char* command : {"train", "eval", "render", "info"}) {
+  for (const char* command : {"train", "eval", "render", "info", "grid", "tune", "devices", "bench quality"}) {
     const Run help = run_nerfcl(std::string(command) + " --help");
     INFO(command << ": " << help.output);
     CHECK(help.exit_code == 0);
     CHECK(help.output.find("Usage") != std::string::npos);
   }
+  // train's help shows every option group, the skipping options included.
+  const Run train_help = run_nerfcl("train --help");
+  for (const char* option : {"--batch-rays", "--skip-empty", "--march-samples", "--eval-every", "--hash-levels"})
+    CHECK(train_help.output.find(option) != std::string::npos);
 }
