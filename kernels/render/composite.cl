@@ -6,11 +6,14 @@
 //   T_i = exp(-sum_{j<i} tau_j)                 (transmittance from an exclusive cumsum, not a product)
 //   alpha_i = 1 - exp(-tau_i) = -expm1(-tau_i),  w_i = T_i alpha_i
 //   C = sum_i w_i c_i + (1 - A) bg,  D = sum_i w_i t_i,  A = sum_i w_i
+// bg is one colour for every ray (bg_r, bg_g, bg_b), or ray r's own colour ray_background[3r..3r+2]
+// when has_ray_background (training over random backgrounds); either way a constant of the ray.
 // Backward: T_{i+1} = T_i e^{-tau_i}, so dw_i/dtau_i = T_{i+1}, dw_j/dtau_i = -w_j (j > i), 0 (j < i).
 // For any per-sample q_j independent of tau: d(sum_j w_j q_j)/dtau_i = T_{i+1} q_i - sum_{j>i} w_j q_j.
 // With upstream gC = dL/dC, gD = dL/dD, gA = dL/dA and g_j = <gC, c_j - bg> + gD t_j + gA:
 //   dL/dtau_i = T_{i+1} g_i - S_i,  S_i = sum_{j>i} w_j g_j   (suffix sum, accumulated back to front)
 //   dL/draw_i = dL/dtau_i delta_i act'(x_i),  dL/dc_i = w_i gC.
+// bg enters only through g_j's constant term, so a per-ray bg changes nothing else in the backward.
 // Early termination (eps > 0): samples with T_i < eps get w_i = 0 and zero gradients, and every sum runs
 // over the included samples only, which is the exact gradient of the truncated sum.
 // Last-sample delta (1e10 |d|, at most 1e30) is finite and tau = 0 whenever sigma = 0 or delta = 0,
@@ -52,6 +55,13 @@ inline float optical_depth_derivative(const float sigma, const float delta) {
   return (sigma == 0.0f || delta <= 0.0f) ? 0.0f : delta;
 }
 
+// The colour behind ray r: its own (has_ray_background) or the one shared by every ray.
+static inline float3 composite_background(const uint r, const float bg_r, const float bg_g, const float bg_b,
+                                          __global const float* ray_background, const int has_ray_background) {
+  if (has_ray_background) return vload3(r, ray_background);
+  return (float3)(bg_r, bg_g, bg_b);
+}
+
 // True when the ray's samples [first, first + count) lie inside a buffer of n_samples.
 inline int composite_layout_valid(const uint first, const uint count, const uint n_samples) {
   return first <= n_samples && count <= n_samples - first;
@@ -65,6 +75,7 @@ __kernel void composite_forward(__global const uint* ray_offset, __global const 
                                 __global const float* raw_sigma, __global const float* rgb, __global const float* delta,
                                 __global const float* t, const int activation, const float noise_std, const uint seed,
                                 const uint step, const float bg_r, const float bg_g, const float bg_b,
+                                __global const float* ray_background, const int has_ray_background,
                                 const float termination, __global float* out_rgb, __global float* out_depth,
                                 __global float* out_acc, __global float* weights) {
   const uint r = get_global_id(0);
@@ -95,9 +106,10 @@ __kernel void composite_forward(__global const uint* ray_offset, __global const 
     optical += tau;
   }
   const float behind = 1.0f - acc;
-  out_rgb[3 * r + 0] = colour.x + behind * bg_r;
-  out_rgb[3 * r + 1] = colour.y + behind * bg_g;
-  out_rgb[3 * r + 2] = colour.z + behind * bg_b;
+  const float3 bg = composite_background(r, bg_r, bg_g, bg_b, ray_background, has_ray_background);
+  out_rgb[3 * r + 0] = colour.x + behind * bg.x;
+  out_rgb[3 * r + 1] = colour.y + behind * bg.y;
+  out_rgb[3 * r + 2] = colour.z + behind * bg.z;
   out_depth[r] = depth;
   out_acc[r] = acc;
 }
@@ -112,7 +124,8 @@ __kernel void composite_backward(__global const uint* ray_offset, __global const
                                  __global const float* raw_sigma, __global const float* rgb,
                                  __global const float* delta, __global const float* t, const int activation,
                                  const float noise_std, const uint seed, const uint step, const float bg_r,
-                                 const float bg_g, const float bg_b, const float termination,
+                                 const float bg_g, const float bg_b, __global const float* ray_background,
+                                 const int has_ray_background, const float termination,
                                  __global const float* grad_rgb, __global const float* grad_depth, const int has_depth,
                                  __global const float* grad_acc, const int has_acc, __global float* grad_raw_sigma,
                                  __global float* grad_sample_rgb) {
@@ -146,7 +159,8 @@ __kernel void composite_backward(__global const uint* ray_offset, __global const
   // Pass 2: g_i = <gC, c_i> + gD t_i + (gA - <gC, bg>).
   const float3 g_colour = (float3)(grad_rgb[3 * r], grad_rgb[3 * r + 1], grad_rgb[3 * r + 2]);
   const float g_depth = has_depth ? grad_depth[r] : 0.0f;
-  const float g_constant = (has_acc ? grad_acc[r] : 0.0f) - dot(g_colour, (float3)(bg_r, bg_g, bg_b));
+  const float3 bg = composite_background(r, bg_r, bg_g, bg_b, ray_background, has_ray_background);
+  const float g_constant = (has_acc ? grad_acc[r] : 0.0f) - dot(g_colour, bg);
   float suffix = 0.0f;  // S_i = sum_{j>i} w_j g_j
   for (uint i = included; i-- > 0;) {
     const uint s = first + i;

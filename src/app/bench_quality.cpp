@@ -21,6 +21,13 @@ constexpr const char* kDefaultConfigs = "cpu,cpu-skip,cpu-hash,cpu-hash-skip";
 // Budgets in seconds: with two to four configurations the default study takes ~15 minutes.
 constexpr const char* kDefaultBudgets = "20,45,100,210";
 
+std::string scene_names() {
+  std::string names;
+  for (const nerfcl::app::QualityScene& scene : nerfcl::app::quality_scenes())
+    names += (names.empty() ? "" : ", ") + scene.name;
+  return names;
+}
+
 std::string fresh_study_folder() { return nerfcl::app::fresh_stamped_folder("runs/quality-"); }
 
 int run_bench_quality(int argc, char** argv) {
@@ -33,6 +40,8 @@ int run_bench_quality(int argc, char** argv) {
       "budgets", "comma-separated training-time budgets in seconds",
       cxxopts::value<std::string>()->default_value(kDefaultBudgets))(
       "data", "scene for every configuration (default: each one's own)", cxxopts::value<std::string>())(
+      "scenes", "comma-separated standard scenes, each trained with every configuration (" + scene_names() + ")",
+      cxxopts::value<std::string>())(
       "downscale", "box-filter the images by K at load", cxxopts::value<int>())(
       "eval-views", "held-out views scored at each budget", cxxopts::value<int>()->default_value("1"))(
       "out", "folder to write (default: a fresh runs/quality-<date-time>)", cxxopts::value<std::string>())(
@@ -50,16 +59,27 @@ int run_bench_quality(int argc, char** argv) {
   const int eval_views = parsed["eval-views"].as<int>();
   nerfcl::require(eval_views >= 1, "--eval-views must be at least 1 (the study scores held-out views)");
   const std::vector<std::string> labels = nerfcl::app::quality_labels(names);
-  for (std::size_t i = 0; i < names.size(); ++i) {
-    nerfcl::TrainConfig config = nerfcl::app::load_preset(names[i]);
-    if (parsed.count("data")) config.data = parsed["data"].as<std::string>();
-    if (parsed.count("downscale")) config.downscale = parsed["downscale"].as<int>();
-    if (parsed.count("seed")) config.seed = parsed["seed"].as<std::uint32_t>();
-    config.eval_views = eval_views;
-    config.data = nerfcl::app::resolve_project_path(config.data);
-    nerfcl::app::quality_train_config(config, study.budgets.back()).validate();
-    study.entries.push_back({labels[i], config});
+  nerfcl::require(!(parsed.count("scenes") && parsed.count("data")), "--scenes and --data contradict each other");
+  // Without --scenes, one entry per configuration on its own (or --data's) scene; with it, one per
+  // (scene, configuration), labelled "config@scene".
+  std::vector<const nerfcl::app::QualityScene*> scenes = {nullptr};
+  if (parsed.count("scenes")) {
+    scenes.clear();
+    for (const std::string& name : nerfcl::app::split_list(parsed["scenes"].as<std::string>(), "--scenes"))
+      scenes.push_back(&nerfcl::app::find_quality_scene(name));
   }
+  for (const nerfcl::app::QualityScene* scene : scenes)
+    for (std::size_t i = 0; i < names.size(); ++i) {
+      nerfcl::TrainConfig config = nerfcl::app::load_preset(names[i]);
+      if (scene) config = nerfcl::app::on_scene(config, *scene);
+      if (parsed.count("data")) config.data = parsed["data"].as<std::string>();
+      if (parsed.count("downscale")) config.downscale = parsed["downscale"].as<int>();
+      if (parsed.count("seed")) config.seed = parsed["seed"].as<std::uint32_t>();
+      config.eval_views = eval_views;
+      config.data = nerfcl::app::resolve_project_path(config.data);
+      nerfcl::app::quality_train_config(config, study.budgets.back()).validate();
+      study.entries.push_back({scene ? labels[i] + "@" + scene->name : labels[i], config});
+    }
   study.out_dir = parsed.count("out") ? parsed["out"].as<std::string>() : fresh_study_folder();
   study.log = &std::cerr;
 

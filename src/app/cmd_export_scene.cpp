@@ -26,7 +26,8 @@ int run_export_scene(int argc, char** argv) {
       "out", "output folder", cxxopts::value<std::string>())("downscale", "box-filter factor",
                                                              cxxopts::value<int>()->default_value("1"))(
       "splits", "comma-separated splits to write", cxxopts::value<std::string>()->default_value("train,val,test"))(
-      "test-every", "keep every K-th frame of val and test", cxxopts::value<int>()->default_value("1"))(
+      "canvas", "zoom out: centre each image on a transparent canvas S times its size, same focal",
+      cxxopts::value<int>()->default_value("1"))("test-every", "keep every K-th frame of val and test", cxxopts::value<int>()->default_value("1"))(
       "max-per-split", "keep at most N frames per split (0 = all)", cxxopts::value<int>()->default_value("0"))(
       "h,help", "show this help");
   const auto parsed_or_help = nerfcl::app::parse_command_line(options, argc, argv);
@@ -38,6 +39,7 @@ int run_export_scene(int argc, char** argv) {
   export_options.downscale = parsed["downscale"].as<int>();
   export_options.splits = split_list(parsed["splits"].as<std::string>());
   export_options.test_every = parsed["test-every"].as<int>();
+  export_options.canvas = parsed["canvas"].as<int>();
   export_options.max_views_per_split = parsed["max-per-split"].as<int>();
   const nerfcl::ExportReport report = nerfcl::export_blender_scene(parsed["data"].as<std::string>(), export_options);
   std::cout << "wrote " << report.views_written << " views (";

@@ -1,6 +1,7 @@
 // nerfcl train: trains a model on a scene (default: the bundled lego with the CPU preset).
 #include <chrono>
 #include <ctime>
+#include <csignal>
 #include <cxxopts.hpp>
 #include <filesystem>
 #include <iostream>
@@ -69,7 +70,7 @@ int run_train(int argc, char** argv) {
       std::cout << "model: " << train_options.out_dir << "\n";
       return 0;
     case nerfcl::TrainStatus::Interrupted:
-      return 130;
+      return 128 + (result.stop_signal > 0 ? result.stop_signal : SIGINT);  // 130 SIGINT, 143 SIGTERM
     case nerfcl::TrainStatus::NonFinite:
       return 3;
   }

@@ -42,6 +42,36 @@ std::string number(double value, int decimals) {
 
 }  // namespace
 
+const std::vector<QualityScene>& quality_scenes() {
+  static const std::vector<QualityScene> scenes = {
+      {"lego", "data/lego_100", 1, "", "the bundled 100x100 lego on white (the scene the defaults were first fitted to)"},
+      {"lego-black", "data/lego_100", 1, "black", "the same lego on black"},
+      {"lego-zoomout", "data/lego_zoomout_100", 1, "",
+       "the lego on a canvas twice as wide at the same focal, 100x100: the object covers ~12% of the view"},
+      {"chair", "data/chair_100", 1, "", "the NeRF-synthetic chair at 100x100 (100 train, 25 test views)"},
+      {"thin", "data/thin_100", 1, "",
+       "an analytic microphone on a tripod (nerfcl make-scene): thin dark rods, ~4% of the view"},
+      {"fern", "data/fern", 3, "", "LLFF fern at 168x126: real photographs, forward-facing, no alpha"},
+  };
+  return scenes;
+}
+
+const QualityScene& find_quality_scene(const std::string& name) {
+  std::string known;
+  for (const QualityScene& scene : quality_scenes()) {
+    if (scene.name == name) return scene;
+    known += (known.empty() ? "" : ", ") + scene.name;
+  }
+  throw Error("--scenes: no scene '" + name + "' (known: " + known + ")");
+}
+
+TrainConfig on_scene(TrainConfig config, const QualityScene& scene) {
+  config.data = scene.data;
+  config.downscale = scene.downscale;
+  if (!scene.background.empty()) config.background = scene.background;
+  return config;
+}
+
 std::vector<std::string> split_list(const std::string& text, const std::string& what) {
   std::vector<std::string> items;
   if (trim(text).empty()) throw Error(what + ": the list is empty");
@@ -117,7 +147,8 @@ std::vector<QualityRow> quality_rows(const std::string& label, const std::vector
           break;
         }
     }
-    if (chosen) rows.push_back(QualityRow{label, budget, chosen->seconds, chosen->step, chosen->psnr});
+    if (chosen)
+      rows.push_back(QualityRow{label, budget, chosen->seconds, chosen->step, chosen->psnr, 0.0, chosen->constant_image});
   }
   return rows;
 }
@@ -132,10 +163,11 @@ double evaluations_per_ray(const TrainConfig& config, const TrainResult& result)
 }
 
 std::string quality_csv(const BenchMetadata& meta, const std::vector<QualityRow>& rows) {
-  std::string out = meta.csv_comments() + "config,budget_s,seconds,steps,psnr_db,evals_per_ray\n";
+  std::string out = meta.csv_comments() + "config,budget_s,seconds,steps,psnr_db,evals_per_ray,constant_image\n";
   for (const QualityRow& r : rows)
     out += csv_field(r.config) + "," + number(r.budget_s, 3) + "," + number(r.seconds, 3) + "," +
-           std::to_string(r.steps) + "," + number(r.psnr_db, 4) + "," + number(r.evals_per_ray, 2) + "\n";
+           std::to_string(r.steps) + "," + number(r.psnr_db, 4) + "," + number(r.evals_per_ray, 2) + "," +
+           (r.constant_image ? "1" : "0") + "\n";
   return out;
 }
 
@@ -151,7 +183,8 @@ nlohmann::json quality_json(const BenchMetadata& meta, const std::vector<double>
                     {"seconds", r.seconds},
                     {"steps", r.steps},
                     {"psnr_db", std::isfinite(r.psnr_db) ? nlohmann::json(r.psnr_db) : nlohmann::json()},
-                    {"evals_per_ray", r.evals_per_ray}});
+                    {"evals_per_ray", r.evals_per_ray},
+                    {"constant_image", r.constant_image}});
   json["rows"] = list;
   return json;
 }
@@ -177,11 +210,11 @@ std::string format_quality_table(const std::vector<QualityRow>& rows) {
   std::ostringstream out;
   out << std::left << std::setw(int(width)) << "config" << std::right << std::setw(10) << "budget_s" << std::setw(10)
       << "seconds" << std::setw(8) << "steps" << std::setw(9) << "psnr_db" << std::setw(14) << "evals_per_ray"
-      << "\n";
+      << "  constant\n";
   for (const QualityRow& r : rows)
     out << std::left << std::setw(int(width)) << r.config << std::right << std::setw(10) << number(r.budget_s, 1)
         << std::setw(10) << number(r.seconds, 1) << std::setw(8) << r.steps << std::setw(9) << number(r.psnr_db, 2)
-        << std::setw(14) << number(r.evals_per_ray, 1) << "\n";
+        << std::setw(14) << number(r.evals_per_ray, 1) << (r.constant_image ? "  yes" : "  no") << "\n";
   return out.str();
 }
 

@@ -17,6 +17,21 @@
 
 namespace nerfcl::app {
 
+// A scene of the study's standard set: a bundled folder and how it is loaded. None of them but lego
+// was used to choose the defaults (see data/README.md for how each was made).
+struct QualityScene {
+  std::string name;        // "lego", "lego-black", ...
+  std::string data;        // path relative to the source tree
+  int downscale = 1;       // box filter at load
+  std::string background;  // "" keeps the configuration's; else "white" / "black"
+  std::string what;        // one line for --help and the README
+};
+const std::vector<QualityScene>& quality_scenes();
+// The named scene, or Error listing the known names.
+const QualityScene& find_quality_scene(const std::string& name);
+// config retargeted at scene (data, downscale, background).
+TrainConfig on_scene(TrainConfig config, const QualityScene& scene);
+
 // One configuration of the study, under the name its rows, folder and plot line carry.
 struct QualityEntry {
   std::string label;
@@ -34,6 +49,7 @@ struct QualityRow {
   // skip_empty the kept samples (full field), the marched ones when early termination queries their
   // density, and the occupancy grid's probes, amortised.
   double evals_per_ray = 0.0;
+  bool constant_image = false;  // the evaluated render was a constant image (the model had not found the object)
 };
 
 // Network evaluations per ray of a finished run (see QualityRow::evals_per_ray).

@@ -18,6 +18,8 @@ void add_train_config_options(cxxopts::Options& options) {
     ("data", "scene: Blender folder, Tiny NeRF .npz or LLFF folder", cxxopts::value<std::string>())
     ("downscale", "box-filter the images by K at load (focal / K)", cxxopts::value<int>())
     ("background", "auto | white | black (for RGBA images)", cxxopts::value<std::string>())
+    ("train-background", "RGBA images: fixed (train over --background) | random (a random colour per ray)",
+     cxxopts::value<std::string>())
     ("near", "near bound (default: the scene's)", cxxopts::value<float>())
     ("far", "far bound (default: the scene's)", cxxopts::value<float>())
     ("max-test-views", "held-out views loaded (0 = all)", cxxopts::value<int>());
@@ -79,6 +81,7 @@ void apply_train_config_options(const cxxopts::ParseResult& p, TrainConfig& c) {
   set("data", c.data);
   set("downscale", c.downscale);
   set("background", c.background);
+  set("train-background", c.train_background);
   set("near", c.near_plane);
   set("far", c.far_plane);
   set("max-test-views", c.max_test_views);

@@ -1,6 +1,7 @@
 # tune: per-device CLBlast GEMM tuning (`nerfcl tune`), the GEMM benchmark (`nerfcl bench gemm`,
 # bench/bench_gemm) and the `nerfcl bench <name>` registry.
-list(APPEND NERFCL_SOURCES src/cl/gemm_tuning.cpp src/cl/tune_search.cpp src/cl/tune_measure.cpp)
+list(APPEND NERFCL_SOURCES src/cl/gemm_tuning.cpp src/cl/gemm_shipped_tuning.cpp src/cl/tune_search.cpp
+     src/cl/tune_measure.cpp)
 list(APPEND NERFCL_TESTS tests/cl/test_gemm_tuning.cpp)
 list(APPEND NERFCL_TEST_AREAS tune)
 list(APPEND NERFCL_APP_SOURCES src/app/cmd_tune.cpp src/app/cmd_bench.cpp)

@@ -359,6 +359,33 @@ std::optional<GemmTuning> find_gemm_tuning(const DeviceInfo& device, const std::
 // ---------------------------------------------------------------------------------------------
 // Applying
 
+namespace {
+// Applies `parameters` (the kernels that differ from CLBlast's defaults) over the defaults, after
+// checking every name and CLBlast's constraints (a hand-edited file must not crash a run). Returns ""
+// when applied, else the problem (and the device keeps its defaults).
+std::string apply_over_defaults(Context& ctx, const GemmParameters& parameters) {
+  GemmParameters merged = default_gemm_parameters(ctx);
+  std::string problem;
+  for (const auto& [kernel, values] : parameters) {
+    auto it = merged.find(kernel);
+    if (it == merged.end()) return "unknown CLBlast kernel '" + kernel + "'";
+    for (const auto& [name, value] : values) {
+      if (it->second.find(name) == it->second.end()) return "unknown parameter " + kernel + "." + name;
+      it->second[name] = value;
+    }
+  }
+  problem = gemm_parameters_problem(merged, ctx.info());
+  if (!problem.empty()) return problem;
+  try {
+    override_gemm_parameters(ctx, merged);
+  } catch (const Error& error) {
+    restore_default_gemm_parameters(ctx);
+    return error.what();
+  }
+  return "";
+}
+}  // namespace
+
 GemmTuningStatus apply_gemm_tuning(Context& ctx, std::ostream* log) {
   // The hint is printed once per process, however many contexts are opened.
   static std::once_flag hint_once;
@@ -380,6 +407,12 @@ GemmTuningStatus apply_gemm_tuning(Context& ctx, std::ostream* log) {
     return keep_defaults(GemmTuningStatus::Corrupt);
   }
   if (!record) {
+    const std::optional<ShippedGemmTuning> shipped = shipped_gemm_tuning(ctx.info(), clblast_version_string());
+    if (shipped && apply_over_defaults(ctx, shipped->parameters).empty()) {
+      hint("nerfcl: GEMMs on '" + ctx.info().device_name + "' use nerfcl's parameters for " + shipped->device_class +
+           " (measured on " + shipped->measured_on + "); `nerfcl tune` (about 3 minutes) tunes this device itself");
+      return GemmTuningStatus::Shipped;
+    }
     hint("nerfcl: GEMMs on '" + ctx.info().device_name + "' use CLBlast's default parameters; run `nerfcl tune` once " +
          "to tune them for this device (often several times faster)");
     return keep_defaults(GemmTuningStatus::Untuned);
@@ -389,30 +422,9 @@ GemmTuningStatus apply_gemm_tuning(Context& ctx, std::ostream* log) {
          record->clblast_version + ", this is " + clblast_version_string() + "; run `nerfcl tune` again");
     return keep_defaults(GemmTuningStatus::VersionMismatch);
   }
-  // The record lists the kernels that differ from CLBlast's defaults: apply it over the defaults,
-  // after checking every name and CLBlast's constraints (a hand-edited file must not crash a run).
-  GemmParameters merged = default_gemm_parameters(ctx);
-  std::string problem;
-  for (const auto& [kernel, values] : record->parameters) {
-    auto it = merged.find(kernel);
-    if (it == merged.end()) {
-      problem = "unknown CLBlast kernel '" + kernel + "'";
-      break;
-    }
-    for (const auto& [name, value] : values) {
-      if (it->second.find(name) == it->second.end()) problem = "unknown parameter " + kernel + "." + name;
-      it->second[name] = value;
-    }
-  }
-  if (problem.empty()) problem = gemm_parameters_problem(merged, ctx.info());
+  const std::string problem = apply_over_defaults(ctx, record->parameters);
   if (!problem.empty()) {
     if (log) *log << "nerfcl: warning: ignoring the GEMM tuning in " << path << ": " << problem << "\n";
-    return keep_defaults(GemmTuningStatus::Corrupt);
-  }
-  try {
-    override_gemm_parameters(ctx, merged);
-  } catch (const Error& error) {
-    if (log) *log << "nerfcl: warning: ignoring the GEMM tuning in " << path << ": " << error.what() << "\n";
     return keep_defaults(GemmTuningStatus::Corrupt);
   }
   return GemmTuningStatus::Applied;

@@ -113,6 +113,16 @@ View make_view(const std::string& name, const std::array<float, 16>& camera_to_w
   rgb.data = composite_to_rgb(image, background);
   // Compositing first and averaging RGB equals averaging premultiplied RGBA and compositing after.
   view.rgb = downscale_box(rgb, downscale, "view '" + name + "'").data;
+  if (image.channels == 2 || image.channels == 4) {
+    Image alpha;  // one channel without alpha of its own: the box filter averages it plainly
+    alpha.width = image.width;
+    alpha.height = image.height;
+    alpha.channels = 1;
+    alpha.data.resize(static_cast<std::size_t>(image.width) * image.height);
+    for (std::size_t p = 0; p < alpha.data.size(); ++p)
+      alpha.data[p] = image.data[p * static_cast<std::size_t>(image.channels) + image.channels - 1];
+    view.alpha = downscale_box(alpha, downscale, "view '" + name + "'").data;
+  }
   validate_view(view);
   return view;
 }

@@ -143,6 +143,13 @@ void validate_view(const View& view) {
     if (!(view.rgb[i] >= 0.0f && view.rgb[i] <= 1.0f))
       throw Error("view '" + view.name + "': pixel value " + std::to_string(view.rgb[i]) + " at index " +
                   std::to_string(i) + " is not a finite value in [0, 1]");
+  if (!view.alpha.empty() && view.alpha.size() != expected / 3)
+    throw Error("view '" + view.name + "': alpha holds " + std::to_string(view.alpha.size()) + " values, " +
+                std::to_string(expected / 3) + " expected");
+  for (std::size_t i = 0; i < view.alpha.size(); ++i)
+    if (!(view.alpha[i] >= 0.0f && view.alpha[i] <= 1.0f))
+      throw Error("view '" + view.name + "': alpha " + std::to_string(view.alpha[i]) + " at pixel " +
+                  std::to_string(i) + " is not a finite value in [0, 1]");
   validate_camera_to_world(view.camera_to_world, view.name);
 }
 

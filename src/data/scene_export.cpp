@@ -3,7 +3,9 @@
 // composited original, up to 8-bit rounding (at most 1/255 per channel).
 #include "nerfcl/data/scene_export.h"
 
+#include <algorithm>
 #include <cerrno>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -40,6 +42,21 @@ Image to_rgba(const Image& image) {
   return out;
 }
 
+// image centred on a transparent canvas of (factor W) x (factor H); factor 1 returns it unchanged.
+Image centre_on_canvas(const Image& rgba, int factor) {
+  if (factor == 1) return rgba;
+  Image out;
+  out.width = rgba.width * factor;
+  out.height = rgba.height * factor;
+  out.channels = 4;
+  out.data.assign(static_cast<std::size_t>(out.width) * out.height * 4, 0.0f);
+  const int x0 = (out.width - rgba.width) / 2, y0 = (out.height - rgba.height) / 2;
+  for (int y = 0; y < rgba.height; ++y)
+    std::copy_n(&rgba.data[static_cast<std::size_t>(y) * rgba.width * 4], static_cast<std::size_t>(rgba.width) * 4,
+                &out.data[(static_cast<std::size_t>(y + y0) * out.width + x0) * 4]);
+  return out;
+}
+
 // A view name used as a relative output path must stay inside the output folder.
 fs::path safe_relative(const std::string& name, const std::string& source) {
   const fs::path relative = fs::path(name).lexically_normal();
@@ -71,6 +88,8 @@ ExportReport export_blender_scene(const std::string& source, const ExportOptions
     throw Error("export: downscale must be in [1, " + std::to_string(kMaxDownscale) + "], got " +
                 std::to_string(options.downscale));
   if (options.test_every < 1) throw Error("export: test_every must be >= 1");
+  if (options.canvas < 1 || options.canvas > 16)
+    throw Error("export: canvas must be in [1, 16], got " + std::to_string(options.canvas));
   if (options.max_views_per_split < 0) throw Error("export: max_views_per_split must be >= 0");
   for (const std::string& split : options.splits)
     if (split != "train" && split != "val" && split != "test")
@@ -90,6 +109,11 @@ ExportReport export_blender_scene(const std::string& source, const ExportOptions
     const std::string text = detail::read_file_text(json_path, "transforms file");
     parse_blender_transforms(text, json_path);  // full validation; the JSON below is copied verbatim
     json root = json::parse(text);
+    if (options.canvas > 1) {
+      // Same focal on a canvas s times wider: tan(a'/2) = s tan(a/2) (the pinhole's half-width over f).
+      const double angle = root["camera_angle_x"].get<double>();
+      root["camera_angle_x"] = 2.0 * std::atan(double(options.canvas) * std::tan(0.5 * angle));
+    }
     const json& frames = root["frames"];
     std::vector<std::size_t> kept;
     const std::size_t every = std::string(split) == "train" ? 1 : static_cast<std::size_t>(options.test_every);
@@ -109,7 +133,7 @@ ExportReport export_blender_scene(const std::string& source, const ExportOptions
       out_frames.push_back(frame);
     }
     detail::parallel_for(kept.size(), 0, [&](std::size_t k) {
-      const Image rgba = to_rgba(read_image(inputs[k]));
+      const Image rgba = centre_on_canvas(to_rgba(read_image(inputs[k])), options.canvas);
       const Image small = downscale_box(rgba, options.downscale, "export of '" + inputs[k] + "'");
       std::error_code dir_ec;
       fs::create_directories(fs::path(outputs[k]).parent_path(), dir_ec);

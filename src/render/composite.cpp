@@ -36,6 +36,14 @@ std::size_t check_inputs(const char* routine, const SampleLayout& layout, const 
   return std::min({raw_sigma.size(), rgb.size() / 3, delta.size(), t.size(), std::size_t(UINT32_MAX)});
 }
 
+// The per-ray background buffer, checked, or a valid never-read stand-in (flag 0) when there is none.
+const DeviceBuffer<float>& ray_background_arg(const char* routine, const CompositeParams& params, std::size_t rays,
+                                              const DeviceBuffer<float>& stand_in) {
+  if (!params.ray_background) return stand_in;
+  detail::require_size(routine, *params.ray_background, rays * 3);
+  return *params.ray_background;
+}
+
 cl_int activation_code(DensityActivation activation) { return activation == DensityActivation::Softplus ? 1 : 0; }
 
 }  // namespace
@@ -55,7 +63,9 @@ void composite_forward(Context& context, const SampleLayout& layout, const RayBu
               layout.ray_offset, layout.ray_count, rays_in.keys, static_cast<cl_uint>(rays),
               static_cast<cl_uint>(samples), raw_sigma, rgb, delta, t, activation_code(params.activation),
               params.noise_std, params.key.seed, params.key.step, params.background[0], params.background[1],
-              params.background[2], params.termination_threshold, out.rgb, out.depth, out.acc, out.weights);
+              params.background[2], ray_background_arg(routine, params, rays, out.rgb),
+              cl_int(params.ray_background ? 1 : 0), params.termination_threshold, out.rgb, out.depth, out.acc,
+              out.weights);
 }
 
 void composite_backward(Context& context, const SampleLayout& layout, const RayBuffers& rays_in, std::size_t rays,
@@ -78,7 +88,9 @@ void composite_backward(Context& context, const SampleLayout& layout, const RayB
               layout.ray_offset, layout.ray_count, rays_in.keys, static_cast<cl_uint>(rays),
               static_cast<cl_uint>(samples), raw_sigma, rgb, delta, t, activation_code(params.activation),
               params.noise_std, params.key.seed, params.key.step, params.background[0], params.background[1],
-              params.background[2], params.termination_threshold, grad_rgb, depth_arg, cl_int(grad_depth ? 1 : 0),
+              params.background[2], ray_background_arg(routine, params, rays, grad_rgb),
+              cl_int(params.ray_background ? 1 : 0), params.termination_threshold, grad_rgb, depth_arg,
+              cl_int(grad_depth ? 1 : 0),
               acc_arg, cl_int(grad_acc ? 1 : 0), grad_raw_sigma, grad_sample_rgb);
 }
 

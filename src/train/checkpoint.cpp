@@ -1,8 +1,15 @@
 // Checkpoint serialisation with a checksum, and atomic file writes.
 #include "nerfcl/train/checkpoint.h"
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
+#include <ostream>
 #include <fstream>
 #include <sstream>
 
@@ -46,18 +53,68 @@ const std::vector<float>& Checkpoint::array(const std::string& name) const {
   return it->second;
 }
 
+namespace {
+std::string errno_text() { return std::strerror(errno); }
+
+// fsync of the folder holding path: makes a rename inside it durable.
+void sync_parent_folder(const std::string& path) {
+  std::string folder = std::filesystem::path(path).parent_path().string();
+  if (folder.empty()) folder = ".";
+  const int fd = ::open(folder.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (fd < 0) throw Error("cannot open folder '" + folder + "' to sync it: " + errno_text());
+  const int synced = ::fsync(fd);
+  const int saved = errno;
+  ::close(fd);
+  if (synced != 0) throw Error("cannot sync folder '" + folder + "': " + std::strerror(saved));
+}
+}  // namespace
+
 void write_file_atomic(const std::string& path, const std::string& contents) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream file(tmp, std::ios::binary | std::ios::trunc);
-    if (!file) throw Error("cannot write '" + tmp + "'");
-    file.write(contents.data(), static_cast<std::streamsize>(contents.size()));
-    file.flush();
-    if (!file) throw Error("writing '" + tmp + "' failed (disk full?)");
+  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) throw Error("cannot create '" + tmp + "': " + errno_text());
+  auto fail = [&](const std::string& what) {
+    const std::string reason = errno_text();
+    ::unlink(tmp.c_str());
+    throw Error(what + " '" + tmp + "' failed: " + reason);
+  };
+  std::size_t done = 0;
+  while (done < contents.size()) {
+    const ssize_t n = ::write(fd, contents.data() + done, contents.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      ::close(fd);
+      fail("writing");
+    }
+    done += static_cast<std::size_t>(n);
   }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    throw Error("cannot rename '" + tmp + "' to '" + path + "'");
+  if (::fsync(fd) != 0) {
+    ::close(fd);
+    fail("syncing");
+  }
+  if (::close(fd) != 0) fail("closing");
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) fail("renaming to '" + path + "' of");
+  sync_parent_folder(path);
+}
+
+std::string previous_checkpoint_path(const std::string& path) {
+  const std::filesystem::path p(path);
+  return (p.parent_path() / (p.stem().string() + ".prev" + p.extension().string())).string();
+}
+
+Checkpoint load_checkpoint_or_previous(const std::string& path, std::ostream* log) {
+  try {
+    return load_checkpoint(path);
+  } catch (const Error& newest) {
+    const std::string previous = previous_checkpoint_path(path);
+    if (!std::filesystem::exists(previous)) throw;
+    try {
+      Checkpoint checkpoint = load_checkpoint(previous);
+      if (log) *log << "nerfcl: " << newest.what() << "; using the previous checkpoint " << previous << "\n";
+      return checkpoint;
+    } catch (const Error& older) {
+      throw Error(std::string(newest.what()) + "; and the previous one: " + older.what());
+    }
   }
 }
 
@@ -84,7 +141,16 @@ void save_checkpoint(const std::string& path, const Checkpoint& checkpoint) {
   put<std::uint64_t>(file, payload.size());
   put<std::uint64_t>(file, fnv1a(payload));
   file += payload;
-  write_file_atomic(path, file);
+  // The new file is made durable under a temporary name first; only then does the current one become
+  // the previous copy and the new one take its name. A crash between the two renames leaves only the
+  // previous copy, which load_checkpoint_or_previous falls back to.
+  const std::string staged = path + ".new";
+  write_file_atomic(staged, file);
+  if (std::filesystem::exists(path) && std::rename(path.c_str(), previous_checkpoint_path(path).c_str()) != 0)
+    throw Error("cannot keep '" + path + "' as '" + previous_checkpoint_path(path) + "': " + errno_text());
+  if (std::rename(staged.c_str(), path.c_str()) != 0)
+    throw Error("cannot rename '" + staged + "' to '" + path + "': " + errno_text());
+  sync_parent_folder(path);
 }
 
 Checkpoint load_checkpoint(const std::string& path) {

@@ -13,7 +13,7 @@ namespace nerfcl {
 // TrainConfig per line (clang-format reflows macro continuations differently on every pass).
 // clang-format off
 #define NERFCL_TRAIN_CONFIG_FIELDS(X) \
-  X(data) X(downscale) X(background) X(near_plane) X(far_plane) X(max_test_views) \
+  X(data) X(downscale) X(background) X(train_background) X(near_plane) X(far_plane) X(max_test_views) \
   X(model) X(depth) X(width) X(skip_layer) X(view_dirs) X(view_width) X(position_levels) X(direction_levels) X(include_input) \
   X(density_activation) X(hash_levels) X(hash_log2_table_size) X(hash_finest_resolution) X(hash_learning_rate) X(scene_box) \
   X(coarse_samples) X(fine_samples) X(hierarchical) X(density_noise) \
@@ -90,6 +90,7 @@ void TrainConfig::validate() const {
   require(!data.empty(), "option data must name a scene");
   check_range("downscale", downscale, 1, 64);
   check_choice("background", background, {"auto", "white", "black"});
+  check_choice("train_background", train_background, {"fixed", "random"});
   require(std::isfinite(near_plane) && std::isfinite(far_plane), "near/far must be finite");
   if (near_plane >= 0 && far_plane >= 0)
     require(far_plane > near_plane, "option far_plane must be greater than near_plane");

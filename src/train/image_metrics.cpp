@@ -25,6 +25,35 @@ double psnr_from_mse_value(double mse) {
   return -10.0 * std::log10(mse);
 }
 
+double rms_contrast(const std::vector<float>& rgb) {
+  require(!rgb.empty() && rgb.size() % 3 == 0, "rms_contrast: expected a non-empty RGB image");
+  const std::size_t pixels = rgb.size() / 3;
+  double mean[3] = {0, 0, 0};
+  for (std::size_t p = 0; p < pixels; ++p)
+    for (int c = 0; c < 3; ++c) mean[c] += rgb[p * 3 + c];
+  for (double& m : mean) m /= double(pixels);
+  double sum = 0.0;
+  for (std::size_t p = 0; p < pixels; ++p)
+    for (int c = 0; c < 3; ++c) {
+      const double d = double(rgb[p * 3 + c]) - mean[c];
+      sum += d * d;
+    }
+  return std::sqrt(sum / double(rgb.size()));
+}
+
+bool is_constant_render(const std::vector<float>& render, const std::vector<float>& target) {
+  require(render.size() == target.size(), "is_constant_render: images differ in size");
+  // NaN contrast (a NaN render) compares false, so it is reported as constant too.
+  return !(rms_contrast(render) >= kConstantImageContrastRatio * rms_contrast(target));
+}
+
+double constant_image_psnr(const std::vector<float>& target, const std::array<float, 3>& colour) {
+  require(!target.empty() && target.size() % 3 == 0, "constant_image_psnr: expected a non-empty RGB image");
+  std::vector<float> flat(target.size());
+  for (std::size_t i = 0; i < flat.size(); ++i) flat[i] = colour[i % 3];
+  return psnr_from_mse_value(mean_squared_error(flat, target));
+}
+
 double ssim(const std::vector<float>& a, const std::vector<float>& b, int width, int height, int channels) {
   require(width > 0 && height > 0 && channels > 0, "ssim: bad image size");
   require(a.size() == b.size() && a.size() == static_cast<std::size_t>(width) * height * channels,

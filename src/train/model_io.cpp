@@ -2,6 +2,7 @@
 #include "nerfcl/train/model_io.h"
 
 #include <filesystem>
+#include <iostream>
 
 namespace nerfcl {
 namespace {
@@ -87,7 +88,7 @@ TrainConfig read_model_config(const std::string& model_dir) {
 }
 
 Checkpoint read_model_checkpoint(const std::string& model_dir) {
-  return load_checkpoint(model_dir + "/" + kCheckpointFile);
+  return load_checkpoint_or_previous(model_dir + "/" + kCheckpointFile, &std::cerr);
 }
 
 LoadedModel load_model(Context& ctx, const std::string& model_dir, const std::array<float, 3>& background,

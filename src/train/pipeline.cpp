@@ -40,7 +40,8 @@ NerfPipeline::NerfPipeline(Context& ctx, const TrainConfig& config, std::size_t 
       rays_(ctx, capacity_rays, "rays"),
       coarse_field_(make_field(ctx, config, capacity_rays * samples_per_ray_capacity(config), config.seed)),
       coarse_(ctx, "coarse", capacity_rays, config.skip_empty ? 1 : static_cast<std::size_t>(config.coarse_samples)),
-      loss_workspace_(ctx) {
+      loss_workspace_(ctx),
+      ray_background_(ctx, capacity_rays * 3, "ray_background") {
   config.validate();
   require(config.near_plane >= 0 && config.far_plane >= config.near_plane, "pipeline needs resolved near/far bounds");
   composite_params_.activation =
@@ -59,6 +60,7 @@ CompositeParams NerfPipeline::params_for(RandomKey key) const {
   CompositeParams params = composite_params_;
   params.key = key;
   params.noise_std = last_training_ ? config_.density_noise : 0.0f;
+  if (last_training_ && random_background_) params.ray_background = &ray_background_;
   return params;
 }
 

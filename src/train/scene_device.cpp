@@ -28,7 +28,9 @@ std::vector<float> resolve_scene_box(const Scene& scene, float near_plane, float
   return {b.lo[0], b.lo[1], b.lo[2], b.hi[0], b.hi[1], b.hi[2]};
 }
 
-DeviceSplit::DeviceSplit(Context& ctx, const std::vector<View>& split, const std::string& name, bool upload_images) {
+DeviceSplit::DeviceSplit(Context& ctx, const std::vector<View>& split, const std::string& name, bool upload_images,
+                         const std::array<float, 3>& composited_background)
+    : background(composited_background) {
   require(!split.empty(), "split '" + name + "' has no views");
   width = split.front().intrinsics.width;
   height = split.front().intrinsics.height;
@@ -43,6 +45,12 @@ DeviceSplit::DeviceSplit(Context& ctx, const std::vector<View>& split, const std
   if (upload_images) {
     images = DeviceBuffer<float>(ctx, total_pixels() * 3, name + ".images");
     for (std::size_t i = 0; i < views; ++i) images.upload(split[i].rgb, i * pixels_per_image() * 3);
+    const bool all_alpha =
+        std::all_of(split.begin(), split.end(), [](const View& view) { return !view.alpha.empty(); });
+    if (all_alpha) {
+      alpha = DeviceBuffer<float>(ctx, total_pixels(), name + ".alpha");
+      for (std::size_t i = 0; i < views; ++i) alpha.upload(split[i].alpha, i * pixels_per_image());
+    }
   }
 }
 

@@ -58,7 +58,14 @@ void enqueue_train_step(Context& ctx, NerfPipeline& pipeline, const DeviceSplit&
   const std::size_t batch = batches.batch();
   batches.draw(step, buffers.pixel_ids);
   rays_generate(ctx, split.cameras, buffers.pixel_ids, batch, pipeline.rays());
-  gather_pixels(ctx, split.images, buffers.pixel_ids, batch, buffers.target);
+  // Random backgrounds need the images' alpha; scenes without it train over their pixels as stored.
+  const bool random_background = pipeline.config().train_background == "random" && split.has_alpha();
+  if (random_background)
+    gather_pixels_random_background(ctx, split.images, split.alpha, buffers.pixel_ids, batch, split.background, seed,
+                                    static_cast<cl_uint>(step), buffers.target, pipeline.ray_background());
+  else
+    gather_pixels(ctx, split.images, buffers.pixel_ids, batch, buffers.target);
+  pipeline.set_random_background(random_background);
   pipeline.mark("rays + batch");
   pipeline.update_occupancy(static_cast<std::uint64_t>(step));
   pipeline.forward(batch, /*training=*/true, RandomKey{seed, static_cast<cl_uint>(step)});

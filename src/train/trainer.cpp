@@ -7,23 +7,32 @@
 #include <chrono>
 #include <cmath>
 #include <csignal>
+#include <unistd.h>
 #include <filesystem>
+#include <iostream>
 #include <sstream>
 
 #include "nerfcl/data/image_io.h"
 #include "nerfcl/data/scene.h"
 #include "nerfcl/nn/loss.h"
 #include "nerfcl/train/evaluate.h"
+#include "nerfcl/train/image_metrics.h"
 #include "nerfcl/train/metrics_log.h"
 #include "nerfcl/train/model_io.h"
 #include "nerfcl/train/progress.h"
+#include "nerfcl/train/run_lock.h"
 #include "nerfcl/train/train_step.h"
 
 namespace nerfcl {
 namespace {
 
 std::atomic<int> g_stop_signal{0};
-extern "C" void on_stop_signal(int signal) { g_stop_signal.store(signal); }
+// The first SIGINT/SIGTERM asks the loop to finish its step, checkpoint and return; a second one exits
+// at once (exchange on a lock-free atomic and _exit are async-signal-safe). Whatever was on disk stays
+// whole: every file is replaced by rename only.
+extern "C" void on_stop_signal(int signal) {
+  if (g_stop_signal.exchange(signal) != 0) _exit(128 + signal);
+}
 
 // Installs SIGINT/SIGTERM handlers for the lifetime of a training run, restoring the old ones after.
 class StopSignals {
@@ -78,7 +87,7 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   if (!options.resume && fs::exists(checkpoint_path))
     throw Error("'" + options.out_dir +
                 "' already holds a trained model; pass --resume to continue it or choose another --out");
-  if (options.resume && !fs::exists(checkpoint_path))
+  if (options.resume && !fs::exists(checkpoint_path) && !fs::exists(previous_checkpoint_path(checkpoint_path.string())))
     throw Error("cannot resume: '" + checkpoint_path.string() + "' does not exist");
 
   // Scene: train split decoded fully, held-out views as configured.
@@ -92,9 +101,10 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   config.validate();
 
   fs::create_directories(out / "renders");
+  const RunLock lock(out.string());  // held until the run returns: no second trainer in this folder
   write_file_atomic((out / kConfigFile).string(), config.to_json().dump(2) + "\n");
 
-  DeviceSplit train_split(ctx, scene.train, "train", true);
+  DeviceSplit train_split(ctx, scene.train, "train", true, scene.background);
   std::unique_ptr<DeviceSplit> test_split;
   if (!scene.test.empty()) test_split = std::make_unique<DeviceSplit>(ctx, scene.test, "test", false);
   const std::size_t batch = static_cast<std::size_t>(config.batch_rays);
@@ -109,20 +119,35 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   TrainingProgress progress;
   MetricsLog metrics((out / kMetricsFile).string());
   if (options.resume) {
-    progress = restore_checkpoint(load_checkpoint(checkpoint_path.string()), pipeline, true);
+    progress = restore_checkpoint(load_checkpoint_or_previous(checkpoint_path.string(), &std::cerr), pipeline, true);
     metrics.load_existing(progress.step);
   }
 
   TrainStepBuffers step_buffers(ctx, batch);
 
-  auto evaluate = [&](std::int64_t step, bool save_render) -> double {
-    if (!test_split || config.eval_views == 0) return std::nan("");
+  auto evaluate = [&](std::int64_t step, bool save_render) -> EvalPoint {
+    EvalPoint point{step, progress.elapsed_seconds, std::nan("")};
+    if (!test_split || config.eval_views == 0) return point;
     std::vector<RenderedView> renders;
     const auto scores = evaluate_views(ctx, pipeline, scene.test, *test_split, config.eval_views, false, &renders);
     if (save_render && !renders.empty())
       write_image((out / "renders" / (step_name(step) + ".png")).string(),
                   to_image(renders.front().rgb, renders.front().width, renders.front().height));
-    return mean_psnr(scores);
+    point.psnr = mean_psnr(scores);
+    if (!renders.empty()) {
+      point.constant_image = is_constant_render(renders.front().rgb, scene.test.front().rgb);
+      point.background_psnr = constant_image_psnr(scene.test.front().rgb, scene.background);
+    }
+    return point;
+  };
+  // "step N: held-out PSNR X dB", and while the model renders one flat image, that it does.
+  auto eval_line = [&](const EvalPoint& point) {
+    std::ostringstream text;
+    text.precision(4);
+    text << "step " << point.step << ": held-out PSNR " << point.psnr << " dB";
+    if (point.constant_image)
+      text << " - still a constant image (the background alone scores " << point.background_psnr << " dB)";
+    return text.str();
   };
   auto save = [&]() { save_checkpoint(checkpoint_path.string(), make_checkpoint(pipeline, config, progress, true)); };
 
@@ -152,6 +177,7 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   while (progress.step < total_steps) {
     if (g_stop_signal.load() != 0 || (options.interrupt_after >= 0 && progress.step >= options.interrupt_after)) {
       result.status = TrainStatus::Interrupted;
+      result.stop_signal = g_stop_signal.load();
       break;
     }
     if (config.time_budget > 0 && progress.elapsed_seconds >= config.time_budget) break;
@@ -199,15 +225,11 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
     if (eval_due || log_due) {
       MetricsRow row{progress.step, progress.elapsed_seconds, loss, last_psnr, -1.0};
       if (eval_due) {
-        row.test_psnr = evaluate(progress.step, true);
+        const EvalPoint point = evaluate(progress.step, true);
+        row.test_psnr = point.psnr;
         last_eval_time = progress.elapsed_seconds;
-        result.evaluations.push_back(EvalPoint{progress.step, progress.elapsed_seconds, row.test_psnr});
-        if (std::isfinite(row.test_psnr)) {
-          std::ostringstream text;
-          text.precision(4);
-          text << "step " << progress.step << ": held-out PSNR " << row.test_psnr << " dB" << skip_summary();
-          display.message(text.str());
-        }
+        result.evaluations.push_back(point);
+        if (std::isfinite(row.test_psnr)) display.message(eval_line(point) + skip_summary());
         if (!std::isfinite(row.test_psnr)) row.test_psnr = -1.0;
       }
       metrics.upsert(row);
@@ -240,8 +262,9 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
     metrics.write();
     return result;
   }
-  result.test_psnr = evaluate(progress.step, true);
-  result.evaluations.push_back(EvalPoint{progress.step, progress.elapsed_seconds, result.test_psnr});
+  const EvalPoint final_point = evaluate(progress.step, true);
+  result.test_psnr = final_point.psnr;
+  result.evaluations.push_back(final_point);
   metrics.upsert(MetricsRow{progress.step, progress.elapsed_seconds, last_loss, last_psnr,
                             std::isfinite(result.test_psnr) ? result.test_psnr : -1.0});
   metrics.write();
@@ -249,6 +272,9 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   text.precision(4);
   text << "trained " << progress.step << " steps in " << format_duration(progress.elapsed_seconds) << "; held-out PSNR "
        << result.test_psnr << " dB over " << config.eval_views << " view(s)" << skip_summary();
+  if (final_point.constant_image)
+    text << "; WARNING: it still renders a constant image (the background alone scores " << final_point.background_psnr
+         << " dB): the model has not found the object";
   result.message = text.str();
   return result;
 }

@@ -235,13 +235,40 @@ TEST_CASE("apply_gemm_tuning overrides CLBlast's parameters and ignores corrupt 
 
     remove_gemm_tuning(record.device_key, path);
     std::ostringstream hint;
-    CHECK(apply_gemm_tuning(ctx, &hint) == GemmTuningStatus::Untuned);
-    CHECK(apply_gemm_tuning(ctx, &hint) == GemmTuningStatus::Untuned);
+    // Without a record: the shipped set of the device's class where nerfcl has one, else the defaults.
+    const std::optional<ShippedGemmTuning> shipped = shipped_gemm_tuning(ctx.info(), clblast_version_string());
+    const GemmTuningStatus expected = shipped ? GemmTuningStatus::Shipped : GemmTuningStatus::Untuned;
+    CHECK(apply_gemm_tuning(ctx, &hint) == expected);
+    CHECK(apply_gemm_tuning(ctx, &hint) == expected);
     // At most one hint line per process (an earlier test may have printed it already).
     const std::string text = hint.str();
     CHECK(std::count(text.begin(), text.end(), '\n') <= 1);
     if (!text.empty()) CHECK(text.find("nerfcl tune") != std::string::npos);
+    if (shipped) {
+      const GemmParameters now = current_gemm_parameters(ctx);
+      CHECK(now.at("Xgemm") == shipped->parameters.at("Xgemm"));
+      CHECK(now.at("XgemmDirect") == defaults.at("XgemmDirect"));  // not in the shipped set: default
+      restore_default_gemm_parameters(ctx);
+    }
     CHECK(current_gemm_parameters(ctx) == defaults);
+  }
+  SECTION("every shipped set passes CLBlast's constraints on the device it matches") {
+    const std::optional<ShippedGemmTuning> shipped = shipped_gemm_tuning(ctx.info(), clblast_version_string());
+    if (shipped) {
+      GemmParameters merged = defaults;
+      for (const auto& [kernel, values] : shipped->parameters)
+        for (const auto& [name, value] : values) merged.at(kernel).at(name) = value;
+      CHECK(gemm_parameters_problem(merged, ctx.info()).empty());
+      CHECK(verify_gemm_small_shapes(ctx).empty());  // still under the defaults: the check itself
+      override_gemm_parameters(ctx, merged);
+      CHECK(verify_gemm_small_shapes(ctx).empty());  // the shipped set computes correct products
+      restore_default_gemm_parameters(ctx);
+    }
+    DeviceInfo gpu = ctx.info();
+    gpu.type = CL_DEVICE_TYPE_GPU;
+    gpu.platform_name = "NVIDIA CUDA";
+    CHECK_FALSE(shipped_gemm_tuning(gpu, clblast_version_string()).has_value());  // no class: defaults
+    CHECK_FALSE(shipped_gemm_tuning(ctx.info(), "0.0.1").has_value());             // other CLBlast: defaults
   }
   SECTION("corrupt files and records warn and leave the defaults") {
     const std::vector<std::string> bad_files = {

@@ -5,6 +5,7 @@
 #include <random>
 
 #include "nerfcl/nn/loss.h"
+#include "nerfcl/shared/philox.h"
 #include "support/test_context.h"
 
 using namespace nerfcl;
@@ -35,6 +36,51 @@ TEST_CASE("gather_pixels picks the target colours of global pixel ids", "[nn_io]
   gather_pixels(ctx, stack_dev, bad, 1, target);
   CHECK(std::isnan(target.download()[0]));
   CHECK_THROWS_WITH(gather_pixels(ctx, stack_dev, bad, 2, target), Catch::Contains("test.bad_ids"));
+}
+
+TEST_CASE("gather_pixels_random_background re-composites each pixel over its ray's random colour", "[nn_io][loss]") {
+  // Reference in double: straight colour c and alpha a give the stored pixel c a + (1 - a) bg; the
+  // target over b must be c a + (1 - a) b, with b the Philox words the kernel draws for (seed, step, r).
+  Context& ctx = test_context();
+  const std::size_t pixels = 2 * 13 * 7, rays = 500;
+  const std::vector<float> colour = random_floats(pixels * 3, 0.0f, 1.0f, 11);
+  std::vector<float> alpha = random_floats(pixels, 0.0f, 1.0f, 12);
+  alpha[0] = 0.0f;  // fully transparent and fully opaque pixels among them
+  alpha[1] = 1.0f;
+  const std::array<float, 3> stored_bg{1.0f, 0.25f, 0.0f};
+  std::vector<float> stack(pixels * 3);
+  for (std::size_t p = 0; p < pixels; ++p)
+    for (int c = 0; c < 3; ++c) stack[3 * p + c] = colour[3 * p + c] * alpha[p] + (1.0f - alpha[p]) * stored_bg[c];
+  std::vector<cl_uint> ids(rays);
+  for (std::size_t r = 0; r < rays; ++r) ids[r] = static_cast<cl_uint>((r * 37) % pixels);
+  DeviceBuffer<float> stack_dev(ctx, stack, "test.images"), alpha_dev(ctx, alpha, "test.alpha");
+  DeviceBuffer<cl_uint> ids_dev(ctx, ids, "test.ids");
+  DeviceBuffer<float> target(ctx, 3 * rays + 9, "test.target"), background(ctx, 3 * rays + 9, "test.background");
+  target.fill(kPoison);
+  background.fill(kPoison);
+  const cl_uint seed = 5, step = 77;
+  gather_pixels_random_background(ctx, stack_dev, alpha_dev, ids_dev, rays, stored_bg, seed, step, target, background);
+  const std::vector<float> got = target.download(), got_bg = background.download();
+  for (std::size_t i = 3 * rays; i < got.size(); ++i) REQUIRE((got[i] == kPoison && got_bg[i] == kPoison));
+  double mean_bg = 0;
+  for (std::size_t r = 0; r < rays; ++r) {
+    const nerfcl_u32x4 bits = nerfcl_random4(seed, NERFCL_STREAM_BACKGROUND, step, cl_uint(r), 0, 0);
+    const double b[3] = {nerfcl_uniform01(bits.x), nerfcl_uniform01(bits.y), nerfcl_uniform01(bits.z)};
+    const std::size_t p = ids[r];
+    for (int c = 0; c < 3; ++c) {
+      REQUIRE(got_bg[3 * r + c] == float(b[c]));
+      const double want = double(colour[3 * p + c]) * alpha[p] + (1.0 - alpha[p]) * b[c];
+      // stored pixel rounded once, then one multiply-add: a few ulps of values <= 2.
+      REQUIRE(std::fabs(got[3 * r + c] - want) <= 1e-6);
+      mean_bg += b[c];
+    }
+  }
+  mean_bg /= 3.0 * rays;
+  CHECK(std::fabs(mean_bg - 0.5) < 0.03);  // uniform on [0, 1): the mean of 1500 draws, ~4 sigma
+  DeviceBuffer<float> short_alpha(ctx, pixels - 1, "test.short_alpha");
+  CHECK_THROWS_WITH(gather_pixels_random_background(ctx, stack_dev, short_alpha, ids_dev, rays, stored_bg, seed, step,
+                                                    target, background),
+                    Catch::Contains("test.short_alpha"));
 }
 
 TEST_CASE("mse_loss: mean squared error on the device, its gradient, deterministic", "[nn_io][loss]") {

@@ -200,3 +200,69 @@ TEST_CASE("composite_backward directional derivative at the seed's sizes", "[ren
     }
   }
 }
+
+TEST_CASE("a per-ray background composites and differentiates as that ray's own colour", "[render][composite][grad]") {
+  // Random-background training gives every ray its own bg: forward against the double reference run
+  // with that ray's bg, backward against central differences of that ray's loss (bounds as above).
+  Context& ctx = test_context();
+  for (const bool softplus : {false, true}) {
+    INFO("softplus " << softplus);
+    ref::RandomPackedSpec spec;
+    spec.rays = 37;
+    spec.max_count = 24;
+    spec.raw_lo = softplus ? -6 : -2;
+    spec.raw_hi = 6;
+    const ref::PackedRays p = ref::random_packed(spec, softplus ? 501 : 502);
+    const std::vector<float> backgrounds = random_floats(3 * p.rays(), 0.0f, 1.0f, 503);
+    ref::CompositeSettings s;
+    s.softplus = softplus;
+    s.background[0] = s.background[1] = s.background[2] = 0.5;  // the shared colour, which must be ignored
+    DevicePacked d = upload_packed(ctx, p);
+    DeviceBuffer<float> ray_background(ctx, backgrounds, "test.ray_background");
+    CompositeParams params = composite_params(s);
+    params.ray_background = &ray_background;
+    CompositeOutputs out;
+    out.rgb = poisoned_floats(ctx, 3 * p.rays(), "test.out_rgb");
+    out.depth = poisoned_floats(ctx, p.rays(), "test.out_depth");
+    out.acc = poisoned_floats(ctx, p.rays(), "test.out_acc");
+    out.weights = poisoned_floats(ctx, p.samples, "test.out_weights");
+    composite_forward(ctx, d.layout, d.rays, p.rays(), d.raw_sigma, d.rgb, d.delta, d.t, params, out);
+    const Upstream u = random_upstream(p.rays(), true, 504);
+    DeviceBuffer<float> g_colour(ctx, to_floats(u.colour), "test.grad_rgb");
+    DeviceBuffer<float> g_depth(ctx, to_floats(u.depth), "test.grad_depth");
+    DeviceBuffer<float> g_acc(ctx, to_floats(u.acc), "test.grad_acc");
+    DeviceBuffer<float> grad_raw = poisoned_floats(ctx, p.samples, "test.grad_raw_sigma");
+    DeviceBuffer<float> grad_rgb = poisoned_floats(ctx, 3 * p.samples, "test.grad_sample_rgb");
+    composite_backward(ctx, d.layout, d.rays, p.rays(), d.raw_sigma, d.rgb, d.delta, d.t, params, g_colour, &g_depth,
+                       &g_acc, grad_raw, grad_rgb);
+    const std::vector<float> rgb = out.rgb.download(), got_raw = grad_raw.download();
+    CHECK(guard_damage(rgb, 3 * p.rays()) == 0);
+    CHECK(guard_damage(got_raw, p.samples) == 0);
+    std::size_t checked = 0;
+    for (std::size_t r = 0; r < p.rays(); ++r) {
+      INFO("ray " << r << " count " << p.count[r]);
+      ref::CompositeSettings own = s;
+      for (int c = 0; c < 3; ++c) own.background[c] = backgrounds[3 * r + c];
+      ref::CompositeResult want = ref::composite(p, own);
+      const double* gc = &u.colour[3 * r];
+      ref::composite_ray(p, own, r, want, gc, u.depth[r], u.acc[r]);
+      // <= 24-term fp32 sums in [0, 1] (see test_composite.cpp): 1e-5 relative + 1e-6.
+      for (int c = 0; c < 3; ++c)
+        REQUIRE(std::fabs(rgb[3 * r + c] - want.rgb[3 * r + c]) <= 1e-5 * std::fabs(want.rgb[3 * r + c]) + 1e-6);
+      for (std::size_t i = 0; i < p.count[r]; ++i) {
+        const std::size_t k = p.offset[r] + i;
+        if (!softplus && std::fabs(p.raw_sigma[k]) < 1e-3) continue;  // ReLU kink
+        const double h = 1e-5;
+        ref::PackedRays q = p;
+        q.raw_sigma[k] = p.raw_sigma[k] + h;
+        const double up = ref::composite_ray_loss(q, own, r, gc, u.depth[r], u.acc[r]);
+        q.raw_sigma[k] = p.raw_sigma[k] - h;
+        const double down = ref::composite_ray_loss(q, own, r, gc, u.depth[r], u.acc[r]);
+        const double fd = (up - down) / (2 * h);
+        REQUIRE(std::fabs(got_raw[k] - fd) <= 3e-5 * want.grad_scale[k] + 1e-6 * std::fabs(fd) + 1e-9);
+        ++checked;
+      }
+    }
+    CHECK(checked > 100u);
+  }
+}

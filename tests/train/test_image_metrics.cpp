@@ -62,3 +62,28 @@ TEST_CASE("SSIM matches a direct reference and is 1 for identical images", "[tra
   CHECK(got < 0.99);
   CHECK(got > 0.0);
 }
+
+TEST_CASE("a constant render is told apart from one with the view's structure", "[train][metrics]") {
+  // Target: a dark object on white covering a tenth of the image; contrast sqrt(0.1 * 0.9) * 0.7 ~ 0.21.
+  const int w = 40, h = 30;
+  std::vector<float> target(std::size_t(w) * h * 3, 1.0f);
+  for (int y = 10; y < 20; ++y)
+    for (int x = 15; x < 27; ++x)
+      for (int c = 0; c < 3; ++c) target[(std::size_t(y) * w + x) * 3 + c] = 0.3f;
+  // Reference contrast in double: mean over pixels and channels of (v - channel mean)^2, square-rooted.
+  const double share = 120.0 / 1200.0;
+  CHECK(rms_contrast(target) == Approx(0.7 * std::sqrt(share * (1 - share))).epsilon(1e-6));
+  std::vector<float> white(target.size(), 1.0f), almost_white = white, blurred = target;
+  for (std::size_t i = 0; i < almost_white.size(); i += 7) almost_white[i] = 0.99f;  // faint speckle
+  for (float& v : blurred) v = 0.5f * v + 0.5f * 0.9f;                             // half the contrast
+  CHECK(is_constant_render(white, target));         // everything transparent over white
+  CHECK(is_constant_render(almost_white, target));  // under a tenth of the contrast
+  CHECK_FALSE(is_constant_render(blurred, target));
+  CHECK_FALSE(is_constant_render(target, target));
+  std::vector<float> nan_render = target;
+  nan_render[5] = std::nanf("");
+  CHECK(is_constant_render(nan_render, target));  // NaN is never a pass
+  // The background alone: MSE = share * 0.7^2 over every channel.
+  const double dark = 1.0 - double(0.3f);  // the float 0.3 the image holds
+  CHECK(constant_image_psnr(target, {1, 1, 1}) == Approx(-10 * std::log10(share * dark * dark)).epsilon(1e-9));
+}

@@ -219,13 +219,25 @@ std::optional<GemmTuning> find_gemm_tuning(const DeviceInfo& device, const std::
 
 enum class GemmTuningStatus {
   Applied,          // the device's record was applied
+  Shipped,          // no record: nerfcl's measured parameters for the device's class were applied (one line)
   Untuned,          // no record: CLBlast's defaults stay (one hint line per process)
   VersionMismatch,  // record made with another CLBlast version: defaults stay (one line)
   Corrupt,          // unreadable file or record: a warning, defaults stay
 };
 
+// Parameters measured for a class of devices and shipped with nerfcl (gemm_shipped_tuning.cpp, each
+// with the measurement behind it), for devices that have no record of their own yet.
+struct ShippedGemmTuning {
+  std::string device_class;  // e.g. "PoCL CPU devices (CLBlast 1.5.3)"
+  std::string measured_on;   // the device the search ran on
+  GemmParameters parameters;
+};
+// The shipped set for device's class with this CLBlast version, or nullopt when nerfcl ships none.
+std::optional<ShippedGemmTuning> shipped_gemm_tuning(const DeviceInfo& device, const std::string& clblast_version);
+
 // Call once after opening a context: overrides CLBlast's GEMM parameters with the device's record
-// from gemm_tuning_path(). Never throws for a bad file; messages go to log (nullptr: silent).
+// from gemm_tuning_path(), else with shipped_gemm_tuning() for its class, else leaves CLBlast's
+// defaults. Never throws for a bad file; messages go to log (nullptr: silent).
 GemmTuningStatus apply_gemm_tuning(Context& ctx, std::ostream* log);
 GemmTuningStatus apply_gemm_tuning(Context& ctx);  // logs to std::cerr
 

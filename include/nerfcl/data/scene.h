@@ -21,6 +21,10 @@ struct View {
   std::array<float, 16> camera_to_world{};  // row-major 4x4, OpenGL convention (conventions.h)
   Intrinsics intrinsics;
   std::vector<float> rgb;  // height * width * 3, row-major, row 0 = top, in [0, 1], background composited
+  // height * width opacity in [0, 1] of an RGBA source (box-filtered like rgb); empty for RGB sources.
+  // rgb = premultiplied colour + (1 - alpha) Scene::background, so the same pixel over any other
+  // background b is rgb + (1 - alpha) (b - Scene::background) (random-background training).
+  std::vector<float> alpha;
 };
 
 enum class SceneFormat { TinyNpz, Blender, Llff };

@@ -1,6 +1,7 @@
 // Photometric loss: target pixels gathered from the image stack, MSE with its gradient, PSNR.
 #pragma once
 
+#include <array>
 #include <cstddef>
 
 #include "nerfcl/cl/context.h"
@@ -11,6 +12,15 @@ namespace nerfcl {
 // Ids past the stack give NaN targets.
 void gather_pixels(Context& context, const DeviceBuffer<float>& images, const DeviceBuffer<cl_uint>& pixel_ids,
                    std::size_t rays, DeviceBuffer<float>& target);
+
+// The same pixels over a random colour per ray (see loss.cl): b_r ~ U[0,1)^3 keyed by (seed, step, r),
+// target = images[p] + (1 - alpha[p]) (b_r - stored_background), background[r*3 + c] = b_r,c.
+// alpha is [N*H*W]; stored_background is the colour the images were composited over at load.
+void gather_pixels_random_background(Context& context, const DeviceBuffer<float>& images,
+                                     const DeviceBuffer<float>& alpha, const DeviceBuffer<cl_uint>& pixel_ids,
+                                     std::size_t rays, const std::array<float, 3>& stored_background,
+                                     cl_uint seed, cl_uint step, DeviceBuffer<float>& target,
+                                     DeviceBuffer<float>& background);
 
 // Work-group size of the loss reduction (fixed, so the summation order is too).
 constexpr std::size_t kLossGroupSize = 256;

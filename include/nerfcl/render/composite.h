@@ -18,6 +18,8 @@ struct CompositeParams {
   float noise_std = 0;  // std of Gaussian noise added to raw density (training only; 0 = off)
   RandomKey key;        // noise draws: (seed, NERFCL_STREAM_DENSITY_NOISE, step, ray key, sample in ray, 0)
   std::array<float, 3> background{1, 1, 1};  // colour behind the ray, weighted by 1 - acc
+  // [R*3] a colour behind each ray instead of `background` (training over random backgrounds); nullptr: off
+  const DeviceBuffer<float>* ray_background = nullptr;
   float termination_threshold = 0;           // samples with transmittance T < this get weight 0 (0 = off)
 };
 

@@ -22,6 +22,7 @@ typedef std::uint32_t nerfcl_uint;
 #define NERFCL_STREAM_RAY_SHUFFLE 4u /* ray batch permutation */
 #define NERFCL_STREAM_INIT 5u /* network initialisation */
 #define NERFCL_STREAM_OCCUPANCY 6u /* occupancy-grid probe points */
+#define NERFCL_STREAM_BACKGROUND 7u /* random background colour of a training ray */
 
 typedef struct {
   nerfcl_uint x, y, z, w;

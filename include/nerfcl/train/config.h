@@ -18,6 +18,8 @@ struct TrainConfig {
   float near_plane = -1.0f;            // < 0: the scene's own near bound
   float far_plane = -1.0f;             // < 0: the scene's own far bound
   int max_test_views = 0;              // held-out views decoded (0 = all)
+  std::string train_background = "fixed";  // RGBA scenes: "fixed" (train over `background`) or "random" (a
+                                           // random colour behind each training ray; evaluation keeps `background`)
 
   // --- model ---
   std::string model = "vanilla";            // "vanilla": the seed's MLP; "hash": hash grid + small MLPs

@@ -45,6 +45,7 @@ class NerfPipeline {
                const std::array<float, 3>& background);
 
   std::size_t capacity_rays() const { return capacity_; }
+  const TrainConfig& config() const { return config_; }
   bool hierarchical() const { return fine_field_ != nullptr; }
   RayBuffers& rays() { return rays_; }
   RadianceField& coarse_field() { return *coarse_field_; }
@@ -56,6 +57,10 @@ class NerfPipeline {
 
   // Occupancy-grid update of training step `step` (on its schedule; no-op without skipping).
   void update_occupancy(std::uint64_t step);
+  // [capacity*3] a colour behind each training ray (random-background training writes it per step).
+  DeviceBuffer<float>& ray_background() { return ray_background_; }
+  // Training forwards/backwards composite over ray_background() (true) or the fixed background.
+  void set_random_background(bool on) { random_background_ = on; }
   // Renders rays [0, n) of rays(): training adds jitter and density noise and keeps what backward needs.
   // Returns how many rays were rendered: n, or with skipping a prefix whose samples fit the capacity
   // (>= 1 when n >= 1; render the rest in another call).
@@ -91,6 +96,8 @@ class NerfPipeline {
   std::unique_ptr<PassBuffers> fine_;
   std::unique_ptr<MarchPass> march_;
   LossWorkspace loss_workspace_;
+  DeviceBuffer<float> ray_background_;
+  bool random_background_ = false;
   std::size_t last_rays_ = 0;
   RandomKey last_key_{};
   bool last_training_ = false;

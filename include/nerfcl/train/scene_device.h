@@ -2,6 +2,7 @@
 // by the global pixel id p = image*(W*H) + row*W + col that rays_generate and gather_pixels use.
 #pragma once
 
+#include <array>
 #include <vector>
 
 #include "nerfcl/cl/context.h"
@@ -20,13 +21,17 @@ nerfcl_camera camera_from_view(const std::array<float, 16>& camera_to_world, con
 std::vector<float> resolve_scene_box(const Scene& scene, float near_plane, float far_plane);
 
 struct DeviceSplit {
-  DeviceSplit(Context& ctx, const std::vector<View>& views, const std::string& name, bool upload_images);
+  DeviceSplit(Context& ctx, const std::vector<View>& views, const std::string& name, bool upload_images,
+              const std::array<float, 3>& background = {0, 0, 0});
   int width = 0, height = 0;
   std::size_t views = 0;
   std::size_t pixels_per_image() const { return static_cast<std::size_t>(width) * height; }
   std::size_t total_pixels() const { return pixels_per_image() * views; }
   DeviceBuffer<nerfcl_camera> cameras;  // [views]
   DeviceBuffer<float> images;           // [views*H*W*3] when uploaded, else empty
+  DeviceBuffer<float> alpha;            // [views*H*W] when uploaded and every view has alpha, else empty
+  std::array<float, 3> background{};    // the colour the images were composited over (Scene::background)
+  bool has_alpha() const { return alpha.size() > 0; }
 };
 
 }  // namespace nerfcl

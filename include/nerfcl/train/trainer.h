@@ -27,6 +27,10 @@ struct EvalPoint {
   std::int64_t step = 0;
   double seconds = 0.0;  // training time when it was taken
   double psnr = 0.0;     // mean over config.eval_views held-out views
+  // The first view's render is a constant image (image_metrics.h: under a tenth of the view's contrast),
+  // as a model stuck at "everything transparent" renders; and what that trivial image scores.
+  bool constant_image = false;
+  double background_psnr = 0.0;  // PSNR of the plain background colour against that view
 };
 
 enum class TrainStatus { Finished, Interrupted, NonFinite };
@@ -38,6 +42,7 @@ struct TrainResult {
   double final_train_psnr = 0.0;       // of the last batch (fine pass)
   double test_psnr = 0.0;              // mean over config.eval_views held-out views at the end (NaN if none)
   std::string message;                 // why it stopped, for the user
+  int stop_signal = 0;                 // Interrupted by this signal (SIGINT, SIGTERM); 0: by the test hook
   std::vector<EvalPoint> evaluations;  // every held-out evaluation, in order (the final one last)
   // With skip_empty, over this run's steps: samples marched (density queries) and kept (full field
   // evaluations) per rendered ray; 0 for the dense pipeline.

@@ -1,0 +1,164 @@
+// Real signals to a real `nerfcl train` process: SIGKILL at seeded random moments (inside steps,
+// checkpoint writes and evaluations), a resume after each, and the finished run's weights against an
+// uninterrupted run's; every checkpoint a kill leaves behind must load. SIGINT / SIGTERM give exit
+// codes 130 / 143 and a loadable checkpoint.
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <catch2/catch.hpp>
+#include <chrono>
+#include <filesystem>
+#include <optional>
+#include <random>
+#include <thread>
+
+#include "nerfcl/train/checkpoint.h"
+#include "nerfcl/train/model_io.h"
+#include "nerfcl/train/run_lock.h"
+#include "support/test_context.h"
+
+extern char** environ;
+
+using namespace nerfcl;
+namespace fs = std::filesystem;
+
+namespace {
+// A step-counted run small enough to take a few seconds: 200 steps, a checkpoint every 4, an evaluation
+// every 10 (so kills land in all three phases).
+std::vector<std::string> train_args(const fs::path& out, bool resume) {
+  std::vector<std::string> args = {NERFCL_BINARY, "train", "--preset", "cpu", "--data",
+                                   std::string(NERFCL_SOURCE_DIR) + "/data/lego_100", "--downscale", "4",
+                                   "--steps", "200", "--time-budget", "0", "--batch-rays", "128", "--samples", "8",
+                                   "--fine-samples", "8", "--checkpoint-every", "4", "--eval-every", "10",
+                                   "--eval-every-seconds", "0", "--max-test-views", "1", "--eval-views", "1",
+                                   "--log-every", "10", "--out", out.string()};
+  if (resume) args.push_back("--resume");
+  return args;
+}
+
+pid_t spawn(const std::vector<std::string>& args) {
+  std::vector<char*> argv;
+  for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addopen(&actions, 1, "/dev/null", O_WRONLY, 0);
+  posix_spawn_file_actions_addopen(&actions, 2, "/dev/null", O_WRONLY, 0);
+  pid_t pid = -1;
+  const int status = posix_spawn(&pid, argv[0], &actions, nullptr, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&actions);
+  REQUIRE(status == 0);
+  return pid;
+}
+
+// Waits for the child; returns its exit code, or 128 + signal when a signal ended it.
+int wait_for(pid_t pid) {
+  int status = 0;
+  REQUIRE(waitpid(pid, &status, 0) == pid);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+// Waits up to `seconds`: the child's exit code (as wait_for) if it exited by then, else nullopt.
+std::optional<int> exit_within(pid_t pid, double seconds) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  while (std::chrono::steady_clock::now() < end) {
+    int status = 0;
+    if (waitpid(pid, &status, WNOHANG) == pid) return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return std::nullopt;
+}
+
+int checkpoint_step(const fs::path& dir) {
+  return load_checkpoint_or_previous((dir / kCheckpointFile).string(), nullptr).meta.at("step").get<int>();
+}
+}  // namespace
+
+TEST_CASE("SIGKILL at random moments, resumed each time, ends with the uninterrupted run's weights", "[train][kill]") {
+  const fs::path straight = fs::temp_directory_path() / "nerfcl_kill_straight";
+  const fs::path killed = fs::temp_directory_path() / "nerfcl_kill_resumed";
+  fs::remove_all(straight);
+  fs::remove_all(killed);
+  REQUIRE(wait_for(spawn(train_args(straight, false))) == 0);
+
+  std::mt19937 random(2026);
+  std::uniform_real_distribution<double> moment(0.2, 2.5);  // seconds after the start (startup ~1 s, run ~5 s)
+  int kills = 0, resumes = 0, loads = 0;
+  bool finished = false;
+  for (int attempt = 0; attempt < 12 && !finished; ++attempt) {
+    const bool resume = fs::exists(killed / kCheckpointFile) || fs::exists(killed / "checkpoint.prev.bin");
+    if (!resume) fs::remove_all(killed);  // killed before its first checkpoint: start over
+    const pid_t pid = spawn(train_args(killed, resume));
+    resumes += resume ? 1 : 0;
+    const std::optional<int> early = attempt < 6 ? exit_within(pid, moment(random)) : std::optional<int>(wait_for(pid));
+    if (!early) {
+      ::kill(pid, SIGKILL);
+      REQUIRE(wait_for(pid) == 128 + SIGKILL);
+      ++kills;
+      if (fs::exists(killed / kCheckpointFile) || fs::exists(killed / "checkpoint.prev.bin")) {
+        INFO("after kill " << kills);
+        CHECK(checkpoint_step(killed) >= 0);  // every checkpoint a kill leaves behind loads
+        ++loads;
+      }
+      continue;
+    }
+    REQUIRE(*early == 0);
+    finished = true;
+  }
+  REQUIRE(finished);
+  INFO(kills << " kills, " << resumes << " resumes, " << loads << " checkpoints loaded after a kill");
+  CHECK(kills >= 4);
+  CHECK_FALSE(fs::exists(killed / kRunLockFile));  // the lock of the killed runs was taken over and released
+
+  const Checkpoint a = load_checkpoint((straight / kCheckpointFile).string());
+  const Checkpoint b = load_checkpoint((killed / kCheckpointFile).string());
+  CHECK(b.meta.at("step") == 200);
+  REQUIRE(a.arrays.size() == b.arrays.size());
+  for (const auto& [name, values] : a.arrays) {
+    INFO(name);
+    CHECK(values == b.array(name));  // step-counted runs: bit-exact whatever the kills
+  }
+}
+
+TEST_CASE("SIGINT and SIGTERM finish the step, checkpoint and exit 130 / 143", "[train][kill]") {
+  for (const int signal : {SIGINT, SIGTERM}) {
+    INFO("signal " << signal);
+    const fs::path dir = fs::temp_directory_path() / ("nerfcl_signal_" + std::to_string(signal));
+    fs::remove_all(dir);
+    std::vector<std::string> args = train_args(dir, false);
+    args[9] = "100000";  // --steps: it only stops on the signal
+    const pid_t pid = spawn(args);
+    // Wait for the first checkpoint (training is under way), then signal.
+    for (int i = 0; i < 3000 && !fs::exists(dir / kCheckpointFile); ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    REQUIRE(fs::exists(dir / kCheckpointFile));
+    ::kill(pid, signal);
+    CHECK(wait_for(pid) == 128 + signal);
+    const Checkpoint checkpoint = load_checkpoint((dir / kCheckpointFile).string());
+    CHECK(checkpoint.meta.at("step").get<int>() >= 4);
+    CHECK_FALSE(fs::exists(dir / kRunLockFile));
+  }
+}
+
+TEST_CASE("a second trainer into the folder of a live run is refused", "[train][kill]") {
+  const fs::path dir = fs::temp_directory_path() / "nerfcl_lock_live";
+  fs::remove_all(dir);
+  std::vector<std::string> args = train_args(dir, false);
+  args[9] = "100000";
+  const pid_t pid = spawn(args);
+  // Once the first checkpoint exists, a --resume would otherwise be accepted: only the lock refuses it.
+  for (int i = 0; i < 3000 && !fs::exists(dir / kCheckpointFile); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  REQUIRE(fs::exists(dir / kRunLockFile));
+  std::string command;
+  for (const std::string& a : train_args(dir, true)) command += "'" + a + "' ";
+  const testing::CommandResult second = testing::run_command(command);
+  CHECK(second.exit_code != 0);
+  CHECK_THAT(second.output, Catch::Contains("in use by a live training run") &&
+                                Catch::Contains("pid " + std::to_string(pid)));
+  ::kill(pid, SIGTERM);
+  CHECK(wait_for(pid) == 128 + SIGTERM);
+}
