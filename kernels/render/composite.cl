@@ -125,10 +125,9 @@ __kernel void composite_backward(__global const uint* ray_offset, __global const
                                  __global const float* delta, __global const float* t, const int activation,
                                  const float noise_std, const uint seed, const uint step, const float bg_r,
                                  const float bg_g, const float bg_b, __global const float* ray_background,
-                                 const int has_ray_background, const float termination,
-                                 __global const float* grad_rgb, __global const float* grad_depth, const int has_depth,
-                                 __global const float* grad_acc, const int has_acc, __global float* grad_raw_sigma,
-                                 __global float* grad_sample_rgb) {
+                                 const int has_ray_background, const float termination, __global const float* grad_rgb,
+                                 __global const float* grad_depth, const int has_depth, __global const float* grad_acc,
+                                 const int has_acc, __global float* grad_raw_sigma, __global float* grad_sample_rgb) {
   const uint r = get_global_id(0);
   if (r >= rays) return;
   const uint first = ray_offset[r], count = ray_count[r], key = keys[r];

@@ -41,8 +41,7 @@ int run_bench_quality(int argc, char** argv) {
       cxxopts::value<std::string>()->default_value(kDefaultBudgets))(
       "data", "scene for every configuration (default: each one's own)", cxxopts::value<std::string>())(
       "scenes", "comma-separated standard scenes, each trained with every configuration (" + scene_names() + ")",
-      cxxopts::value<std::string>())(
-      "downscale", "box-filter the images by K at load", cxxopts::value<int>())(
+      cxxopts::value<std::string>())("downscale", "box-filter the images by K at load", cxxopts::value<int>())(
       "eval-views", "held-out views scored at each budget", cxxopts::value<int>()->default_value("1"))(
       "out", "folder to write (default: a fresh runs/quality-<date-time>)", cxxopts::value<std::string>())(
       "device", "OpenCL device: index or name substring (see `nerfcl devices`)", cxxopts::value<std::string>())(

@@ -27,7 +27,8 @@ int run_export_scene(int argc, char** argv) {
                                                              cxxopts::value<int>()->default_value("1"))(
       "splits", "comma-separated splits to write", cxxopts::value<std::string>()->default_value("train,val,test"))(
       "canvas", "zoom out: centre each image on a transparent canvas S times its size, same focal",
-      cxxopts::value<int>()->default_value("1"))("test-every", "keep every K-th frame of val and test", cxxopts::value<int>()->default_value("1"))(
+      cxxopts::value<int>()->default_value("1"))("test-every", "keep every K-th frame of val and test",
+                                                 cxxopts::value<int>()->default_value("1"))(
       "max-per-split", "keep at most N frames per split (0 = all)", cxxopts::value<int>()->default_value("0"))(
       "h,help", "show this help");
   const auto parsed_or_help = nerfcl::app::parse_command_line(options, argc, argv);

@@ -29,8 +29,8 @@ int run_make_scene(int argc, char** argv) {
   scene.train_views = parsed["train-views"].as<int>();
   scene.test_views = parsed["test-views"].as<int>();
   const nerfcl::ThinSceneReport report = nerfcl::write_thin_scene(scene);
-  std::cout << "wrote " << report.views_written << " views to " << scene.out_dir << "; the object covers "
-            << std::fixed << std::setprecision(1) << 100.0 * report.mean_coverage << "% of the pixels\n";
+  std::cout << "wrote " << report.views_written << " views to " << scene.out_dir << "; the object covers " << std::fixed
+            << std::setprecision(1) << 100.0 * report.mean_coverage << "% of the pixels\n";
   return 0;
 }
 const nerfcl::app::CommandRegistrar registrar("make-scene", "write the analytic thin-object test scene",

@@ -13,6 +13,7 @@
 #include "nerfcl/train/evaluate.h"
 #include "nerfcl/train/model_io.h"
 #include "nerfcl/train/orbit.h"
+#include "nerfcl/util/stop_signals.h"
 #include "session.h"
 #include "train_options.h"
 
@@ -112,7 +113,12 @@ int run_render(int argc, char** argv) {
   nerfcl::DeviceSplit cameras(*ctx, views, orbit ? "orbit" : split, false);
   std::vector<nerfcl::Image> gif_frames;
   double seconds = 0;
+  const nerfcl::StopSignals signals;  // Ctrl-C: finish the current view, write no GIF/MP4 of a partial orbit
   for (std::size_t i = 0; i < views.size(); ++i) {
+    if (const int signal = nerfcl::StopSignals::requested()) {
+      std::cerr << "\ninterrupted: " << i << " of " << views.size() << " views written to " << out_dir.string() << "\n";
+      return 128 + signal;
+    }
     const nerfcl::RenderedView view = nerfcl::render_view(*ctx, *model.pipeline, cameras.cameras,
                                                           static_cast<cl_uint>(i), cameras.width, cameras.height);
     seconds += view.seconds;

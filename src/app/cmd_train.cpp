@@ -1,7 +1,7 @@
 // nerfcl train: trains a model on a scene (default: the bundled lego with the CPU preset).
 #include <chrono>
-#include <ctime>
 #include <csignal>
+#include <ctime>
 #include <cxxopts.hpp>
 #include <filesystem>
 #include <iostream>
@@ -27,7 +27,10 @@ int run_train(int argc, char** argv) {
       cxxopts::value<std::string>()->default_value("cpu-hash-skip"))("config", "JSON config applied over the preset",
                                                                      cxxopts::value<std::string>())(
       "out", "model folder to write (default: a fresh runs/<date-time>)", cxxopts::value<std::string>())(
-      "resume", "continue the model in --out from its last checkpoint")(
+      "resume",
+      "continue the model in --out from its last checkpoint: the same run (with --steps/--time-budget it is "
+      "extended; for a step-counted run the final weights equal an uninterrupted run's)")(
+      "resume-override", "with --resume: accept options that change the result (learning rate, batch, model ...)")(
       "device", "OpenCL device: index or name substring (see `nerfcl devices`)", cxxopts::value<std::string>())(
       "no-progress", "plain log lines even on a terminal");
   nerfcl::app::add_train_config_options(options);
@@ -37,6 +40,9 @@ int run_train(int argc, char** argv) {
 
   nerfcl::TrainOptions train_options;
   train_options.resume = parsed.count("resume") > 0;
+  train_options.resume_override = parsed.count("resume-override") > 0;
+  if (train_options.resume_override && !train_options.resume)
+    throw nerfcl::Error("--resume-override goes with --resume");
   train_options.progress_bar = parsed.count("no-progress") == 0;
   if (train_options.resume && !parsed.count("out"))
     throw nerfcl::Error("--resume needs --out DIR (the model to continue)");

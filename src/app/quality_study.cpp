@@ -44,7 +44,8 @@ std::string number(double value, int decimals) {
 
 const std::vector<QualityScene>& quality_scenes() {
   static const std::vector<QualityScene> scenes = {
-      {"lego", "data/lego_100", 1, "", "the bundled 100x100 lego on white (the scene the defaults were first fitted to)"},
+      {"lego", "data/lego_100", 1, "",
+       "the bundled 100x100 lego on white (the scene the defaults were first fitted to)"},
       {"lego-black", "data/lego_100", 1, "black", "the same lego on black"},
       {"lego-zoomout", "data/lego_zoomout_100", 1, "",
        "the lego on a canvas twice as wide at the same focal, 100x100: the object covers ~12% of the view"},
@@ -148,7 +149,8 @@ std::vector<QualityRow> quality_rows(const std::string& label, const std::vector
         }
     }
     if (chosen)
-      rows.push_back(QualityRow{label, budget, chosen->seconds, chosen->step, chosen->psnr, 0.0, chosen->constant_image});
+      rows.push_back(
+          QualityRow{label, budget, chosen->seconds, chosen->step, chosen->psnr, 0.0, chosen->constant_image});
   }
   return rows;
 }

@@ -19,8 +19,22 @@ std::optional<ShippedGemmTuning> shipped_gemm_tuning(const DeviceInfo& device, c
   shipped.parameters = {
       {"GemmRoutine", {{"XGEMM_MIN_INDIRECT_SIZE", 0}}},
       {"Xgemm",
-       {{"GEMMK", 1}, {"KREG", 8}, {"KWG", 1}, {"KWI", 1}, {"MDIMA", 4}, {"MDIMC", 4}, {"MWG", 64}, {"NDIMB", 8},
-        {"NDIMC", 8}, {"NWG", 64}, {"SA", 0}, {"SB", 0}, {"STRM", 0}, {"STRN", 0}, {"VWM", 16}, {"VWN", 8}}},
+       {{"GEMMK", 1},
+        {"KREG", 8},
+        {"KWG", 1},
+        {"KWI", 1},
+        {"MDIMA", 4},
+        {"MDIMC", 4},
+        {"MWG", 64},
+        {"NDIMB", 8},
+        {"NDIMC", 8},
+        {"NWG", 64},
+        {"SA", 0},
+        {"SB", 0},
+        {"STRM", 0},
+        {"STRN", 0},
+        {"VWM", 16},
+        {"VWN", 8}}},
   };
   return shipped;
 }

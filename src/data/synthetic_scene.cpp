@@ -179,7 +179,8 @@ ThinSceneReport write_thin_scene(const ThinSceneOptions& options) {
       const auto& m = poses[std::size_t(v)];
       nlohmann::json matrix = nlohmann::json::array();
       for (int row = 0; row < 4; ++row) matrix.push_back({m[row * 4], m[row * 4 + 1], m[row * 4 + 2], m[row * 4 + 3]});
-      frames.push_back({{"file_path", "./" + std::string(split) + "/r_" + std::to_string(v)}, {"transform_matrix", matrix}});
+      frames.push_back(
+          {{"file_path", "./" + std::string(split) + "/r_" + std::to_string(v)}, {"transform_matrix", matrix}});
       coverage_sum += coverage[std::size_t(v)];
     }
     const nlohmann::json root = {{"camera_angle_x", kCameraAngleX}, {"frames", frames}};

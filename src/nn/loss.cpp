@@ -31,13 +31,12 @@ void gather_pixels(Context& context, const DeviceBuffer<float>& images, const De
 
 void gather_pixels_random_background(Context& context, const DeviceBuffer<float>& images,
                                      const DeviceBuffer<float>& alpha, const DeviceBuffer<cl_uint>& pixel_ids,
-                                     std::size_t rays, const std::array<float, 3>& stored_background,
-                                     cl_uint seed, cl_uint step, DeviceBuffer<float>& target,
-                                     DeviceBuffer<float>& background) {
+                                     std::size_t rays, const std::array<float, 3>& stored_background, cl_uint seed,
+                                     cl_uint step, DeviceBuffer<float>& target, DeviceBuffer<float>& background) {
   const char* routine = "gather_pixels_random_background";
   require(rays <= UINT32_MAX / 3, std::string(routine) + ": too many rays");
-  require(alpha.size() * 3 == images.size(),
-          std::string(routine) + ": alpha '" + alpha.name() + "' must hold one value per pixel of '" + images.name() + "'");
+  require(alpha.size() * 3 == images.size(), std::string(routine) + ": alpha '" + alpha.name() +
+                                                 "' must hold one value per pixel of '" + images.name() + "'");
   require_size(routine, pixel_ids, rays);
   require_size(routine, target, rays * 3);
   require_size(routine, background, rays * 3);

@@ -90,8 +90,7 @@ void composite_backward(Context& context, const SampleLayout& layout, const RayB
               params.noise_std, params.key.seed, params.key.step, params.background[0], params.background[1],
               params.background[2], ray_background_arg(routine, params, rays, grad_rgb),
               cl_int(params.ray_background ? 1 : 0), params.termination_threshold, grad_rgb, depth_arg,
-              cl_int(grad_depth ? 1 : 0),
-              acc_arg, cl_int(grad_acc ? 1 : 0), grad_raw_sigma, grad_sample_rgb);
+              cl_int(grad_depth ? 1 : 0), acc_arg, cl_int(grad_acc ? 1 : 0), grad_raw_sigma, grad_sample_rgb);
 }
 
 }  // namespace nerfcl

@@ -9,8 +9,8 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
-#include <ostream>
 #include <fstream>
+#include <ostream>
 #include <sstream>
 
 #include "nerfcl/util/error.h"

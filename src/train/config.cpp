@@ -55,6 +55,17 @@ TrainConfig TrainConfig::from_json(const nlohmann::json& json, const TrainConfig
   return config;
 }
 
+std::vector<std::string> TrainConfig::result_differences(const TrainConfig& other) const {
+  static const std::set<std::string> free_to_change = {
+      "steps",      "epochs",           "time_budget", "eval_every",     "eval_every_seconds",
+      "eval_views", "checkpoint_every", "log_every",   "max_test_views", "device"};
+  const nlohmann::json mine = to_json(), theirs = other.to_json();
+  std::vector<std::string> differences;
+  for (const auto& item : mine.items())
+    if (!free_to_change.count(item.key()) && item.value() != theirs.at(item.key())) differences.push_back(item.key());
+  return differences;
+}
+
 TrainConfig TrainConfig::load(const std::string& path, const TrainConfig& base) {
   std::ifstream file(path);
   if (!file) throw Error("cannot open config file '" + path + "'");

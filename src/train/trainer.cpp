@@ -3,13 +3,11 @@
 #include "nerfcl/train/trainer.h"
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
-#include <csignal>
-#include <unistd.h>
 #include <filesystem>
 #include <iostream>
+#include <optional>
 #include <sstream>
 
 #include "nerfcl/data/image_io.h"
@@ -22,35 +20,10 @@
 #include "nerfcl/train/progress.h"
 #include "nerfcl/train/run_lock.h"
 #include "nerfcl/train/train_step.h"
+#include "nerfcl/util/stop_signals.h"
 
 namespace nerfcl {
 namespace {
-
-std::atomic<int> g_stop_signal{0};
-// The first SIGINT/SIGTERM asks the loop to finish its step, checkpoint and return; a second one exits
-// at once (exchange on a lock-free atomic and _exit are async-signal-safe). Whatever was on disk stays
-// whole: every file is replaced by rename only.
-extern "C" void on_stop_signal(int signal) {
-  if (g_stop_signal.exchange(signal) != 0) _exit(128 + signal);
-}
-
-// Installs SIGINT/SIGTERM handlers for the lifetime of a training run, restoring the old ones after.
-class StopSignals {
- public:
-  StopSignals() {
-    g_stop_signal.store(0);
-    old_int_ = std::signal(SIGINT, on_stop_signal);
-    old_term_ = std::signal(SIGTERM, on_stop_signal);
-  }
-  ~StopSignals() {
-    std::signal(SIGINT, old_int_);
-    std::signal(SIGTERM, old_term_);
-  }
-
- private:
-  void (*old_int_)(int) = SIG_DFL;
-  void (*old_term_)(int) = SIG_DFL;
-};
 
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
@@ -75,6 +48,22 @@ void inject_nan(RadianceField& field) {
   auto arrays = field.state(false);
   for (auto& entry : arrays) std::fill(entry.second.begin(), entry.second.end(), std::nanf(""));
   field.load_state(arrays, {}, false);
+}
+
+// Test hook: NaN Adam moments (an overflowed optimiser state); the weights stay finite until the next update.
+void inject_nan_moments(RadianceField& field) {
+  auto arrays = field.state(true);
+  for (auto& [name, values] : arrays)
+    if (name.find("adam") != std::string::npos) std::fill(values.begin(), values.end(), std::nanf(""));
+  field.load_state(arrays, field.optimizer_steps(), true);
+}
+
+// The first array of a checkpoint holding a NaN or inf, or "" when every value is finite.
+std::string first_non_finite_array(const Checkpoint& checkpoint) {
+  for (const auto& [name, values] : checkpoint.arrays)
+    for (float v : values)
+      if (!std::isfinite(v)) return name;
+  return "";
 }
 
 }  // namespace
@@ -102,6 +91,21 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
 
   fs::create_directories(out / "renders");
   const RunLock lock(out.string());  // held until the run returns: no second trainer in this folder
+  // A resume is the same run: checked before anything in the folder is rewritten.
+  std::optional<Checkpoint> resumed;
+  if (options.resume) {
+    resumed = load_checkpoint_or_previous(checkpoint_path.string(), &std::cerr);
+    if (!options.resume_override && resumed->meta.contains("config")) {
+      const std::vector<std::string> changed =
+          config.result_differences(TrainConfig::from_json(resumed->meta.at("config")));
+      if (!changed.empty()) {
+        std::string names;
+        for (const std::string& name : changed) names += (names.empty() ? "" : ", ") + name;
+        throw Error("--resume with options that change the result (" + names + " differ from the checkpoint's); " +
+                    "it would not be the same run: drop them, or pass --resume-override to continue anyway");
+      }
+    }
+  }
   write_file_atomic((out / kConfigFile).string(), config.to_json().dump(2) + "\n");
 
   DeviceSplit train_split(ctx, scene.train, "train", true, scene.background);
@@ -118,8 +122,9 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
 
   TrainingProgress progress;
   MetricsLog metrics((out / kMetricsFile).string());
-  if (options.resume) {
-    progress = restore_checkpoint(load_checkpoint_or_previous(checkpoint_path.string(), &std::cerr), pipeline, true);
+  if (resumed) {
+    progress = restore_checkpoint(*resumed, pipeline, true);
+    resumed.reset();
     metrics.load_existing(progress.step);
   }
 
@@ -149,7 +154,13 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
       text << " - still a constant image (the background alone scores " << point.background_psnr << " dB)";
     return text.str();
   };
-  auto save = [&]() { save_checkpoint(checkpoint_path.string(), make_checkpoint(pipeline, config, progress, true)); };
+  // Writes a checkpoint unless it holds a non-finite value; returns the array that does ("" = saved).
+  auto save = [&]() -> std::string {
+    const Checkpoint checkpoint = make_checkpoint(pipeline, config, progress, true);
+    const std::string bad = first_non_finite_array(checkpoint);
+    if (bad.empty()) save_checkpoint(checkpoint_path.string(), checkpoint);
+    return bad;
+  };
 
   StopSignals signals;
   ProgressDisplay display(config.steps > 0 || config.epochs > 0 ? total_steps : 0, config.time_budget,
@@ -175,9 +186,9 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   double window_rays = 0;  // rays rendered since window_start (skipping may render a prefix of a batch)
 
   while (progress.step < total_steps) {
-    if (g_stop_signal.load() != 0 || (options.interrupt_after >= 0 && progress.step >= options.interrupt_after)) {
+    if (StopSignals::requested() != 0 || (options.interrupt_after >= 0 && progress.step >= options.interrupt_after)) {
       result.status = TrainStatus::Interrupted;
-      result.stop_signal = g_stop_signal.load();
+      result.stop_signal = StopSignals::requested();
       break;
     }
     if (config.time_budget > 0 && progress.elapsed_seconds >= config.time_budget) break;
@@ -185,6 +196,7 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
     const std::int64_t step = progress.step;
 
     if (step == options.inject_nan_at) inject_nan(pipeline.coarse_field());
+    if (step == options.inject_nan_moments_at) inject_nan_moments(pipeline.coarse_field());
     enqueue_train_step(ctx, pipeline, train_split, batches, step_buffers, step, config.seed);
     const auto [loss, mse] = pipeline.read_loss();  // the step's one host sync
     if (const MarchPass* march = pipeline.march_pass()) {
@@ -236,7 +248,14 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
       metrics.write();
     }
     if (progress.step % config.checkpoint_every == 0) {
-      save();
+      const std::string bad = save();
+      if (!bad.empty()) {
+        result.status = TrainStatus::NonFinite;
+        result.message = "'" + bad + "' became non-finite at step " + std::to_string(step) +
+                         " (the loss was still finite); stopped. The last good checkpoint (step " +
+                         std::to_string(last_checkpoint_step) + ") is kept in " + checkpoint_path.string();
+        break;
+      }
       last_checkpoint_step = progress.step;
     }
   }
@@ -254,7 +273,17 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
     metrics.write();
     return result;
   }
-  save();
+  // The final checkpoint, unless the loop just wrote this very step's (which would only push the older
+  // one out of checkpoint.prev.bin).
+  const std::string bad = last_checkpoint_step == progress.step ? std::string() : save();
+  if (!bad.empty()) {
+    result.status = TrainStatus::NonFinite;
+    result.message = "'" + bad + "' is non-finite at step " + std::to_string(progress.step) +
+                     "; not saved. The last good checkpoint (step " + std::to_string(last_checkpoint_step) +
+                     ") is kept in " + checkpoint_path.string();
+    metrics.write();
+    return result;
+  }
   if (result.status == TrainStatus::Interrupted) {
     result.test_psnr = std::nan("");
     result.message = "interrupted at step " + std::to_string(progress.step) + "; checkpoint saved to " +

@@ -93,7 +93,7 @@ TEST_CASE("rows take the first evaluation at each budget and the final one at th
 }
 
 TEST_CASE("the CSV, JSON and SVG carry the metadata and the rows", "[bench]") {
-  const std::vector<QualityRow> rows = {{"cpu", 2, 2.5, 3, 10.0},
+  const std::vector<QualityRow> rows = {{"cpu", 2, 2.5, 3, 10.0, 0.0, true},
                                         {"cpu", 4, 4.25, 5, 12.5},
                                         {"hash, small", 2, 3.0, 2, 11.0},
                                         {"hash, small", 4, 3.0, 2, 11.0}};
@@ -102,11 +102,11 @@ TEST_CASE("the CSV, JSON and SVG carry the metadata and the rows", "[bench]") {
   CHECK(csv ==
         "# device: Test Device <x>\n# driver: 9.9\n# clblast: 1.5.3\n# pocl: 3.1\n# git: abc1234\n"
         "# date: 2024-01-02T03:04:05Z\n"
-        "config,budget_s,seconds,steps,psnr_db,evals_per_ray\n"
-        "cpu,2.000,2.500,3,10.0000,0.00\n"
-        "cpu,4.000,4.250,5,12.5000,0.00\n"
-        "\"hash, small\",2.000,3.000,2,11.0000,0.00\n"
-        "\"hash, small\",4.000,3.000,2,11.0000,0.00\n");
+        "config,budget_s,seconds,steps,psnr_db,evals_per_ray,constant_image\n"
+        "cpu,2.000,2.500,3,10.0000,0.00,1\n"
+        "cpu,4.000,4.250,5,12.5000,0.00,0\n"
+        "\"hash, small\",2.000,3.000,2,11.0000,0.00,0\n"
+        "\"hash, small\",4.000,3.000,2,11.0000,0.00,0\n");
   auto other = meta;
   other.pocl = "";
   CHECK(nerfcl::app::quality_csv(other, {}).find("# pocl: none\n") != std::string::npos);
@@ -188,6 +188,7 @@ TEST_CASE("a short quality study on a tiny scene gives ordered, finite rows", "[
     c.max_test_views = 2;
     c.eval_views = 1;
     c.log_every = 1000;
+    c.train_background = "fixed";  // the study's bookkeeping, not the recipe: its first steps clear the 8 dB floor
     return c;
   };
   nerfcl::app::QualityStudy study;
@@ -221,7 +222,7 @@ TEST_CASE("a short quality study on a tiny scene gives ordered, finite rows", "[
   }
   const std::string csv = read_text(out / "quality.csv");
   CHECK(csv.rfind("# device: " + result.meta.device + "\n", 0) == 0);
-  CHECK(csv.find("\nconfig,budget_s,seconds,steps,psnr_db,evals_per_ray\n") != std::string::npos);
+  CHECK(csv.find("\nconfig,budget_s,seconds,steps,psnr_db,evals_per_ray,constant_image\n") != std::string::npos);
   CHECK(csv.find("\nvanilla,2.000,") != std::string::npos);
   CHECK(nlohmann::json::parse(read_text(out / "quality.json"))["rows"].size() == 4);
   CHECK(read_text(out / "quality.svg").find("</svg>") != std::string::npos);

@@ -268,7 +268,7 @@ TEST_CASE("apply_gemm_tuning overrides CLBlast's parameters and ignores corrupt 
     gpu.type = CL_DEVICE_TYPE_GPU;
     gpu.platform_name = "NVIDIA CUDA";
     CHECK_FALSE(shipped_gemm_tuning(gpu, clblast_version_string()).has_value());  // no class: defaults
-    CHECK_FALSE(shipped_gemm_tuning(ctx.info(), "0.0.1").has_value());             // other CLBlast: defaults
+    CHECK_FALSE(shipped_gemm_tuning(ctx.info(), "0.0.1").has_value());            // other CLBlast: defaults
   }
   SECTION("corrupt files and records warn and leave the defaults") {
     const std::vector<std::string> bad_files = {

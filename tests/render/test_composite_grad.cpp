@@ -50,6 +50,18 @@ BackwardRun run_backward(Context& ctx, const ref::PackedRays& p, const ref::Comp
   return run;
 }
 
+// Central difference (h = 1e-5) of ray r's loss <gc, C> + gd D + ga A with respect to raw_sigma[k].
+double raw_sigma_difference(const ref::PackedRays& p, const ref::CompositeSettings& s, std::size_t r, std::size_t k,
+                            const Upstream& u) {
+  const double h = 1e-5;
+  ref::PackedRays q = p;
+  q.raw_sigma[k] = p.raw_sigma[k] + h;
+  const double up = ref::composite_ray_loss(q, s, r, &u.colour[3 * r], u.depth[r], u.acc[r]);
+  q.raw_sigma[k] = p.raw_sigma[k] - h;
+  const double down = ref::composite_ray_loss(q, s, r, &u.colour[3 * r], u.depth[r], u.acc[r]);
+  return (up - down) / (2 * h);
+}
+
 }  // namespace
 
 TEST_CASE("composite_backward matches central finite differences per sample", "[render][composite][grad]") {
@@ -98,13 +110,8 @@ TEST_CASE("composite_backward matches central finite differences per sample", "[
         INFO("ray " << r << " sample " << i << " raw " << p.raw_sigma[k] << " delta " << p.delta[k]);
         const double x = p.raw_sigma[k] + s.noise_std * ref::density_noise_unit(s.seed, s.step, p.keys[r], cl_uint(i));
         if (!c.softplus && std::fabs(x) < 1e-3) continue;  // ReLU kink
-        const double h = 1e-5;
+        const double fd = raw_sigma_difference(p, s, r, k, u);
         ref::PackedRays q = p;
-        q.raw_sigma[k] = p.raw_sigma[k] + h;
-        const double up = ref::composite_ray_loss(q, s, r, gc, u.depth[r], u.acc[r]);
-        q.raw_sigma[k] = p.raw_sigma[k] - h;
-        const double down = ref::composite_ray_loss(q, s, r, gc, u.depth[r], u.acc[r]);
-        const double fd = (up - down) / (2 * h);
         // <= 64-term fp32 sums: ~1e-6 of the magnitude (measured worst 3% of this bound); 3e-5 leaves room
         // for the noise, drawn in fp32 by the kernel and in double here.
         REQUIRE(std::fabs(got.grad_raw[k] - fd) <= 3e-5 * mags.grad_scale[k] + 1e-6 * std::fabs(fd) + 1e-9);
@@ -252,13 +259,7 @@ TEST_CASE("a per-ray background composites and differentiates as that ray's own 
       for (std::size_t i = 0; i < p.count[r]; ++i) {
         const std::size_t k = p.offset[r] + i;
         if (!softplus && std::fabs(p.raw_sigma[k]) < 1e-3) continue;  // ReLU kink
-        const double h = 1e-5;
-        ref::PackedRays q = p;
-        q.raw_sigma[k] = p.raw_sigma[k] + h;
-        const double up = ref::composite_ray_loss(q, own, r, gc, u.depth[r], u.acc[r]);
-        q.raw_sigma[k] = p.raw_sigma[k] - h;
-        const double down = ref::composite_ray_loss(q, own, r, gc, u.depth[r], u.acc[r]);
-        const double fd = (up - down) / (2 * h);
+        const double fd = raw_sigma_difference(p, own, r, k, u);
         REQUIRE(std::fabs(got_raw[k] - fd) <= 3e-5 * want.grad_scale[k] + 1e-6 * std::fabs(fd) + 1e-9);
         ++checked;
       }

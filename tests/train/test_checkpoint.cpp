@@ -1,4 +1,6 @@
 // Checkpoint files: exact round trip, and every kind of damage is detected with a clear message.
+#include <unistd.h>
+
 #include <catch2/catch.hpp>
 #include <filesystem>
 #include <fstream>
@@ -70,14 +72,25 @@ TEST_CASE("a failed or partial write never replaces a good checkpoint", "[train]
   const fs::path dir = temp_dir("ckpt_partial");
   const fs::path path = dir / "c.bin";
   save_checkpoint(path.string(), sample_checkpoint());
-  // A crash mid-write leaves only the .tmp file; the real one must still load.
-  write_all(path.string() + ".tmp", "NERFCLCK partial garbage");
+  // A crash mid-write leaves only a temporary file (the staged copy, or its own .tmp.<pid>); the real
+  // one must still load.
+  const std::string staged = path.string() + ".new", temporary = staged + ".tmp." + std::to_string(::getpid());
+  write_all(temporary, "NERFCLCK partial garbage");
+  write_all(staged, "NERFCLCK partial garbage");
   CHECK(load_checkpoint(path.string()).meta.at("step") == 42);
-  // A write that cannot complete (the tmp path is a directory) throws and keeps the old file.
-  fs::remove(path.string() + ".tmp");
-  fs::create_directories(path.string() + ".tmp");
+  // A write that cannot complete (its temporary path is a directory) throws, keeps the old file and
+  // leaves the previous copy alone.
+  fs::remove(temporary);
+  fs::create_directories(temporary);
   Checkpoint other = sample_checkpoint();
   other.meta["step"] = 99;
-  CHECK_THROWS(save_checkpoint(path.string(), other));
+  CHECK_THROWS_WITH(save_checkpoint(path.string(), other), Catch::Contains(temporary));
   CHECK(load_checkpoint(path.string()).meta.at("step") == 42);
+  CHECK_FALSE(fs::exists(previous_checkpoint_path(path.string())));
+  // Once it can: the old one becomes the previous copy, the new one takes its name.
+  fs::remove(temporary);
+  save_checkpoint(path.string(), other);
+  CHECK(load_checkpoint(path.string()).meta.at("step") == 99);
+  CHECK(load_checkpoint(previous_checkpoint_path(path.string())).meta.at("step") == 42);
+  CHECK_FALSE(fs::exists(temporary));
 }

@@ -75,7 +75,7 @@ TEST_CASE("a constant render is told apart from one with the view's structure", 
   CHECK(rms_contrast(target) == Approx(0.7 * std::sqrt(share * (1 - share))).epsilon(1e-6));
   std::vector<float> white(target.size(), 1.0f), almost_white = white, blurred = target;
   for (std::size_t i = 0; i < almost_white.size(); i += 7) almost_white[i] = 0.99f;  // faint speckle
-  for (float& v : blurred) v = 0.5f * v + 0.5f * 0.9f;                             // half the contrast
+  for (float& v : blurred) v = 0.5f * v + 0.5f * 0.9f;                               // half the contrast
   CHECK(is_constant_render(white, target));         // everything transparent over white
   CHECK(is_constant_render(almost_white, target));  // under a tenth of the contrast
   CHECK_FALSE(is_constant_render(blurred, target));

@@ -29,12 +29,38 @@ namespace {
 // A step-counted run small enough to take a few seconds: 200 steps, a checkpoint every 4, an evaluation
 // every 10 (so kills land in all three phases).
 std::vector<std::string> train_args(const fs::path& out, bool resume) {
-  std::vector<std::string> args = {NERFCL_BINARY, "train", "--preset", "cpu", "--data",
-                                   std::string(NERFCL_SOURCE_DIR) + "/data/lego_100", "--downscale", "4",
-                                   "--steps", "200", "--time-budget", "0", "--batch-rays", "128", "--samples", "8",
-                                   "--fine-samples", "8", "--checkpoint-every", "4", "--eval-every", "10",
-                                   "--eval-every-seconds", "0", "--max-test-views", "1", "--eval-views", "1",
-                                   "--log-every", "10", "--out", out.string()};
+  std::vector<std::string> args = {NERFCL_BINARY,
+                                   "train",
+                                   "--preset",
+                                   "cpu",
+                                   "--data",
+                                   std::string(NERFCL_SOURCE_DIR) + "/data/lego_100",
+                                   "--downscale",
+                                   "4",
+                                   "--steps",
+                                   "200",
+                                   "--time-budget",
+                                   "0",
+                                   "--batch-rays",
+                                   "128",
+                                   "--samples",
+                                   "8",
+                                   "--fine-samples",
+                                   "8",
+                                   "--checkpoint-every",
+                                   "4",
+                                   "--eval-every",
+                                   "10",
+                                   "--eval-every-seconds",
+                                   "0",
+                                   "--max-test-views",
+                                   "1",
+                                   "--eval-views",
+                                   "1",
+                                   "--log-every",
+                                   "10",
+                                   "--out",
+                                   out.string()};
   if (resume) args.push_back("--resume");
   return args;
 }
@@ -157,8 +183,34 @@ TEST_CASE("a second trainer into the folder of a live run is refused", "[train][
   for (const std::string& a : train_args(dir, true)) command += "'" + a + "' ";
   const testing::CommandResult second = testing::run_command(command);
   CHECK(second.exit_code != 0);
-  CHECK_THAT(second.output, Catch::Contains("in use by a live training run") &&
-                                Catch::Contains("pid " + std::to_string(pid)));
+  CHECK_THAT(second.output,
+             Catch::Contains("in use by a live training run") && Catch::Contains("pid " + std::to_string(pid)));
   ::kill(pid, SIGTERM);
   CHECK(wait_for(pid) == 128 + SIGTERM);
+}
+
+TEST_CASE("render stops on SIGINT after a whole view, leaving no partial image or GIF", "[train][kill]") {
+  const fs::path model = fs::temp_directory_path() / "nerfcl_signal_render_model";
+  const fs::path out = fs::temp_directory_path() / "nerfcl_signal_render_out";
+  fs::remove_all(model);
+  fs::remove_all(out);
+  std::vector<std::string> args = train_args(model, false);
+  args[9] = "8";  // --steps: any trained model will do
+  REQUIRE(wait_for(spawn(args)) == 0);
+  const pid_t pid = spawn({NERFCL_BINARY, "render", "--model", model.string(), "--out", out.string(), "--orbit", "2000",
+                           "--gif", (out / "orbit.gif").string()});
+  for (int i = 0; i < 3000 && !(fs::exists(out) && !fs::is_empty(out)); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  ::kill(pid, SIGINT);
+  CHECK(wait_for(pid) == 128 + SIGINT);
+  CHECK_FALSE(fs::exists(out / "orbit.gif"));
+  int images = 0;
+  for (const auto& entry : fs::directory_iterator(out)) {
+    INFO(entry.path());
+    CHECK(entry.path().string().find(".tmp") == std::string::npos);  // nothing half-written
+    ++images;
+  }
+  CHECK(images > 0);
+  CHECK(images < 4 * 2000);  // it stopped early (colour, depth PNG + EXR, opacity per view)
 }

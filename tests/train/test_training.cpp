@@ -1,7 +1,9 @@
 // End-to-end training on the bundled lego (downscaled): a quality threshold, bit-exact resume, and
 // the NaN stop that keeps the last good checkpoint.
 #include <catch2/catch.hpp>
+#include <cmath>
 #include <filesystem>
+#include <sstream>
 
 #include "nerfcl/train/checkpoint.h"
 #include "nerfcl/train/model_io.h"
@@ -43,6 +45,18 @@ TrainConfig small_config() {
   return c;
 }
 
+// The smallest network of the same topology: for tests of the loop's bookkeeping, not of quality.
+TrainConfig tiny_config() {
+  TrainConfig c = small_config();
+  c.width = 16;
+  c.depth = 2;
+  c.skip_layer = -1;
+  c.batch_rays = 64;
+  c.coarse_samples = 8;
+  c.fine_samples = 8;
+  return c;
+}
+
 TrainOptions quiet(const fs::path& dir) {
   TrainOptions options;
   options.out_dir = dir.string();
@@ -60,6 +74,9 @@ TEST_CASE("a small coarse + fine model learns the lego past a measured PSNR", "[
   CHECK(result.steps == 100);
   INFO("held-out PSNR " << result.test_psnr << ", train PSNR " << result.final_train_psnr);
   CHECK(result.test_psnr > kE2eThresholdPsnr);
+  // The trivial predictor (the white background alone) must score at least 4 dB under the threshold on
+  // the first view (computed here, not assumed), so a model that learned nothing cannot pass.
+  CHECK(kE2eThresholdPsnr > result.evaluations.back().background_psnr + 4.0);
   CHECK(fs::exists(dir / "metrics.csv"));
   CHECK(fs::exists(dir / "config.json"));
   CHECK(fs::exists(dir / "renders" / "step_00000100.png"));
@@ -102,13 +119,7 @@ TEST_CASE("resume after an interruption ends with the same weights as an uninter
 }
 
 TEST_CASE("a NaN loss stops training and keeps the last good checkpoint", "[train][nan]") {
-  TrainConfig config = small_config();
-  config.width = 16;
-  config.depth = 2;
-  config.skip_layer = -1;
-  config.batch_rays = 64;
-  config.coarse_samples = 8;
-  config.fine_samples = 8;
+  TrainConfig config = tiny_config();
   config.steps = 10;
   config.checkpoint_every = 3;
   config.eval_views = 0;
@@ -121,4 +132,81 @@ TEST_CASE("a NaN loss stops training and keeps the last good checkpoint", "[trai
   const Checkpoint kept = load_checkpoint((dir / kCheckpointFile).string());
   CHECK(kept.meta.at("step") == 6);
   for (float v : kept.array("coarse.parameters")) REQUIRE(std::isfinite(v));
+}
+
+TEST_CASE("weights an update made NaN never reach a checkpoint, though the loss was finite", "[train][nan]") {
+  // NaN Adam moments before step 7: step 7's loss is computed before its update (finite), the update
+  // writes NaN weights, and the checkpoint due after it must refuse them.
+  TrainConfig config = tiny_config();
+  config.steps = 10;
+  config.checkpoint_every = 1;
+  config.eval_views = 0;
+  const fs::path dir = fresh_dir("nan_update");
+  TrainOptions options = quiet(dir);
+  options.inject_nan_moments_at = 7;
+  const TrainResult result = train(testing::test_context(), config, options);
+  CHECK(result.status == TrainStatus::NonFinite);
+  CHECK_THAT(result.message, Catch::Contains("coarse.") && Catch::Contains("at step 7") &&
+                                 Catch::Contains("loss was still finite") && Catch::Contains("step 7)"));
+  const Checkpoint kept = load_checkpoint((dir / kCheckpointFile).string());
+  CHECK(kept.meta.at("step") == 7);
+  for (const auto& [name, values] : kept.arrays)
+    for (float v : values) REQUIRE(std::isfinite(v));
+}
+
+TEST_CASE("a torn newest checkpoint falls back to the previous one", "[train][resume]") {
+  TrainConfig config = tiny_config();
+  config.steps = 5;  // checkpoints at step 3 and at the end (5)
+  config.checkpoint_every = 3;
+  config.eval_views = 0;
+  const fs::path dir = fresh_dir("torn");
+  Context& ctx = testing::test_context();
+  REQUIRE(train(ctx, config, quiet(dir)).status == TrainStatus::Finished);
+  const std::string newest = (dir / kCheckpointFile).string();
+  REQUIRE(fs::exists(previous_checkpoint_path(newest)));
+  CHECK(load_checkpoint(previous_checkpoint_path(newest)).meta.at("step") == 3);
+  fs::resize_file(newest, fs::file_size(newest) / 2);  // a torn write (power loss before the data hit disk)
+  CHECK_THROWS_WITH(load_checkpoint(newest), Catch::Contains("truncated"));
+  std::ostringstream log;
+  const Checkpoint fallback = load_checkpoint_or_previous(newest, &log);
+  CHECK(fallback.meta.at("step") == 3);
+  CHECK_THAT(log.str(), Catch::Contains("previous checkpoint"));
+  // Resume continues from the previous copy and ends where an uninterrupted run ends.
+  config.steps = 9;
+  TrainOptions resume = quiet(dir);
+  resume.resume = true;
+  const TrainResult resumed = train(ctx, config, resume);
+  CHECK(resumed.status == TrainStatus::Finished);
+  CHECK(load_checkpoint(newest).meta.at("step") == 9);
+  fs::remove(newest);
+  fs::remove(previous_checkpoint_path(newest));
+  CHECK_THROWS_WITH(load_checkpoint_or_previous(newest, nullptr), Catch::Contains("cannot open"));
+}
+
+TEST_CASE("resume refuses options that would make it another run, unless overridden", "[train][resume]") {
+  TrainConfig config = tiny_config();
+  config.steps = 4;
+  config.checkpoint_every = 2;
+  config.eval_views = 0;
+  const fs::path dir = fresh_dir("mismatch");
+  Context& ctx = testing::test_context();
+  REQUIRE(train(ctx, config, quiet(dir)).status == TrainStatus::Finished);
+  TrainOptions resume = quiet(dir);
+  resume.resume = true;
+  TrainConfig changed = read_model_config(dir.string());
+  changed.steps = 6;  // a longer run is the same run
+  changed.learning_rate *= 2;
+  changed.batch_rays = 32;
+  CHECK_THROWS_WITH(train(ctx, changed, resume), Catch::Contains("learning_rate") && Catch::Contains("batch_rays") &&
+                                                     Catch::Contains("--resume-override"));
+  CHECK(load_checkpoint((dir / kCheckpointFile).string()).meta.at("step") == 4);  // nothing was trained
+  resume.resume_override = true;
+  CHECK(train(ctx, changed, resume).status == TrainStatus::Finished);
+  CHECK(load_checkpoint((dir / kCheckpointFile).string()).meta.at("step") == 6);
+  // Only the length and the outputs changed: accepted without the override.
+  TrainConfig longer = read_model_config(dir.string());
+  longer.steps = 8;
+  longer.log_every = 1;
+  resume.resume_override = false;
+  CHECK(train(ctx, longer, resume).status == TrainStatus::Finished);
 }

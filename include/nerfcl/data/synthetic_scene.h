@@ -10,12 +10,12 @@
 namespace nerfcl {
 
 struct ThinSceneOptions {
-  std::string out_dir;         // created; receives transforms_{train,test}.json, train/, test/
-  int size = 100;              // width = height in pixels
-  int supersampling = 4;       // s x s rays per pixel, averaged premultiplied (a box filter, as downscale)
-  int train_views = 100;       // cameras on the upper hemisphere, radius 4.031 as the lego's
-  int test_views = 25;         // a second, interleaved set of cameras
-  std::uint32_t seed = 7;      // camera placement
+  std::string out_dir;     // created; receives transforms_{train,test}.json, train/, test/
+  int size = 100;          // width = height in pixels
+  int supersampling = 4;   // s x s rays per pixel, averaged premultiplied (a box filter, as downscale)
+  int train_views = 100;   // cameras on the upper hemisphere, radius 4.031 as the lego's
+  int test_views = 25;     // a second, interleaved set of cameras
+  std::uint32_t seed = 7;  // camera placement
 };
 
 struct ThinSceneReport {

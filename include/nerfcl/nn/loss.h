@@ -18,9 +18,8 @@ void gather_pixels(Context& context, const DeviceBuffer<float>& images, const De
 // alpha is [N*H*W]; stored_background is the colour the images were composited over at load.
 void gather_pixels_random_background(Context& context, const DeviceBuffer<float>& images,
                                      const DeviceBuffer<float>& alpha, const DeviceBuffer<cl_uint>& pixel_ids,
-                                     std::size_t rays, const std::array<float, 3>& stored_background,
-                                     cl_uint seed, cl_uint step, DeviceBuffer<float>& target,
-                                     DeviceBuffer<float>& background);
+                                     std::size_t rays, const std::array<float, 3>& stored_background, cl_uint seed,
+                                     cl_uint step, DeviceBuffer<float>& target, DeviceBuffer<float>& background);
 
 // Work-group size of the loss reduction (fixed, so the summation order is too).
 constexpr std::size_t kLossGroupSize = 256;

@@ -20,7 +20,7 @@ struct CompositeParams {
   std::array<float, 3> background{1, 1, 1};  // colour behind the ray, weighted by 1 - acc
   // [R*3] a colour behind each ray instead of `background` (training over random backgrounds); nullptr: off
   const DeviceBuffer<float>* ray_background = nullptr;
-  float termination_threshold = 0;           // samples with transmittance T < this get weight 0 (0 = off)
+  float termination_threshold = 0;  // samples with transmittance T < this get weight 0 (0 = off)
 };
 
 // Forward outputs; backward needs none of them (it recomputes what it uses).

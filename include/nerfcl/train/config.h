@@ -12,12 +12,12 @@ namespace nerfcl {
 
 struct TrainConfig {
   // --- data ---
-  std::string data = "data/lego_100";  // scene path (Blender folder, Tiny NeRF .npz, or LLFF folder)
-  int downscale = 1;                   // box-filter factor applied at load (focal / K)
-  std::string background = "auto";     // "auto" (white for Blender, black otherwise), "white", "black"
-  float near_plane = -1.0f;            // < 0: the scene's own near bound
-  float far_plane = -1.0f;             // < 0: the scene's own far bound
-  int max_test_views = 0;              // held-out views decoded (0 = all)
+  std::string data = "data/lego_100";      // scene path (Blender folder, Tiny NeRF .npz, or LLFF folder)
+  int downscale = 1;                       // box-filter factor applied at load (focal / K)
+  std::string background = "auto";         // "auto" (white for Blender, black otherwise), "white", "black"
+  float near_plane = -1.0f;                // < 0: the scene's own near bound
+  float far_plane = -1.0f;                 // < 0: the scene's own far bound
+  int max_test_views = 0;                  // held-out views decoded (0 = all)
   std::string train_background = "fixed";  // RGBA scenes: "fixed" (train over `background`) or "random" (a
                                            // random colour behind each training ray; evaluation keeps `background`)
 
@@ -84,6 +84,11 @@ struct TrainConfig {
   static TrainConfig from_json(const nlohmann::json& json) { return from_json(json, TrainConfig()); }
   static TrainConfig load(const std::string& path, const TrainConfig& base);
   static TrainConfig load(const std::string& path) { return load(path, TrainConfig()); }
+
+  // Fields whose values differ from `other` among those that change what a run computes: every field
+  // but the run's length (steps, epochs, time_budget), its outputs (eval_*, checkpoint_every,
+  // log_every, max_test_views) and the device. A resumed run with none is the same run.
+  std::vector<std::string> result_differences(const TrainConfig& other) const;
 
   int position_dim() const { return 3 * 2 * position_levels + (include_input ? 3 : 0); }
   int direction_dim() const { return 3 * 2 * direction_levels + (include_input ? 3 : 0); }

@@ -12,11 +12,17 @@
 namespace nerfcl {
 
 struct TrainOptions {
-  std::string out_dir;                // model folder: config.json, checkpoint.bin, metrics.csv, renders/
-  bool resume = false;                // continue from out_dir/checkpoint.bin
+  std::string out_dir;  // model folder: config.json, checkpoint.bin, metrics.csv, renders/
+  bool resume = false;  // continue from out_dir/checkpoint.bin
+  // Resuming with a config that differs from the checkpoint's in a field that changes the result
+  // (TrainConfig::result_differences) is refused unless this is set: the run is then a different one.
+  bool resume_override = false;
   bool progress_bar = true;           // on a terminal; plain periodic lines otherwise
   std::int64_t interrupt_after = -1;  // tests: behave as if SIGINT arrived after this step (-1: never)
   std::int64_t inject_nan_at = -1;    // tests: poison the coarse weights with NaN before this step (-1: never)
+  // tests: poison the coarse network's Adam moments before this step, so its update makes the weights NaN
+  // while that step's loss (computed before the update) is still finite (-1: never)
+  std::int64_t inject_nan_moments_at = -1;
   // Extra held-out evaluations once training time first reaches each of these seconds (bench quality's
   // budgets: one run gives the whole PSNR-against-time curve). Evaluation time is never counted.
   std::vector<double> eval_at_seconds;
@@ -52,7 +58,9 @@ struct TrainResult {
 };
 
 // Runs (or resumes) training as configured. Throws Error on bad input; returns NonFinite (and keeps
-// the last good checkpoint) when the loss becomes NaN or inf.
+// the last good checkpoint) when the loss becomes NaN or inf, or when a checkpoint about to be written
+// holds a non-finite value (named by array: "coarse.parameters", "coarse.adam_m", ...) - so no NaN
+// ever reaches a checkpoint, even one the loss has not shown yet.
 TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options);
 
 }  // namespace nerfcl
