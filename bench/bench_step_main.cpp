@@ -71,7 +71,7 @@ struct StepBench {
   StepBench(Context& ctx, const Scene& scene, const TrainConfig& config)
       : ctx(ctx),
         config(config),
-        split(ctx, scene.train, "train", true),
+        split(ctx, scene.train, "train", true, scene.background),
         pipeline(ctx, config, static_cast<std::size_t>(config.batch_rays), scene.background),
         batches(ctx, split, config),
         buffers(ctx, batches.batch()) {}

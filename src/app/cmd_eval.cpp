@@ -46,7 +46,7 @@ int run_eval(int argc, char** argv) {
 
   auto ctx = nerfcl::app::open_device(parsed.count("device") ? parsed["device"].as<std::string>() : config.device);
   nerfcl::LoadedModel model = nerfcl::load_model(*ctx, model_dir, scene.background);
-  nerfcl::DeviceSplit device_split(*ctx, views, split, false);
+  nerfcl::DeviceSplit device_split(*ctx, views, split, false, scene.background);
   const auto scores = nerfcl::evaluate_views(*ctx, *model.pipeline, views, device_split, 0, true);
 
   double psnr_sum = 0, ssim_sum = 0, seconds = 0;

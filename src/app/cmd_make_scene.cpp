@@ -12,7 +12,7 @@ namespace {
 int run_make_scene(int argc, char** argv) {
   cxxopts::Options options(argv[0],
                            "Write the thin-object test scene (a microphone on a tripod: thin dark metal rods and a "
-                           "ball, ~5-10% of each view) as a Blender folder");
+                           "ball, ~4% of the pixels) as a Blender folder");
   options.add_options()("out", "output folder", cxxopts::value<std::string>())(
       "size", "image width = height", cxxopts::value<int>()->default_value("100"))(
       "supersampling", "s x s rays per pixel", cxxopts::value<int>()->default_value("4"))(

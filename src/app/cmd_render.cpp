@@ -110,7 +110,7 @@ int run_render(int argc, char** argv) {
   fs::create_directories(out_dir);
   auto ctx = nerfcl::app::open_device(parsed.count("device") ? parsed["device"].as<std::string>() : config.device);
   nerfcl::LoadedModel model = nerfcl::load_model(*ctx, model_dir, scene.background);
-  nerfcl::DeviceSplit cameras(*ctx, views, orbit ? "orbit" : split, false);
+  nerfcl::DeviceSplit cameras(*ctx, views, orbit ? "orbit" : split, false, scene.background);
   std::vector<nerfcl::Image> gif_frames;
   double seconds = 0;
   const nerfcl::StopSignals signals;  // Ctrl-C: finish the current view, write no GIF/MP4 of a partial orbit

@@ -43,16 +43,14 @@ std::string number(double value, int decimals) {
 }  // namespace
 
 const std::vector<QualityScene>& quality_scenes() {
+  // How each was made: data/README.md.
   static const std::vector<QualityScene> scenes = {
-      {"lego", "data/lego_100", 1, "",
-       "the bundled 100x100 lego on white (the scene the defaults were first fitted to)"},
-      {"lego-black", "data/lego_100", 1, "black", "the same lego on black"},
-      {"lego-zoomout", "data/lego_zoomout_100", 1, "",
-       "the lego on a canvas twice as wide at the same focal, 100x100: the object covers ~12% of the view"},
-      {"chair", "data/chair_100", 1, "", "the NeRF-synthetic chair at 100x100 (100 train, 25 test views)"},
-      {"thin", "data/thin_100", 1, "",
-       "an analytic microphone on a tripod (nerfcl make-scene): thin dark rods, ~4% of the view"},
-      {"fern", "data/fern", 3, "", "LLFF fern at 168x126: real photographs, forward-facing, no alpha"},
+      {"lego", "data/lego_100", 1, ""},                  // the scene the defaults were first fitted to
+      {"lego-black", "data/lego_100", 1, "black"},       // the same on black
+      {"lego-zoomout", "data/lego_zoomout_100", 1, ""},  // the object covers ~12% of the view
+      {"chair", "data/chair_100", 1, ""},
+      {"thin", "data/thin_100", 1, ""},  // analytic thin dark rods, ~4% of the view
+      {"fern", "data/fern", 3, ""},      // real photographs, forward-facing, no alpha
   };
   return scenes;
 }

@@ -24,7 +24,6 @@ struct QualityScene {
   std::string data;        // path relative to the source tree
   int downscale = 1;       // box filter at load
   std::string background;  // "" keeps the configuration's; else "white" / "black"
-  std::string what;        // one line for --help and the README
 };
 const std::vector<QualityScene>& quality_scenes();
 // The named scene, or Error listing the known names.

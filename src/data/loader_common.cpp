@@ -157,6 +157,19 @@ std::vector<std::uint8_t> read_file_bytes(const std::string& path, const std::st
   return bytes;
 }
 
+void write_text_file(const std::string& path, const std::string& text) {
+  const std::string temporary = path + ".tmp";
+  {
+    std::ofstream file(temporary, std::ios::binary | std::ios::trunc);
+    if (!file) throw Error("cannot create '" + temporary + "': " + std::strerror(errno));
+    file << text;
+    if (!file) throw Error("cannot write '" + temporary + "'");
+  }
+  std::error_code ec;
+  std::filesystem::rename(temporary, path, ec);
+  if (ec) throw Error("cannot rename '" + temporary + "' to '" + path + "': " + ec.message());
+}
+
 std::string read_file_text(const std::string& path, const std::string& what) {
   const std::vector<std::uint8_t> bytes = read_file_bytes(path, what);
   return std::string(bytes.begin(), bytes.end());

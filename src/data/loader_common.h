@@ -47,5 +47,7 @@ std::array<float, 3> resolve_background(const LoadOptions& options, SceneFormat 
 // Whole file as bytes / text; throws Error "cannot read <what> '<path>': <reason>".
 std::vector<std::uint8_t> read_file_bytes(const std::string& path, const std::string& what);
 std::string read_file_text(const std::string& path, const std::string& what);
+// Writes text to path + ".tmp" and renames it over path (a reader never sees a partial file).
+void write_text_file(const std::string& path, const std::string& text);
 
 }  // namespace nerfcl::detail

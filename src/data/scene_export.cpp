@@ -65,19 +65,6 @@ fs::path safe_relative(const std::string& name, const std::string& source) {
   return relative;
 }
 
-void write_text_file(const std::string& path, const std::string& text) {
-  const std::string temporary = path + ".tmp";
-  {
-    std::ofstream file(temporary, std::ios::binary | std::ios::trunc);
-    if (!file) throw Error("cannot create '" + temporary + "': " + std::strerror(errno));
-    file << text;
-    if (!file) throw Error("cannot write '" + temporary + "'");
-  }
-  std::error_code ec;
-  fs::rename(temporary, path, ec);
-  if (ec) throw Error("cannot rename '" + temporary + "' to '" + path + "': " + ec.message());
-}
-
 }  // namespace
 
 ExportReport export_blender_scene(const std::string& source, const ExportOptions& options) {
@@ -140,8 +127,8 @@ ExportReport export_blender_scene(const std::string& source, const ExportOptions
       write_image(outputs[k], small);
     });
     root["frames"] = out_frames;
-    write_text_file((fs::path(options.out_dir) / ("transforms_" + std::string(split) + ".json")).string(),
-                    root.dump(4) + "\n");
+    detail::write_text_file((fs::path(options.out_dir) / ("transforms_" + std::string(split) + ".json")).string(),
+                            root.dump(4) + "\n");
     report.views_written += static_cast<int>(kept.size());
     report.splits_written.push_back(split);
   }

@@ -5,7 +5,6 @@
 #include <array>
 #include <cmath>
 #include <filesystem>
-#include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "loader_common.h"
@@ -184,12 +183,8 @@ ThinSceneReport write_thin_scene(const ThinSceneOptions& options) {
       coverage_sum += coverage[std::size_t(v)];
     }
     const nlohmann::json root = {{"camera_angle_x", kCameraAngleX}, {"frames", frames}};
-    const std::string path = (fs::path(options.out_dir) / ("transforms_" + std::string(split) + ".json")).string();
-    std::ofstream file(path + ".tmp");
-    file << root.dump(4) << "\n";
-    file.close();
-    if (!file) throw Error("thin scene: cannot write '" + path + "'");
-    fs::rename(path + ".tmp", path);
+    detail::write_text_file((fs::path(options.out_dir) / ("transforms_" + std::string(split) + ".json")).string(),
+                            root.dump(4) + "\n");
     report.views_written += count;
   }
   report.mean_coverage = coverage_sum / report.views_written;

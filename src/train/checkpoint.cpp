@@ -2,7 +2,6 @@
 #include "nerfcl/train/checkpoint.h"
 
 #include <fcntl.h>
-#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -67,14 +66,16 @@ void sync_parent_folder(const std::string& path) {
   ::close(fd);
   if (synced != 0) throw Error("cannot sync folder '" + folder + "': " + std::strerror(saved));
 }
-}  // namespace
 
-void write_file_atomic(const std::string& path, const std::string& contents) {
+// Writes contents to a temporary file beside path, unique to this process (path.tmp.<pid>): every byte
+// written, fsync'ed, closed with its result checked. Returns its name; on failure it is removed.
+std::string write_durable_temporary(const std::string& path, const std::string& contents) {
   const std::string tmp = path + ".tmp." + std::to_string(::getpid());
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) throw Error("cannot create '" + tmp + "': " + errno_text());
-  auto fail = [&](const std::string& what) {
+  auto fail = [&](const std::string& what, bool open) {
     const std::string reason = errno_text();
+    if (open) ::close(fd);
     ::unlink(tmp.c_str());
     throw Error(what + " '" + tmp + "' failed: " + reason);
   };
@@ -82,18 +83,28 @@ void write_file_atomic(const std::string& path, const std::string& contents) {
   while (done < contents.size()) {
     const ssize_t n = ::write(fd, contents.data() + done, contents.size() - done);
     if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) {
-      ::close(fd);
-      fail("writing");
-    }
+    if (n <= 0) fail("writing", true);
     done += static_cast<std::size_t>(n);
   }
-  if (::fsync(fd) != 0) {
-    ::close(fd);
-    fail("syncing");
+  if (::fsync(fd) != 0) fail("syncing", true);
+  if (::close(fd) != 0) fail("closing", false);
+  return tmp;
+}
+
+void rename_or_throw(const std::string& from, const std::string& to) {
+  if (std::rename(from.c_str(), to.c_str()) != 0)
+    throw Error("cannot rename '" + from + "' to '" + to + "': " + errno_text());
+}
+}  // namespace
+
+void write_file_atomic(const std::string& path, const std::string& contents) {
+  const std::string tmp = write_durable_temporary(path, contents);
+  try {
+    rename_or_throw(tmp, path);
+  } catch (const Error&) {
+    ::unlink(tmp.c_str());
+    throw;
   }
-  if (::close(fd) != 0) fail("closing");
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) fail("renaming to '" + path + "' of");
   sync_parent_folder(path);
 }
 
@@ -141,15 +152,12 @@ void save_checkpoint(const std::string& path, const Checkpoint& checkpoint) {
   put<std::uint64_t>(file, payload.size());
   put<std::uint64_t>(file, fnv1a(payload));
   file += payload;
-  // The new file is made durable under a temporary name first; only then does the current one become
-  // the previous copy and the new one take its name. A crash between the two renames leaves only the
-  // previous copy, which load_checkpoint_or_previous falls back to.
-  const std::string staged = path + ".new";
-  write_file_atomic(staged, file);
-  if (std::filesystem::exists(path) && std::rename(path.c_str(), previous_checkpoint_path(path).c_str()) != 0)
-    throw Error("cannot keep '" + path + "' as '" + previous_checkpoint_path(path) + "': " + errno_text());
-  if (std::rename(staged.c_str(), path.c_str()) != 0)
-    throw Error("cannot rename '" + staged + "' to '" + path + "': " + errno_text());
+  // The new file is made durable under its temporary name first; only then does the current one become
+  // the previous copy and the new one take its name (one folder sync for both renames). A crash between
+  // the two renames leaves only the previous copy, which load_checkpoint_or_previous falls back to.
+  const std::string tmp = write_durable_temporary(path, file);
+  if (std::filesystem::exists(path)) rename_or_throw(path, previous_checkpoint_path(path));
+  rename_or_throw(tmp, path);
   sync_parent_folder(path);
 }
 

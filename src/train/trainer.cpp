@@ -110,7 +110,7 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
 
   DeviceSplit train_split(ctx, scene.train, "train", true, scene.background);
   std::unique_ptr<DeviceSplit> test_split;
-  if (!scene.test.empty()) test_split = std::make_unique<DeviceSplit>(ctx, scene.test, "test", false);
+  if (!scene.test.empty()) test_split = std::make_unique<DeviceSplit>(ctx, scene.test, "test", false, scene.background);
   const std::size_t batch = static_cast<std::size_t>(config.batch_rays);
   BatchSource batches(ctx, train_split, config);
   const std::int64_t total_steps =
@@ -168,6 +168,13 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   TrainResult result;
   double last_loss = 0, last_psnr = 0, last_eval_time = progress.elapsed_seconds;
   std::int64_t last_checkpoint_step = progress.step;
+  // A checkpoint that would hold a non-finite value is not written: the run stops, naming the array.
+  auto refuse_non_finite = [&](const std::string& array, std::int64_t step) {
+    result.status = TrainStatus::NonFinite;
+    result.message = "'" + array + "' became non-finite by step " + std::to_string(step) +
+                     " (the loss was still finite); stopped. The last good checkpoint (step " +
+                     std::to_string(last_checkpoint_step) + ") is kept in " + checkpoint_path.string();
+  };
   std::vector<double> eval_marks = options.eval_at_seconds;
   std::sort(eval_marks.begin(), eval_marks.end());
   std::size_t next_mark = 0;
@@ -248,12 +255,8 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
       metrics.write();
     }
     if (progress.step % config.checkpoint_every == 0) {
-      const std::string bad = save();
-      if (!bad.empty()) {
-        result.status = TrainStatus::NonFinite;
-        result.message = "'" + bad + "' became non-finite at step " + std::to_string(step) +
-                         " (the loss was still finite); stopped. The last good checkpoint (step " +
-                         std::to_string(last_checkpoint_step) + ") is kept in " + checkpoint_path.string();
+      if (const std::string bad = save(); !bad.empty()) {
+        refuse_non_finite(bad, step);
         break;
       }
       last_checkpoint_step = progress.step;
@@ -277,10 +280,7 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   // one out of checkpoint.prev.bin).
   const std::string bad = last_checkpoint_step == progress.step ? std::string() : save();
   if (!bad.empty()) {
-    result.status = TrainStatus::NonFinite;
-    result.message = "'" + bad + "' is non-finite at step " + std::to_string(progress.step) +
-                     "; not saved. The last good checkpoint (step " + std::to_string(last_checkpoint_step) +
-                     ") is kept in " + checkpoint_path.string();
+    refuse_non_finite(bad, progress.step - 1);
     metrics.write();
     return result;
   }

@@ -72,11 +72,9 @@ TEST_CASE("a failed or partial write never replaces a good checkpoint", "[train]
   const fs::path dir = temp_dir("ckpt_partial");
   const fs::path path = dir / "c.bin";
   save_checkpoint(path.string(), sample_checkpoint());
-  // A crash mid-write leaves only a temporary file (the staged copy, or its own .tmp.<pid>); the real
-  // one must still load.
-  const std::string staged = path.string() + ".new", temporary = staged + ".tmp." + std::to_string(::getpid());
+  // A crash mid-write leaves only the temporary file (path.tmp.<pid>); the real one must still load.
+  const std::string temporary = path.string() + ".tmp." + std::to_string(::getpid());
   write_all(temporary, "NERFCLCK partial garbage");
-  write_all(staged, "NERFCLCK partial garbage");
   CHECK(load_checkpoint(path.string()).meta.at("step") == 42);
   // A write that cannot complete (its temporary path is a directory) throws, keeps the old file and
   // leaves the previous copy alone.

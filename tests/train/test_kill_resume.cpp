@@ -98,9 +98,6 @@ std::optional<int> exit_within(pid_t pid, double seconds) {
   return std::nullopt;
 }
 
-int checkpoint_step(const fs::path& dir) {
-  return load_checkpoint_or_previous((dir / kCheckpointFile).string(), nullptr).meta.at("step").get<int>();
-}
 }  // namespace
 
 TEST_CASE("SIGKILL at random moments, resumed each time, ends with the uninterrupted run's weights", "[train][kill]") {
@@ -124,18 +121,21 @@ TEST_CASE("SIGKILL at random moments, resumed each time, ends with the uninterru
       ::kill(pid, SIGKILL);
       REQUIRE(wait_for(pid) == 128 + SIGKILL);
       ++kills;
-      if (fs::exists(killed / kCheckpointFile) || fs::exists(killed / "checkpoint.prev.bin")) {
-        INFO("after kill " << kills);
-        CHECK(checkpoint_step(killed) >= 0);  // every checkpoint a kill leaves behind loads
-        ++loads;
-      }
+      // Every checkpoint a kill leaves behind loads as it is, the newest one itself (no fallback needed:
+      // it is only ever replaced by rename), and so does the previous copy.
+      for (const fs::path file : {killed / kCheckpointFile, killed / "checkpoint.prev.bin"})
+        if (fs::exists(file)) {
+          INFO("after kill " << kills << ": " << file);
+          CHECK(load_checkpoint(file.string()).meta.at("step").get<int>() >= 0);
+          ++loads;
+        }
       continue;
     }
     REQUIRE(*early == 0);
     finished = true;
   }
   REQUIRE(finished);
-  INFO(kills << " kills, " << resumes << " resumes, " << loads << " checkpoints loaded after a kill");
+  INFO(kills << " kills, " << resumes << " resumes, " << loads << " checkpoint files loaded after a kill");
   CHECK(kills >= 4);
   CHECK_FALSE(fs::exists(killed / kRunLockFile));  // the lock of the killed runs was taken over and released
 

@@ -246,7 +246,7 @@ TEST_CASE("skipping trains the lego past a measured PSNR with few samples per ra
   LoadedModel model = load_model(ctx, dir.string(), {1, 1, 1});
   Scene scene = load_scene(model.config.data, scene_load_options(model.config, {"test"}));
   scene.test.resize(2);
-  DeviceSplit split(ctx, scene.test, "test", false);
+  DeviceSplit split(ctx, scene.test, "test", false, scene.background);
   const double psnr = mean_psnr(evaluate_views(ctx, *model.pipeline, scene.test, split, 2, false, nullptr));
   CHECK(psnr == Approx(result.test_psnr).margin(1e-3));
 

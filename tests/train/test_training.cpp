@@ -146,7 +146,7 @@ TEST_CASE("weights an update made NaN never reach a checkpoint, though the loss 
   options.inject_nan_moments_at = 7;
   const TrainResult result = train(testing::test_context(), config, options);
   CHECK(result.status == TrainStatus::NonFinite);
-  CHECK_THAT(result.message, Catch::Contains("coarse.") && Catch::Contains("at step 7") &&
+  CHECK_THAT(result.message, Catch::Contains("coarse.") && Catch::Contains("by step 7") &&
                                  Catch::Contains("loss was still finite") && Catch::Contains("step 7)"));
   const Checkpoint kept = load_checkpoint((dir / kCheckpointFile).string());
   CHECK(kept.meta.at("step") == 7);

@@ -21,8 +21,10 @@ nerfcl_camera camera_from_view(const std::array<float, 16>& camera_to_world, con
 std::vector<float> resolve_scene_box(const Scene& scene, float near_plane, float far_plane);
 
 struct DeviceSplit {
+  // background: Scene::background, the colour the views' images were composited over at load (random-
+  // background training re-composites from it).
   DeviceSplit(Context& ctx, const std::vector<View>& views, const std::string& name, bool upload_images,
-              const std::array<float, 3>& background = {0, 0, 0});
+              const std::array<float, 3>& background);
   int width = 0, height = 0;
   std::size_t views = 0;
   std::size_t pixels_per_image() const { return static_cast<std::size_t>(width) * height; }
