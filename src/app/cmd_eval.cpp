@@ -10,6 +10,7 @@
 #include "nerfcl/train/checkpoint.h"
 #include "nerfcl/train/evaluate.h"
 #include "nerfcl/train/model_io.h"
+#include "nerfcl/util/stop_signals.h"
 #include "session.h"
 #include "train_options.h"
 
@@ -47,15 +48,24 @@ int run_eval(int argc, char** argv) {
   auto ctx = nerfcl::app::open_device(parsed.count("device") ? parsed["device"].as<std::string>() : config.device);
   nerfcl::LoadedModel model = nerfcl::load_model(*ctx, model_dir, scene.background);
   nerfcl::DeviceSplit device_split(*ctx, views, split, false, scene.background);
-  const auto scores = nerfcl::evaluate_views(*ctx, *model.pipeline, views, device_split, 0, true);
-
-  double psnr_sum = 0, ssim_sum = 0, seconds = 0;
+  // Ctrl-C / SIGTERM: finish the current view, then exit 130 / 143 without writing the JSON.
+  const nerfcl::StopSignals signals;
   std::printf("%-6s %-24s %9s %7s %9s\n", "index", "view", "PSNR(dB)", "SSIM", "seconds");
-  for (const auto& s : scores) {
-    std::printf("%-6d %-24s %9.3f %7.4f %9.3f\n", s.index, s.name.c_str(), s.psnr, s.ssim, s.seconds);
-    psnr_sum += s.psnr;
-    ssim_sum += s.ssim;
-    seconds += s.seconds;
+  std::fflush(stdout);
+  double psnr_sum = 0, ssim_sum = 0, seconds = 0;
+  const auto scores = nerfcl::evaluate_views(*ctx, *model.pipeline, views, device_split, 0, true, nullptr,
+                                             [&](const nerfcl::ViewScore& s) {
+                                               std::printf("%-6d %-24s %9.3f %7.4f %9.3f\n", s.index, s.name.c_str(),
+                                                           s.psnr, s.ssim, s.seconds);
+                                               std::fflush(stdout);
+                                               psnr_sum += s.psnr;
+                                               ssim_sum += s.ssim;
+                                               seconds += s.seconds;
+                                             });
+  if (const int signal = nerfcl::StopSignals::requested()) {
+    std::cerr << "interrupted: " << scores.size() << " of " << views.size() << " views scored; no summary"
+              << (parsed.count("json") ? " and no JSON" : "") << " written\n";
+    return 128 + signal;
   }
   const double n = static_cast<double>(scores.size());
   const double pixels = double(device_split.pixels_per_image()) * n;

@@ -81,8 +81,13 @@ Adam::Adam(Context& ctx, std::size_t parameter_count, AdamConfig config)
       v_(ctx, parameter_count, "adam.v") {
   config_.validate();
   require(count_ <= std::numeric_limits<cl_uint>::max(), "Adam: more than 2^32 - 1 parameters");
-  groups_ = {AdamParameterGroup{0, count_, 1.0f, config_.epsilon, config_.weight_decay}};
+  set_groups({AdamParameterGroup{0, count_, 1.0f, config_.epsilon, config_.weight_decay}});
   reset();
+}
+
+std::string AdamNonFinite::describe() const {
+  return gradient ? "non-finite gradient in '" + group + "'"
+                  : "non-finite update of '" + group + "' (its gradient was finite)";
 }
 
 void Adam::set_groups(std::vector<AdamParameterGroup> groups) {
@@ -101,7 +106,19 @@ void Adam::set_groups(std::vector<AdamParameterGroup> groups) {
           "Adam: groups at " + std::to_string(sorted[i - 1].offset) + " and " + std::to_string(g.offset) + " overlap");
   }
   groups_ = std::move(groups);
+  status_ = DeviceBuffer<cl_uint>(ctx_, std::max<std::size_t>(groups_.size(), 1), "adam.status");
+  status_.fill(0u);
 }
+
+std::optional<AdamNonFinite> Adam::non_finite() const {
+  std::vector<cl_uint> flags(status_.size());
+  status_.download(flags.data(), flags.size());
+  for (std::size_t i = 0; i < groups_.size(); ++i)
+    if (flags[i] != 0) return AdamNonFinite{groups_[i].name, (flags[i] & 1u) != 0};
+  return std::nullopt;
+}
+
+void Adam::clear_non_finite() { status_.fill(0u); }
 
 void Adam::step(DeviceBuffer<float>& params, const DeviceBuffer<float>& grads, float lr) {
   require(params.size() >= count_ && grads.size() >= count_, "Adam::step: '" + params.name() + "' or '" + grads.name() +
@@ -114,12 +131,13 @@ void Adam::step(DeviceBuffer<float>& params, const DeviceBuffer<float>& grads, f
   const double bias2 = 1.0 - std::pow(double(config_.beta2), t);
   const float inv_sqrt_bias2 = static_cast<float>(1.0 / std::sqrt(bias2));
   cl::Kernel& kernel = ctx_.kernel("nn/adam.cl", "adam_step");
-  for (const AdamParameterGroup& g : groups_) {
+  for (std::size_t slot = 0; slot < groups_.size(); ++slot) {
+    const AdamParameterGroup& g = groups_[slot];
     if (g.count == 0) continue;
     const float step_size = static_cast<float>(double(lr) * double(g.lr_scale) / bias1);
     ctx_.run(kernel, {g.count, ctx_.default_local_size()}, params, grads, m_, v_, static_cast<cl_uint>(g.offset),
              static_cast<cl_uint>(g.count), config_.beta1, config_.beta2, g.epsilon, g.weight_decay, step_size,
-             inv_sqrt_bias2);
+             inv_sqrt_bias2, status_, static_cast<cl_uint>(slot));
   }
 }
 
@@ -137,12 +155,14 @@ void Adam::upload_state(const std::vector<float>& state, std::uint64_t steps) {
   m_.upload(state.data(), count_);
   v_.upload(state.data() + count_, count_);
   steps_ = steps;
+  clear_non_finite();
 }
 
 void Adam::reset() {
   m_.fill(0.0f);
   v_.fill(0.0f);
   steps_ = 0;
+  clear_non_finite();
 }
 
 }  // namespace nerfcl

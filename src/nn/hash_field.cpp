@@ -183,11 +183,15 @@ HashField::HashField(Context& ctx, const HashFieldConfig& config, const std::arr
   // table); biases and the table get plain Adam.
   adam_ = std::make_unique<Adam>(ctx, parameter_count_, config_.adam);
   const float eps = config_.adam.epsilon, wd = config_.adam.weight_decay;
-  std::vector<AdamParameterGroup> groups = {{0, config_.grid.parameter_count(), 1.0f, eps, 0.0f}};
+  std::vector<AdamParameterGroup> groups = {{0, config_.grid.parameter_count(), 1.0f, eps, 0.0f, "hash table"}};
   for (const std::vector<Linear>* mlp : {&density_layers_, &color_layers_})
-    for (const Linear& layer : *mlp) {
-      groups.push_back({layer.weight_offset(), layer.output_width() * layer.input_width(), 1.0f, eps, wd});
-      groups.push_back({layer.bias_offset(), layer.output_width(), 1.0f, eps, 0.0f});
+    for (std::size_t l = 0; l < mlp->size(); ++l) {
+      const Linear& layer = (*mlp)[l];
+      const std::string name = std::string(mlp == &density_layers_ ? "density" : "colour") + " MLP layer " +
+                               std::to_string(l);
+      groups.push_back({layer.weight_offset(), layer.output_width() * layer.input_width(), 1.0f, eps, wd,
+                        name + " weights"});
+      groups.push_back({layer.bias_offset(), layer.output_width(), 1.0f, eps, 0.0f, name + " biases"});
     }
   adam_->set_groups(std::move(groups));
 
@@ -316,6 +320,11 @@ void HashField::density(const DeviceBuffer<float>& points, std::size_t n, Device
 }
 
 void HashField::optimizer_step(std::uint64_t step) { adam_->step(params_, grads_, config_.schedule.at(step)); }
+
+std::string HashField::non_finite_parameters() const {
+  const std::optional<AdamNonFinite> flagged = adam_->non_finite();
+  return flagged ? flagged->describe() : "";
+}
 
 std::map<std::string, std::vector<float>> HashField::state(bool with_optimizer) const {
   const std::size_t table = table_parameter_count();

@@ -1,6 +1,8 @@
 // VanillaField: frequency encodings + NerfMlp + Adam behind the RadianceField interface.
 #include "nerfcl/nn/vanilla_field.h"
 
+#include <cmath>
+
 namespace nerfcl {
 
 VanillaField::VanillaField(Context& ctx, const VanillaFieldConfig& config, std::size_t capacity, cl_uint seed)
@@ -53,6 +55,28 @@ void VanillaField::density(const DeviceBuffer<float>& points, std::size_t n, Dev
 
 void VanillaField::optimizer_step(std::uint64_t step) {
   adam_.step(mlp_->parameters(), mlp_->gradients(), config_.schedule.at(step));
+}
+
+std::string VanillaField::non_finite_parameters() const {
+  const std::optional<AdamNonFinite> flagged = adam_.non_finite();
+  if (!flagged) return "";
+  // The arena the flag points at: the gradients for a bad gradient, else the updated parameters.
+  std::vector<float> values(mlp_->parameter_count());
+  (flagged->gradient ? mlp_->gradients() : mlp_->parameters()).download(values.data(), values.size());
+  std::size_t first = 0;
+  while (first < values.size() && std::isfinite(values[first])) ++first;
+  AdamNonFinite located = *flagged;
+  located.group = "vanilla MLP";
+  const std::vector<Linear>& layers = mlp_->layers();
+  for (std::size_t l = 0; l < layers.size(); ++l) {
+    const Linear& layer = layers[l];
+    const std::size_t weights = layer.output_width() * layer.input_width();
+    if (first >= layer.weight_offset() && first < layer.weight_offset() + weights)
+      located.group = "vanilla MLP layer '" + mlp_->layer_names()[l] + "' weights";
+    if (first >= layer.bias_offset() && first < layer.bias_offset() + layer.output_width())
+      located.group = "vanilla MLP layer '" + mlp_->layer_names()[l] + "' biases";
+  }
+  return located.describe();
 }
 
 std::map<std::string, std::vector<float>> VanillaField::state(bool with_optimizer) const {

@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "nerfcl/train/image_metrics.h"
+#include "nerfcl/util/stop_signals.h"
 
 namespace nerfcl {
 
@@ -37,10 +38,11 @@ RenderedView render_view(Context& ctx, NerfPipeline& pipeline, const DeviceBuffe
 
 std::vector<ViewScore> evaluate_views(Context& ctx, NerfPipeline& pipeline, const std::vector<View>& views,
                                       const DeviceSplit& split, int count, bool with_ssim,
-                                      std::vector<RenderedView>* renders) {
+                                      std::vector<RenderedView>* renders,
+                                      const std::function<void(const ViewScore&)>& on_view) {
   const std::size_t n = count <= 0 ? views.size() : std::min(views.size(), static_cast<std::size_t>(count));
   std::vector<ViewScore> scores;
-  for (std::size_t i = 0; i < n; ++i) {
+  for (std::size_t i = 0; i < n && StopSignals::requested() == 0; ++i) {
     RenderedView render = render_view(ctx, pipeline, split.cameras, static_cast<cl_uint>(i), split.width, split.height);
     ViewScore score;
     score.index = static_cast<int>(i);
@@ -50,6 +52,7 @@ std::vector<ViewScore> evaluate_views(Context& ctx, NerfPipeline& pipeline, cons
     score.seconds = render.seconds;
     scores.push_back(score);
     if (renders) renders->push_back(std::move(render));
+    if (on_view) on_view(score);
   }
   return scores;
 }

@@ -88,16 +88,20 @@ std::size_t MarchPass::forward(Context& ctx, const RayBuffers& rays, std::size_t
   }
   marched_samples_ = marched_.samples;
   active_ = &marched_;
+  mark("march");
   if (visibility_.transmittance_threshold > 0) {
     // Early termination: density alone at every marched sample, then keep those still visible.
     if (marched_.samples > 0) field.density(marched_.points, marched_.samples, marched_sigma_);
     samples_compact_visible(ctx, marched_, rays_done_, marched_sigma_, visibility_, kept_);
     active_ = &kept_;
+    mark("early termination");
   }
   if (active_->samples > 0)
     field.forward(active_->points, active_->view_dirs, active_->samples, raw_sigma_, sample_rgb_);
+  mark("field forward");
   composite_forward(ctx, active_->layout, rays, rays_done_, raw_sigma_, sample_rgb_, active_->delta, active_->t, params,
                     composite_);
+  mark("composite");
   return rays_done_;
 }
 
@@ -106,7 +110,9 @@ bool MarchPass::backward(Context& ctx, const RayBuffers& rays, RadianceField& fi
   if (active_->samples == 0) return false;
   composite_backward(ctx, active_->layout, rays, rays_done_, raw_sigma_, sample_rgb_, active_->delta, active_->t,
                      params, grad_ray_rgb_, nullptr, nullptr, grad_raw_sigma_, grad_sample_rgb_);
+  mark("composite backward");
   field.backward(grad_raw_sigma_, grad_sample_rgb_, active_->samples);
+  mark("field backward");
   return true;
 }
 

@@ -95,8 +95,7 @@ std::size_t NerfPipeline::forward(std::size_t n, bool training, RandomKey key) {
   last_key_ = key;
   last_training_ = training;
   if (march_) {
-    last_rays_ = march_->forward(ctx_, rays_, n, *coarse_field_, params_for(key), training, key);
-    mark("march + field forward + composite");
+    last_rays_ = march_->forward(ctx_, rays_, n, *coarse_field_, params_for(key), training, key);  // marks its phases
     return last_rays_;
   }
   last_rays_ = n;
@@ -116,14 +115,14 @@ std::size_t NerfPipeline::forward(std::size_t n, bool training, RandomKey key) {
 void NerfPipeline::loss(std::size_t n, const DeviceBuffer<float>& target) {
   n = std::min(n, last_rays_);
   if (march_) {
-    mse_loss(ctx_, march_->composite().rgb, target, n, 1.0f, march_->grad_ray_rgb(), march_->loss(), 0,
+    mse_loss(ctx_, march_->composite().rgb, target, n, loss_gradient_scale_, march_->grad_ray_rgb(), march_->loss(), 0,
              loss_workspace_);
     mark("loss");
     return;
   }
-  mse_loss(ctx_, coarse_.composite.rgb, target, n, 1.0f, coarse_.grad_ray_rgb, coarse_.loss, 0, loss_workspace_);
+  mse_loss(ctx_, coarse_.composite.rgb, target, n, loss_gradient_scale_, coarse_.grad_ray_rgb, coarse_.loss, 0, loss_workspace_);
   if (fine_)
-    mse_loss(ctx_, fine_->composite.rgb, target, n, 1.0f, fine_->grad_ray_rgb, fine_->loss, 0, loss_workspace_);
+    mse_loss(ctx_, fine_->composite.rgb, target, n, loss_gradient_scale_, fine_->grad_ray_rgb, fine_->loss, 0, loss_workspace_);
   mark("loss");
 }
 
@@ -141,7 +140,7 @@ void NerfPipeline::backward_and_step(std::size_t n, std::uint64_t step) {
   if (march_) {
     // No samples (every ray missed or the grid is empty): nothing to learn from this batch.
     if (march_->backward(ctx_, rays_, *coarse_field_, params_for(last_key_))) coarse_field_->optimizer_step(step);
-    mark("backward + optimizer");
+    mark("optimizer");
     return;
   }
   n = std::min(n, last_rays_);
@@ -162,6 +161,14 @@ std::pair<double, double> NerfPipeline::read_loss() {
   if (!fine_) return {coarse, coarse};
   fine_->loss.download(&fine, 1);
   return {double(coarse) + double(fine), fine};
+}
+
+std::string NerfPipeline::non_finite_parameters() const {
+  if (const std::string bad = coarse_field_->non_finite_parameters(); !bad.empty())
+    return (fine_field_ ? "coarse field: " : "") + bad;
+  if (fine_field_)
+    if (const std::string bad = fine_field_->non_finite_parameters(); !bad.empty()) return "fine field: " + bad;
+  return "";
 }
 
 }  // namespace nerfcl

@@ -50,4 +50,21 @@ RunLock::RunLock(const std::string& folder) : path_((std::filesystem::path(folde
 
 RunLock::~RunLock() { ::unlink(path_.c_str()); }
 
+int RunLock::remove_stale_temporaries() const {
+  namespace fs = std::filesystem;
+  int removed = 0;
+  std::error_code error;
+  for (const fs::directory_entry& entry : fs::directory_iterator(fs::path(path_).parent_path(), error)) {
+    const std::string name = entry.path().filename().string();
+    const std::size_t at = name.rfind(".tmp.");
+    if (at == std::string::npos || !entry.is_regular_file(error)) continue;
+    const std::string digits = name.substr(at + 5);
+    if (digits.empty() || digits.find_first_not_of("0123456789") != std::string::npos) continue;
+    const long pid = std::stol(digits);
+    if (pid == ::getpid() || process_alive(pid)) continue;
+    if (fs::remove(entry.path(), error)) ++removed;
+  }
+  return removed;
+}
+
 }  // namespace nerfcl

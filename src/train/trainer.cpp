@@ -91,6 +91,9 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
 
   fs::create_directories(out / "renders");
   const RunLock lock(out.string());  // held until the run returns: no second trainer in this folder
+  if (const int stale = lock.remove_stale_temporaries(); stale > 0)
+    std::cerr << "nerfcl: removed " << stale << " unfinished temporary file(s) a killed run left in " << out.string()
+              << "\n";
   // A resume is the same run: checked before anything in the folder is rewritten.
   std::optional<Checkpoint> resumed;
   if (options.resume) {
@@ -135,6 +138,7 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
     if (!test_split || config.eval_views == 0) return point;
     std::vector<RenderedView> renders;
     const auto scores = evaluate_views(ctx, pipeline, scene.test, *test_split, config.eval_views, false, &renders);
+    if (StopSignals::requested() != 0) return point;  // interrupted mid-evaluation: no score; the loop stops
     if (save_render && !renders.empty())
       write_image((out / "renders" / (step_name(step) + ".png")).string(),
                   to_image(renders.front().rgb, renders.front().width, renders.front().height));
@@ -204,8 +208,12 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
 
     if (step == options.inject_nan_at) inject_nan(pipeline.coarse_field());
     if (step == options.inject_nan_moments_at) inject_nan_moments(pipeline.coarse_field());
+    pipeline.set_loss_gradient_scale(step == options.inject_gradient_overflow_at ? 1e30f : 1.0f);
     enqueue_train_step(ctx, pipeline, train_split, batches, step_buffers, step, config.seed);
     const auto [loss, mse] = pipeline.read_loss();  // the step's one host sync
+    // The loss belongs to the parameters before this step's update; the optimiser's flags say whether
+    // the gradients and the updated parameters are finite.
+    const std::string non_finite = std::isfinite(loss) ? pipeline.non_finite_parameters() : std::string();
     if (const MarchPass* march = pipeline.march_pass()) {
       skip_rays += double(march->rays_done());
       skip_marched += double(march->marched_samples());
@@ -217,6 +225,13 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
       result.message = "loss became " + std::string(std::isnan(loss) ? "NaN" : "inf") + " at step " +
                        std::to_string(step) + "; stopped. The last good checkpoint (step " +
                        std::to_string(last_checkpoint_step) + ") is kept in " + checkpoint_path.string();
+      break;
+    }
+    if (!non_finite.empty()) {
+      result.status = TrainStatus::NonFinite;
+      result.message = non_finite + " at step " + std::to_string(step) + " (the loss was still finite); stopped. " +
+                       "The last good checkpoint (step " + std::to_string(last_checkpoint_step) + ") is kept in " +
+                       checkpoint_path.string();
       break;
     }
     progress.step = step + 1;
@@ -292,6 +307,16 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
     return result;
   }
   const EvalPoint final_point = evaluate(progress.step, true);
+  if (const int signal = StopSignals::requested()) {
+    result.status = TrainStatus::Interrupted;
+    result.stop_signal = signal;
+    result.test_psnr = std::nan("");
+    result.message = "interrupted during the final evaluation; the trained model (step " +
+                     std::to_string(progress.step) + ") is saved in " + checkpoint_path.string() +
+                     " (score it with nerfcl eval)";
+    metrics.write();
+    return result;
+  }
   result.test_psnr = final_point.psnr;
   result.evaluations.push_back(final_point);
   metrics.upsert(MetricsRow{progress.step, progress.elapsed_seconds, last_loss, last_psnr,

@@ -2,6 +2,7 @@
 // weight decay), parameter groups, bit-exact state save/restore, and the schedule itself.
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <optional>
 
 #include "nerfcl/nn/adam.h"
 #include "support/test_context.h"
@@ -153,4 +154,52 @@ TEST_CASE("learning-rate schedule is NeRF's exponential decay", "[nn][adam]") {
   CHECK(c.beta2 == 0.999f);
   CHECK_THROWS_WITH(AdamConfig::from_json({{"beta3", 1}}), Catch::Contains("unknown key 'beta3'"));
   CHECK_THROWS_AS(AdamConfig::from_json({{"beta1", 1.0}}), Error);
+}
+
+TEST_CASE("Adam flags the group whose gradient or update turned non-finite", "[nn][adam][nan]") {
+  Context& ctx = testing::test_context();
+  const std::size_t n = 600;
+  const std::vector<float> p0 = testing::random_floats(n, -1.0f, 1.0f, 5100);
+  DeviceBuffer<float> params(ctx, p0, "adamf.params"), grads(ctx, n, "adamf.grads");
+  Adam adam(ctx, n);
+  adam.set_groups({{0, 200, 1.0f, 1e-7f, 0.0f, "table"},
+                   {200, 200, 1.0f, 1e-7f, 0.0f, "weights"},
+                   {400, 200, 1.0f, 1e-7f, 0.0f, "biases"}});
+  std::vector<float> g = step_gradients(n, 0);
+  grads.upload(g);
+  adam.step(params, grads, 1e-2f);
+  CHECK_FALSE(adam.non_finite().has_value());  // finite everywhere, including the zero and tiny gradients
+
+  // One NaN gradient in the middle group: that group is named, as a gradient fault.
+  g[321] = std::nanf("");
+  grads.upload(g);
+  adam.step(params, grads, 1e-2f);
+  std::optional<AdamNonFinite> flagged = adam.non_finite();
+  REQUIRE(flagged.has_value());
+  CHECK(flagged->group == "weights");
+  CHECK(flagged->gradient);
+  CHECK_THAT(flagged->describe(), Catch::Contains("gradient in 'weights'"));
+  adam.clear_non_finite();
+  CHECK_FALSE(adam.non_finite().has_value());
+
+  // Finite gradients but an update past FLT_MAX: the last group is named, as an update fault. Adam's
+  // first step is exactly lr·sign(g) (m̂ = g, sqrt(v̂) = |g|, eps negligible), so a parameter at 3.4e38
+  // with g = -1 and lr = 1e37 becomes 3.5e38 > FLT_MAX (3.40282e38) = +inf, while every other
+  // parameter moves by 1e37 and stays finite.
+  std::vector<float> p_big = p0;
+  p_big[555] = 3.4e38f;
+  params.upload(p_big);
+  g = step_gradients(n, 1);
+  g[555] = -1.0f;
+  grads.upload(g);
+  adam.reset();
+  adam.step(params, grads, 1e37f);
+  flagged = adam.non_finite();
+  REQUIRE(flagged.has_value());
+  CHECK(flagged->group == "biases");
+  CHECK_FALSE(flagged->gradient);
+  CHECK_THAT(flagged->describe(), Catch::Contains("update of 'biases'"));
+  // reset() and upload_state() start clean.
+  adam.reset();
+  CHECK_FALSE(adam.non_finite().has_value());
 }

@@ -11,8 +11,10 @@
 #include <catch2/catch.hpp>
 #include <chrono>
 #include <filesystem>
+#include <fstream>
 #include <optional>
 #include <random>
+#include <sstream>
 #include <thread>
 
 #include "nerfcl/train/checkpoint.h"
@@ -65,16 +67,23 @@ std::vector<std::string> train_args(const fs::path& out, bool resume) {
   return args;
 }
 
-pid_t spawn(const std::vector<std::string>& args) {
+// Starts args as a child process, its stdout into stdout_path, its stderr discarded, with this process's
+// environment plus extra_env ("NAME=value" entries).
+pid_t spawn(const std::vector<std::string>& args, const std::string& stdout_path = "/dev/null",
+            const std::vector<std::string>& extra_env = {}) {
   std::vector<char*> argv;
   for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
   argv.push_back(nullptr);
+  std::vector<char*> envp;
+  for (char** e = environ; *e; ++e) envp.push_back(*e);
+  for (const std::string& e : extra_env) envp.push_back(const_cast<char*>(e.c_str()));
+  envp.push_back(nullptr);
   posix_spawn_file_actions_t actions;
   posix_spawn_file_actions_init(&actions);
-  posix_spawn_file_actions_addopen(&actions, 1, "/dev/null", O_WRONLY, 0);
+  posix_spawn_file_actions_addopen(&actions, 1, stdout_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
   posix_spawn_file_actions_addopen(&actions, 2, "/dev/null", O_WRONLY, 0);
   pid_t pid = -1;
-  const int status = posix_spawn(&pid, argv[0], &actions, nullptr, argv.data(), environ);
+  const int status = posix_spawn(&pid, argv[0], &actions, nullptr, argv.data(), envp.data());
   posix_spawn_file_actions_destroy(&actions);
   REQUIRE(status == 0);
   return pid;
@@ -123,7 +132,7 @@ TEST_CASE("SIGKILL at random moments, resumed each time, ends with the uninterru
       ++kills;
       // Every checkpoint a kill leaves behind loads as it is, the newest one itself (no fallback needed:
       // it is only ever replaced by rename), and so does the previous copy.
-      for (const fs::path file : {killed / kCheckpointFile, killed / "checkpoint.prev.bin"})
+      for (const fs::path& file : {killed / kCheckpointFile, killed / "checkpoint.prev.bin"})
         if (fs::exists(file)) {
           INFO("after kill " << kills << ": " << file);
           CHECK(load_checkpoint(file.string()).meta.at("step").get<int>() >= 0);
@@ -146,6 +155,52 @@ TEST_CASE("SIGKILL at random moments, resumed each time, ends with the uninterru
   for (const auto& [name, values] : a.arrays) {
     INFO(name);
     CHECK(values == b.array(name));  // step-counted runs: bit-exact whatever the kills
+  }
+}
+
+// Files in dir whose name holds ".tmp." (write_file_atomic's temporaries).
+std::vector<fs::path> temporaries(const fs::path& dir) {
+  std::vector<fs::path> found;
+  for (const auto& entry : fs::directory_iterator(dir))
+    if (entry.path().filename().string().find(".tmp.") != std::string::npos) found.push_back(entry.path());
+  return found;
+}
+
+TEST_CASE("kills inside a checkpoint write, mid-file and between the renames, lose nothing", "[train][kill]") {
+  // NERFCL_FAULT_INJECT (checkpoint.cpp) SIGKILLs the trainer at a chosen point of its third checkpoint
+  // save (the saves fall at steps 4, 8, 12, ...), where a random kill rarely lands.
+  const fs::path straight = fs::temp_directory_path() / "nerfcl_fault_straight";
+  fs::remove_all(straight);
+  REQUIRE(wait_for(spawn(train_args(straight, false))) == 0);
+  const Checkpoint reference = load_checkpoint((straight / kCheckpointFile).string());
+  for (const std::string point : {"mid-write", "between-renames"}) {
+    INFO(point);
+    const fs::path dir = fs::temp_directory_path() / ("nerfcl_fault_" + point);
+    fs::remove_all(dir);
+    CHECK(wait_for(spawn(train_args(dir, false), "/dev/null", {"NERFCL_FAULT_INJECT=" + point + ":3"})) ==
+          128 + SIGKILL);
+    const std::vector<fs::path> left = temporaries(dir);
+    REQUIRE(left.size() == 1);
+    if (point == "mid-write") {
+      // The newest checkpoint is untouched (step 8); the half-written file is only a temporary, and torn.
+      CHECK(load_checkpoint((dir / kCheckpointFile).string()).meta.at("step") == 8);
+      CHECK_THROWS_WITH(load_checkpoint(left.front().string()), Catch::Contains("truncated"));
+    } else {
+      // The current file became the previous copy; the new one is whole but not yet renamed.
+      CHECK_FALSE(fs::exists(dir / kCheckpointFile));
+      CHECK(load_checkpoint((dir / "checkpoint.prev.bin").string()).meta.at("step") == 8);
+      CHECK(load_checkpoint(left.front().string()).meta.at("step") == 12);
+    }
+    // The resume continues from step 8, removes the dead run's temporary and ends with the weights of the
+    // uninterrupted run.
+    REQUIRE(wait_for(spawn(train_args(dir, true))) == 0);
+    CHECK(temporaries(dir).empty());
+    const Checkpoint resumed = load_checkpoint((dir / kCheckpointFile).string());
+    CHECK(resumed.meta.at("step") == 200);
+    for (const auto& [name, values] : reference.arrays) {
+      INFO(name);
+      CHECK(values == resumed.array(name));
+    }
   }
 }
 
@@ -213,4 +268,42 @@ TEST_CASE("render stops on SIGINT after a whole view, leaving no partial image o
   }
   CHECK(images > 0);
   CHECK(images < 4 * 2000);  // it stopped early (colour, depth PNG + EXR, opacity per view)
+}
+
+TEST_CASE("eval stops on SIGINT after a whole view and writes no JSON", "[train][kill]") {
+  const fs::path model = fs::temp_directory_path() / "nerfcl_signal_eval_model";
+  const fs::path out = fs::temp_directory_path() / "nerfcl_signal_eval_out";
+  fs::remove_all(model);
+  fs::remove_all(out);
+  fs::create_directories(out);
+  std::vector<std::string> args = train_args(model, false);
+  args[7] = "2";  // --downscale: 50x50 views, so scoring the 100 training views takes a few seconds
+  args[9] = "8";  // --steps: any trained model will do
+  REQUIRE(wait_for(spawn(args)) == 0);
+  const fs::path table = out / "table.txt";
+  const pid_t pid = spawn({NERFCL_BINARY, "eval", "--model", model.string(), "--split", "train", "--json",
+                           (out / "scores.json").string()},
+                          table.string());
+  // The header is printed once the signal handlers are in place, before the first view.
+  auto text = [&]() {
+    std::ifstream file(table);
+    std::stringstream content;
+    content << file.rdbuf();
+    return content.str();
+  };
+  for (int i = 0; i < 3000 && text().find("PSNR") == std::string::npos; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  REQUIRE(text().find("PSNR") != std::string::npos);
+  ::kill(pid, SIGINT);
+  CHECK(wait_for(pid) == 128 + SIGINT);
+  CHECK_FALSE(fs::exists(out / "scores.json"));
+  const std::string printed = text();
+  CHECK(printed.find("mean") == std::string::npos);  // no summary of a partial split
+  int rows = 0;
+  for (std::size_t at = printed.find("train/r_"); at != std::string::npos; at = printed.find("train/r_", at + 1)) ++rows;
+  CHECK(rows < 100);  // it stopped early (rows printed as views finish)
+  for (const auto& entry : fs::directory_iterator(out)) {
+    INFO(entry.path());
+    CHECK(entry.path().string().find(".tmp") == std::string::npos);  // nothing half-written
+  }
 }

@@ -234,6 +234,11 @@ TEST_CASE("skipping trains the lego past a measured PSNR with few samples per ra
   REQUIRE(result.status == TrainStatus::Finished);
   INFO(result.message);
   CHECK(result.test_psnr > kSkipThresholdPsnr);
+  // The trivial predictor (the white background alone, computed on the first held-out view) scores
+  // far below the threshold (measured 9.4 dB), so a model that learned nothing cannot pass.
+  REQUIRE_FALSE(result.evaluations.empty());
+  INFO("background alone " << result.evaluations.back().background_psnr << " dB");
+  CHECK(kSkipThresholdPsnr > result.evaluations.back().background_psnr + 4.0);
   // The box diagonal holds 128 marching steps and a ray crosses ~70 of them; the grid skips more than
   // half of those (measured: 31.4 marched and kept per ray, 28% of the cells occupied at step 150).
   CHECK(result.kept_per_ray > 0.5);

@@ -14,7 +14,8 @@ using namespace nerfcl;
 namespace fs = std::filesystem;
 
 namespace {
-// Measured: see the test below (held-out PSNR after 100 steps, seed 3); the threshold keeps a margin.
+// Measured: 21.6 dB held-out after 100 steps (seed 3, "a small coarse + fine model learns ..."), where
+// the white background alone scores 9.4 dB on the first view; the threshold keeps margins to both.
 constexpr double kE2eThresholdPsnr = 16.0;
 
 fs::path fresh_dir(const std::string& name) {
@@ -136,7 +137,7 @@ TEST_CASE("a NaN loss stops training and keeps the last good checkpoint", "[trai
 
 TEST_CASE("weights an update made NaN never reach a checkpoint, though the loss was finite", "[train][nan]") {
   // NaN Adam moments before step 7: step 7's loss is computed before its update (finite), the update
-  // writes NaN weights, and the checkpoint due after it must refuse them.
+  // writes NaN weights; the optimiser's flags stop the run at that very step, before its checkpoint.
   TrainConfig config = tiny_config();
   config.steps = 10;
   config.checkpoint_every = 1;
@@ -146,10 +147,40 @@ TEST_CASE("weights an update made NaN never reach a checkpoint, though the loss 
   options.inject_nan_moments_at = 7;
   const TrainResult result = train(testing::test_context(), config, options);
   CHECK(result.status == TrainStatus::NonFinite);
-  CHECK_THAT(result.message, Catch::Contains("coarse.") && Catch::Contains("by step 7") &&
-                                 Catch::Contains("loss was still finite") && Catch::Contains("step 7)"));
+  CHECK_THAT(result.message, Catch::Contains("coarse field: non-finite update of 'vanilla MLP layer") &&
+                                 Catch::Contains("at step 7") && Catch::Contains("loss was still finite") &&
+                                 Catch::Contains("step 7)"));
   const Checkpoint kept = load_checkpoint((dir / kCheckpointFile).string());
   CHECK(kept.meta.at("step") == 7);
+  for (const auto& [name, values] : kept.arrays)
+    for (float v : values) REQUIRE(std::isfinite(v));
+}
+
+TEST_CASE("a hash-grid gradient overflow stops the step it happens in, naming the table", "[train][nan]") {
+  // A loss gradient scaled by 1e30 at step 5 overflows the hash grid's fixed-point accumulator (its flag
+  // turns the table's gradient into NaN) while the loss itself stays finite. Adam's flags stop the run
+  // at step 5 naming the table; without them the NaN table would surface only at the next checkpoint,
+  // under a different message.
+  TrainConfig config = tiny_config();
+  config.model = "hash";
+  config.hierarchical = false;
+  config.density_activation = "softplus";
+  config.hash_levels = 4;
+  config.hash_log2_table_size = 10;
+  config.hash_finest_resolution = 32;
+  config.hash_learning_rate = 1e-2f;
+  config.steps = 10;
+  config.checkpoint_every = 1;
+  config.eval_views = 0;
+  const fs::path dir = fresh_dir("nan_gradient");
+  TrainOptions options = quiet(dir);
+  options.inject_gradient_overflow_at = 5;
+  const TrainResult result = train(testing::test_context(), config, options);
+  CHECK(result.status == TrainStatus::NonFinite);
+  CHECK_THAT(result.message, Catch::Contains("non-finite gradient in 'hash table' at step 5") &&
+                                 Catch::Contains("loss was still finite") && Catch::Contains("(step 5)"));
+  const Checkpoint kept = load_checkpoint((dir / kCheckpointFile).string());
+  CHECK(kept.meta.at("step") == 5);
   for (const auto& [name, values] : kept.arrays)
     for (float v : values) REQUIRE(std::isfinite(v));
 }

@@ -4,6 +4,8 @@
 
 #include <cstdint>
 #include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
 #include <vector>
 
 #include "nerfcl/cl/context.h"
@@ -41,6 +43,14 @@ struct AdamParameterGroup {
   float lr_scale = 1.0f;   // the step's learning rate is multiplied by this
   float epsilon = 1e-7f;
   float weight_decay = 0.0f;
+  std::string name = "parameters";  // names the group when its values turn non-finite ("hash table", ...)
+};
+
+// A parameter group whose step went non-finite (adam.cl's status flags), as Adam::non_finite reports it.
+struct AdamNonFinite {
+  std::string group;      // the group's name
+  bool gradient = false;  // true: a NaN/inf gradient arrived; false: finite gradients, the update overflowed
+  std::string describe() const;  // "non-finite gradient in 'hash table'" / "non-finite update of ..."
 };
 
 // Per parameter i of a group, at step t (1-based, counted by step()), with learning rate lr:
@@ -57,7 +67,12 @@ class Adam {
   const std::vector<AdamParameterGroup>& groups() const { return groups_; }
 
   // One update of params from grads (one kernel launch per group; one for the default), in queue order.
+  // Each launch flags its group when a gradient or an updated value is non-finite (see adam.cl).
   void step(DeviceBuffer<float>& params, const DeviceBuffer<float>& grads, float lr);
+  // Reads the flags (one small blocking read, after the queue's work): the first group flagged since
+  // reset(), upload_state() or clear_non_finite(), or nothing when every step so far was finite.
+  std::optional<AdamNonFinite> non_finite() const;
+  void clear_non_finite();
 
   std::uint64_t steps() const { return steps_; }
   std::size_t parameter_count() const { return count_; }
@@ -73,6 +88,7 @@ class Adam {
   AdamConfig config_;
   std::vector<AdamParameterGroup> groups_;
   DeviceBuffer<float> m_, v_;
+  DeviceBuffer<cl_uint> status_;  // [groups] adam.cl's sticky non-finite flags, one word per group
   std::uint64_t steps_ = 0;
 };
 

@@ -37,6 +37,9 @@ class RadianceField {
   // One optimiser step with the gradients of the last backward; the learning rate(s) are a pure
   // function of step.
   virtual void optimizer_step(std::uint64_t step) = 0;
+  // What went non-finite in an optimiser step since the last load_state (Adam's device flags, read
+  // with one small blocking read): "" when nothing, else e.g. "non-finite gradient in 'hash table'".
+  virtual std::string non_finite_parameters() const = 0;
 
   // Named arrays of parameters (and optimiser moments when with_optimizer) for checkpoints, and the
   // inverse. load_state throws Error when a name is missing or a size differs.

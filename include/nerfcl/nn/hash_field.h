@@ -72,6 +72,8 @@ class HashField : public RadianceField {
   // Uses its own buffers: it leaves the last forward's saved values intact.
   void density(const DeviceBuffer<float>& points, std::size_t n, DeviceBuffer<float>& raw_sigma) override;
   void optimizer_step(std::uint64_t step) override;
+  // Adam groups: "hash table", "density MLP layer k weights|biases", "colour MLP layer k weights|biases".
+  std::string non_finite_parameters() const override;
   // "hash.table", "hash.mlp"; with_optimizer adds "hash.table.adam_m", "hash.table.adam_v",
   // "hash.mlp.adam_m", "hash.mlp.adam_v". optimizer_steps(): {"hash.adam": steps}.
   std::map<std::string, std::vector<float>> state(bool with_optimizer) const override;

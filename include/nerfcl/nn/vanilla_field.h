@@ -31,6 +31,9 @@ class VanillaField : public RadianceField {
   void backward(const DeviceBuffer<float>& grad_raw_sigma, const DeviceBuffer<float>& grad_rgb, std::size_t n) override;
   void density(const DeviceBuffer<float>& points, std::size_t n, DeviceBuffer<float>& raw_sigma) override;
   void optimizer_step(std::uint64_t step) override;
+  // One Adam group covers the arena (one launch per step); a flagged step is traced to its layer on
+  // the host by finding the first non-finite gradient or parameter.
+  std::string non_finite_parameters() const override;
   std::map<std::string, std::vector<float>> state(bool with_optimizer) const override;
   std::map<std::string, std::uint64_t> optimizer_steps() const override;
   void load_state(const std::map<std::string, std::vector<float>>& arrays,

@@ -1,6 +1,7 @@
 // Rendering whole views with a trained pipeline (in chunks of its capacity) and scoring them.
 #pragma once
 
+#include <functional>
 #include <vector>
 
 #include "nerfcl/train/pipeline.h"
@@ -26,10 +27,13 @@ struct ViewScore {
   double psnr = 0.0, ssim = 0.0, seconds = 0.0;
 };
 
-// Renders views [0, count) of split and scores them against their images (count <= 0: all).
+// Renders views [0, count) of split and scores them against their images (count <= 0: all), calling
+// on_view after each. Stops early, returning the views scored so far, once a stop signal has been
+// requested (util/stop_signals.h; checked before each view, so a Ctrl-C waits for one view at most).
 std::vector<ViewScore> evaluate_views(Context& ctx, NerfPipeline& pipeline, const std::vector<View>& views,
                                       const DeviceSplit& split, int count, bool with_ssim,
-                                      std::vector<RenderedView>* renders = nullptr);
+                                      std::vector<RenderedView>* renders = nullptr,
+                                      const std::function<void(const ViewScore&)>& on_view = {});
 
 // Mean PSNR of scores (identical images count as +inf only if all are).
 double mean_psnr(const std::vector<ViewScore>& scores);

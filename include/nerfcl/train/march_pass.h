@@ -11,6 +11,7 @@
 #include "nerfcl/render/occupancy_grid.h"
 #include "nerfcl/render/ray_march.h"
 #include "nerfcl/train/config.h"
+#include "nerfcl/train/step_profiler.h"
 
 namespace nerfcl {
 
@@ -50,8 +51,15 @@ class MarchPass {
   void count_probes(std::size_t probed) { probes_ += probed; }
   const DeviceBuffer<float>& raw_sigma() const { return raw_sigma_; }
   const DeviceBuffer<float>& sample_rgb() const { return sample_rgb_; }
+  // Times the pass's phases (march, early termination, field forward, composite, their backwards);
+  // nullptr turns it off.
+  void set_profiler(StepProfiler* profiler) { profiler_ = profiler; }
 
  private:
+  StepProfiler* profiler_ = nullptr;
+  void mark(const char* phase) {
+    if (profiler_) profiler_->mark(phase);
+  }
   OccupancyGrid grid_;
   float near_, far_;
   MarchParams march_;

@@ -78,8 +78,18 @@ class NerfPipeline {
   void backward_and_step(std::size_t n, std::uint64_t step);
   // Reads the last loss values (the one host sync of a step): {total, final-pass mse}.
   std::pair<double, double> read_loss();
+  // After read_loss (the queue is then empty, so this costs one tiny read per field): "" when every
+  // optimiser step so far kept gradients and parameters finite, else what went wrong and where
+  // ("coarse field: non-finite gradient in 'hash table'").
+  std::string non_finite_parameters() const;
+  // Multiplies the loss gradient (not the reported loss) by scale: loss scaling, 1 by default. Tests use
+  // a huge scale to overflow the gradients the way a diverging run does.
+  void set_loss_gradient_scale(float scale) { loss_gradient_scale_ = scale; }
   // Times each phase of forward/loss/backward (synchronising the queue); nullptr turns it off.
-  void set_profiler(StepProfiler* profiler) { profiler_ = profiler; }
+  void set_profiler(StepProfiler* profiler) {
+    profiler_ = profiler;
+    if (march_) march_->set_profiler(profiler);
+  }
   // Charges the work enqueued since the last mark to phase (no-op without a profiler).
   void mark(const char* phase) {
     if (profiler_) profiler_->mark(phase);
@@ -98,6 +108,7 @@ class NerfPipeline {
   LossWorkspace loss_workspace_;
   DeviceBuffer<float> ray_background_;
   bool random_background_ = false;
+  float loss_gradient_scale_ = 1.0f;
   std::size_t last_rays_ = 0;
   RandomKey last_key_{};
   bool last_training_ = false;

@@ -17,6 +17,10 @@ class RunLock {
   RunLock(const RunLock&) = delete;
   RunLock& operator=(const RunLock&) = delete;
 
+  // Removes the temporaries (NAME.tmp.<pid>, write_file_atomic's) that processes no longer alive left in
+  // the folder, as a kill during a write does; returns how many. Safe only while the lock is held.
+  int remove_stale_temporaries() const;
+
  private:
   std::string path_;
 };

@@ -23,6 +23,9 @@ struct TrainOptions {
   // tests: poison the coarse network's Adam moments before this step, so its update makes the weights NaN
   // while that step's loss (computed before the update) is still finite (-1: never)
   std::int64_t inject_nan_moments_at = -1;
+  // tests: scale this step's loss gradient by 1e30, so the backward pass overflows (the hash grid's
+  // fixed-point accumulator raises its flag) while the step's loss is finite (-1: never)
+  std::int64_t inject_gradient_overflow_at = -1;
   // Extra held-out evaluations once training time first reaches each of these seconds (bench quality's
   // budgets: one run gives the whole PSNR-against-time curve). Evaluation time is never counted.
   std::vector<double> eval_at_seconds;
