@@ -3,6 +3,8 @@
 // the same steps with CLBlast's default GEMM parameters and with the tuning `nerfcl tune` saved.
 #include "bench_step_main.h"
 
+#include "step_roofline.h"
+
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -28,9 +30,12 @@ namespace nerfcl::bench {
 namespace {
 
 const char* kUsage =
-    " [--preset cpu|seed|FILE] [--batch-rays N] [--steps N] [--warmup N] [--compare-untuned] [--device SEL] "
-    "[--json FILE]\n"
+    " [--preset cpu|seed|FILE | --model DIR] [--batch-rays N] [--steps N] [--warmup N] [--compare-untuned] "
+    "[--device SEL] [--json FILE]\n"
     "  --preset           configs/<NAME>.json or a config file (default cpu)\n"
+    "  --model DIR        time the steps of a trained model instead (its config, weights, Adam state and\n"
+    "                     occupancy grid, from its step on): a skipping preset's step as it runs after\n"
+    "                     warm-up, its grid mostly empty\n"
     "  --batch-rays N     rays per step (default: the preset's)\n"
     "  --steps N          timed steps (default 5); --warmup N untimed steps before them (default 2)\n"
     "  --compare-untuned  time the steps with CLBlast's default GEMM parameters and with the saved tuning\n"
@@ -50,11 +55,12 @@ std::string in_project(const std::string& path) {
   return fs::exists(in_tree) ? in_tree.string() : path;
 }
 
-// Per-phase milliseconds of one step, averaged over the timed steps.
+// Per-phase milliseconds of one step, averaged over the timed steps, and what the steps rendered.
 struct StepTiming {
   std::vector<std::string> phases;  // first-seen order
   std::map<std::string, double> ms;
   double step_ms = 0.0;
+  StepCounts counts;  // per-step means
 
   nlohmann::json to_json(const TrainConfig& config) const {
     nlohmann::json json;
@@ -82,9 +88,13 @@ struct StepBench {
     StepProfiler profiler(ctx);
     pipeline.set_profiler(&profiler);
     profiler.start();
-    for (int s = 0; s < steps; ++s) run_step();
-    pipeline.set_profiler(nullptr);
     StepTiming timing;
+    for (int s = 0; s < steps; ++s) {
+      const std::uint64_t probes_before = pipeline.march_pass() ? pipeline.march_pass()->probes() : 0;
+      run_step();
+      count(timing.counts, probes_before, 1.0 / steps);
+    }
+    pipeline.set_profiler(nullptr);
     timing.phases = profiler.phases();
     for (const std::string& phase : timing.phases) timing.ms[phase] = profiler.seconds(phase) / steps * 1e3;
     timing.step_ms = profiler.total_seconds() / steps * 1e3;
@@ -94,6 +104,18 @@ struct StepBench {
   void run_step() {
     enqueue_train_step(ctx, pipeline, split, batches, buffers, next_step++, config.seed);
     pipeline.read_loss();
+  }
+
+  // Adds weight × this step's rays, samples and grid probes to counts.
+  void count(StepCounts& counts, std::uint64_t probes_before, double weight) {
+    const MarchPass* march = pipeline.march_pass();
+    counts.rays += weight * (march ? double(march->rays_done()) : double(config.batch_rays));
+    if (!march) return;
+    counts.marched_samples += weight * double(march->marched_samples());
+    counts.field_samples += weight * double(march->kept_samples());
+    const double probed = double(march->probes() - probes_before);
+    counts.probes += weight * probed;
+    counts.grid_updates += probed > 0 ? weight : 0.0;
   }
 
   Context& ctx;
@@ -130,13 +152,15 @@ void print_comparison(const StepTiming& untuned, const StepTiming& tuned) {
 int bench_step_main(int argc, char** argv) {
   const std::string program = argc > 0 ? argv[0] : "bench_step";
   try {
-    std::string preset = "cpu", device, json_path;
+    std::string preset = "cpu", model_dir, device, json_path;
     int steps = 5, warmup = 2, batch_rays = 0;
     bool compare_untuned = false;
     for (int i = 1; i < argc; ++i) {
       const std::string a = argv[i];
       if (a == "--preset")
         preset = arg_value(i, argc, argv);
+      else if (a == "--model")
+        model_dir = arg_value(i, argc, argv);
       else if (a == "--batch-rays")
         batch_rays = std::stoi(arg_value(i, argc, argv));
       else if (a == "--steps")
@@ -160,8 +184,11 @@ int bench_step_main(int argc, char** argv) {
                                     : preset.find('/') != std::string::npos || preset.find(".json") != std::string::npos
                                         ? in_project(preset)
                                         : in_project("configs/" + preset + ".json");
-    if (!std::filesystem::exists(preset_path)) throw Error("no preset or config file '" + preset + "' (see configs/)");
-    TrainConfig config = TrainConfig::load(preset_path);
+    if (model_dir.empty() && !std::filesystem::exists(preset_path))
+      throw Error("no preset or config file '" + preset + "' (see configs/)");
+    TrainConfig config = model_dir.empty() ? TrainConfig::load(preset_path) : read_model_config(model_dir);
+    if (!model_dir.empty()) preset = "model " + model_dir;
+    if (batch_rays > 0 && !model_dir.empty()) throw Error("--batch-rays: a trained model's batch is part of its state");
     if (batch_rays > 0) config.batch_rays = batch_rays;
     config.data = in_project(config.data);
     Scene scene = load_scene(config.data, scene_load_options(config, {"train"}));
@@ -174,10 +201,17 @@ int bench_step_main(int argc, char** argv) {
     const app::BenchMetadata meta = app::bench_metadata(ctx->info());
     const bool have_tuning = apply_gemm_tuning(*ctx) == GemmTuningStatus::Applied;
     StepBench bench(*ctx, scene, config);
-    std::printf("device: %s (driver %s, CLBlast %s)\npreset: %s, %d rays/step, %d+%d samples/ray, %s\n",
-                meta.device.c_str(), meta.driver.c_str(), meta.clblast.c_str(), preset.c_str(), config.batch_rays,
-                config.coarse_samples, config.hierarchical ? config.fine_samples : 0,
-                config.hierarchical ? "coarse + fine" : "coarse only");
+    if (!model_dir.empty()) bench.next_step = restore_checkpoint(read_model_checkpoint(model_dir), bench.pipeline, true).step;
+    if (config.skip_empty)
+      std::printf("device: %s (driver %s, CLBlast %s)\npreset: %s, %d rays/step, empty-space skipping (%d^3 grid, "
+                  "budget %d samples/ray), from step %lld\n",
+                  meta.device.c_str(), meta.driver.c_str(), meta.clblast.c_str(), preset.c_str(), config.batch_rays,
+                  config.occupancy_resolution, config.march_budget, static_cast<long long>(bench.next_step));
+    else
+      std::printf("device: %s (driver %s, CLBlast %s)\npreset: %s, %d rays/step, %d+%d samples/ray, %s\n",
+                  meta.device.c_str(), meta.driver.c_str(), meta.clblast.c_str(), preset.c_str(), config.batch_rays,
+                  config.coarse_samples, config.hierarchical ? config.fine_samples : 0,
+                  config.hierarchical ? "coarse + fine" : "coarse only");
 
     nlohmann::json json = meta.to_json();
     json["preset"] = preset;
@@ -214,10 +248,20 @@ int bench_step_main(int argc, char** argv) {
       std::printf("CLBlast %s\n", have_tuning ? "tuned" : "untuned");
       print_single(last);
     }
-    const double samples =
-        double(config.batch_rays) * (config.coarse_samples + (config.hierarchical ? config.samples_per_ray_fine() : 0));
-    std::printf("%.0f rays/s, %.0f samples/s\n", config.batch_rays / (last.step_ms * 1e-3),
-                samples / (last.step_ms * 1e-3));
+    const double samples = config.skip_empty ? last.counts.field_samples
+                                             : double(config.batch_rays) * (config.coarse_samples +
+                                                                            (config.hierarchical ? config.samples_per_ray_fine() : 0));
+    std::printf("%.0f rays/s, %.0f samples/s", last.counts.rays / (last.step_ms * 1e-3), samples / (last.step_ms * 1e-3));
+    if (config.skip_empty)
+      std::printf(" (%.1f marched, %.1f evaluated samples/ray; %.0f grid probes/step)", last.counts.marched_samples / last.counts.rays,
+                  last.counts.field_samples / last.counts.rays, last.counts.probes);
+    std::printf("\n\n");
+    // The roofline of the last configuration timed: each phase's work against the device's limits.
+    const DeviceLimits limits = measure_device_limits(*ctx);
+    const std::vector<RooflineRow> rows =
+        roofline(last.phases, last.ms, phase_work(config, bench.pipeline, last.counts), limits);
+    print_roofline(rows, limits, last.step_ms);
+    json["roofline"] = roofline_json(rows, limits);
     // Top level: the last configuration timed (the saved tuning where there is one).
     json["gemm_tuned"] = have_tuning && (!compare_untuned || json["runs"].size() == 2);
     json.update(last.to_json(config));

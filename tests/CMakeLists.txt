@@ -19,3 +19,22 @@ endforeach()
 # Tests of the executable itself (CLI errors, end-to-end runs) use the binary's path.
 target_compile_definitions(nerfcl_tests PRIVATE NERFCL_BINARY="$<TARGET_FILE:nerfcl>")
 add_dependencies(nerfcl_tests nerfcl)
+
+# The strict-device lane: kernel-level areas and a few training steps on Oclgrind (when installed),
+# labelled "strict" so `ctest -LE strict` is the PoCL suite and `ctest -L strict` the lane.
+find_program(NERFCL_OCLGRIND oclgrind)
+if(NERFCL_OCLGRIND)
+  # Left to PoCL: the Linear/MLP cases, the fitting runs and all but one training run (each builds and
+  # simulates several CLBlast GEMM kernels, minutes per case); the layers run on Oclgrind inside
+  # strict_step, ten whole training steps of a small hash model ([strict-step]).
+  set(strict_filters "cl=[cl]" "render=[render]" "occupancy=[occupancy]"
+                     "nn=[nn]~[linear]~[mlp]~[gradcheck]~[train],[nn_io]" "hash=[hash]~[fit]"
+                     "skip=[skip]~[e2e]~[resume]" "step=[strict-step]")
+  foreach(entry IN LISTS strict_filters)
+    string(REGEX REPLACE "=.*" "" name "${entry}")
+    string(REGEX REPLACE "^[^=]*=" "" filter "${entry}")
+    add_test(NAME strict_${name} COMMAND "${CMAKE_SOURCE_DIR}/tests/strict_lane.sh" "${NERFCL_OCLGRIND}"
+                                         $<TARGET_FILE:nerfcl_tests> "${filter}")
+    set_tests_properties(strict_${name} PROPERTIES LABELS strict TIMEOUT 1200)
+  endforeach()
+endif()

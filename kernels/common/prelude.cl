@@ -6,6 +6,6 @@
 #define NERFCL_PRELUDE_CL
 
 // Guarded division: a / b, or 0 when |b| is below tiny (used wherever a denominator may vanish).
-inline float safe_div(float a, float b, float tiny) { return fabs(b) > tiny ? a / b : 0.0f; }
+static inline float safe_div(float a, float b, float tiny) { return fabs(b) > tiny ? a / b : 0.0f; }
 
 #endif

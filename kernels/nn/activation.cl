@@ -10,7 +10,7 @@
 
 // y = act(z). ReLU keeps NaN (z < 0 is false for NaN); softplus = max(z, 0) + log1p(e^-|z|) never
 // overflows.
-inline float nn_activate(const int act, const float z) {
+static inline float nn_activate(const int act, const float z) {
   switch (act) {
     case NN_ACT_RELU: return z < 0.0f ? 0.0f : z;
     case NN_ACT_SIGMOID: return 1.0f / (1.0f + exp(-z));
@@ -21,7 +21,7 @@ inline float nn_activate(const int act, const float z) {
 
 // dy/dz written with the output y: ReLU' = [y > 0] (0 at the kink, like PyTorch), sigmoid' = y(1-y),
 // softplus' = sigmoid(z) = 1 - e^-y = -expm1(-y) (accurate for tiny y).
-inline float nn_activation_derivative(const int act, const float y) {
+static inline float nn_activation_derivative(const int act, const float y) {
   switch (act) {
     case NN_ACT_RELU: return y > 0.0f ? 1.0f : 0.0f;
     case NN_ACT_SIGMOID: return y * (1.0f - y);

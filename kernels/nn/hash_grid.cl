@@ -26,7 +26,7 @@
 // would lose the digits of a frac near 1). When x N rounds up to an integer k that the exact
 // product is below, floor gives k and frac comes out slightly negative: step back a cell. x = 1
 // lands in the last cell with frac = 1. NaN coordinates are treated as 0 (fmax/fmin).
-inline void hash_grid_axis(const float x, const uint resolution, uint* cell, float* frac, float* rest) {
+static inline void hash_grid_axis(const float x, const uint resolution, uint* cell, float* frac, float* rest) {
   const float p = fmin(fmax(x, 0.0f), 1.0f);
   const float n = (float)resolution;
   float c = fmin(floor(p * n), n - 1.0f);
@@ -42,7 +42,7 @@ inline void hash_grid_axis(const float x, const uint resolution, uint* cell, flo
 
 // Entry of lattice vertex (x, y, z) within its level: dense row-major index, or the spatial hash
 // x·1 ⊕ y·2654435761 ⊕ z·805459861 (uint32 arithmetic, wrapping) mod entries (a power of two).
-inline uint hash_grid_entry(const uint x, const uint y, const uint z, const uint resolution, const uint entries,
+static inline uint hash_grid_entry(const uint x, const uint y, const uint z, const uint resolution, const uint entries,
                             const uint dense) {
   if (dense) {
     const uint s = resolution + 1u;
@@ -53,7 +53,7 @@ inline uint hash_grid_entry(const uint x, const uint y, const uint z, const uint
 
 // Corner c (bit 0: +x, bit 1: +y, bit 2: +z) of the cell: its entry and trilinear weight
 //   w_c = Π_axis (bit ? frac : rest)   (rest = 1 - frac).
-inline uint hash_grid_corner(const uint c, const uint* cell, const float* frac, const float* rest,
+static inline uint hash_grid_corner(const uint c, const uint* cell, const float* frac, const float* rest,
                              const uint resolution, const uint entries, const uint dense, float* weight) {
   const uint bx = c & 1u, by = (c >> 1) & 1u, bz = (c >> 2) & 1u;
   *weight = (bx ? frac[0] : rest[0]) * (by ? frac[1] : rest[1]) * (bz ? frac[2] : rest[2]);
@@ -94,7 +94,7 @@ __kernel void hash_grid_forward(__global const float* points, const uint n, cons
 //   through hash_grid_from_fixed, which reads them the same way). atomic_add on the low word returns
 //   its old value, from which the carry out of the low word is known exactly; adding (high part +
 //   carry) to the high word then keeps lo + 2^32·hi equal to the exact sum mod 2^64 in any order.
-inline void hash_grid_accumulate(__global long* accumulator, const uint k, const long q, __global uint* flag) {
+static inline void hash_grid_accumulate(__global long* accumulator, const uint k, const long q, __global uint* flag) {
 #if NN_HASH_INT64_ATOMICS
   const long old = atom_add((volatile __global long*)(accumulator + k), q);
   const long sum = (long)((ulong)old + (ulong)q);

@@ -22,13 +22,13 @@ __kernel void gather_pixels(__global const float* images, const ulong n_pixels, 
 // Shapes: images [n_pixels*3], alpha [n_pixels], pixel_ids [rays], target and background [rays*3].
 __kernel void gather_pixels_random_background(__global const float* images, __global const float* alpha,
                                               const ulong n_pixels, __global const uint* pixel_ids, const uint rays,
-                                              const uint seed, const uint step, const float bg_r, const float bg_g,
+                                              const uint seed, const uint step_index, const float bg_r, const float bg_g,
                                               const float bg_b, __global float* target, __global float* background) {
   const uint r = get_global_id(0);
   if (r >= rays) return;
   const uint p = pixel_ids[r];
   const int valid = (ulong)p < n_pixels;
-  const nerfcl_u32x4 bits = nerfcl_random4(seed, NERFCL_STREAM_BACKGROUND, step, r, 0u, 0u);
+  const nerfcl_u32x4 bits = nerfcl_random4(seed, NERFCL_STREAM_BACKGROUND, step_index, r, 0u, 0u);
   const float b[3] = {nerfcl_uniform01(bits.x), nerfcl_uniform01(bits.y), nerfcl_uniform01(bits.z)};
   const float stored_bg[3] = {bg_r, bg_g, bg_b};
   const float transparency = valid ? 1.0f - alpha[p] : NAN;
@@ -43,7 +43,7 @@ __kernel void gather_pixels_random_background(__global const float* images, __gl
 #endif
 
 // Tree sum of scratch[0..NERFCL_LOSS_GROUP) into scratch[0] (power-of-two group, fixed order).
-inline void loss_group_sum(__local float* scratch) {
+static inline void loss_group_sum(__local float* scratch) {
   const uint l = get_local_id(0);
   for (uint width = NERFCL_LOSS_GROUP / 2; width > 0; width >>= 1) {
     barrier(CLK_LOCAL_MEM_FENCE);

@@ -24,20 +24,20 @@
 
 // Gaussian noise on raw density: std * N(0,1) by Box-Muller from (seed, DENSITY_NOISE, step, key, index, 0);
 // u1 in (0, 1] so log never sees 0, cospi(2 u2) keeps the angle exact.
-inline float composite_noise(const float std, const uint seed, const uint step, const uint key, const uint index) {
+static inline float composite_noise(const float std, const uint seed, const uint step_index, const uint key, const uint index) {
   if (std == 0.0f) return 0.0f;
-  const nerfcl_u32x4 r = nerfcl_random4(seed, NERFCL_STREAM_DENSITY_NOISE, step, key, index, 0u);
+  const nerfcl_u32x4 r = nerfcl_random4(seed, NERFCL_STREAM_DENSITY_NOISE, step_index, key, index, 0u);
   const float u1 = nerfcl_uniform01_open0(r.x), u2 = nerfcl_uniform01(r.y);
   return std * sqrt(-2.0f * log(u1)) * cospi(2.0f * u2);
 }
 
 // sigma = relu(x) = max(x, 0) (NaN stays NaN), or softplus(x) = max(x, 0) + log1p(exp(-|x|)) (no overflow).
-inline float density_activation(const float x, const int activation) {
+static inline float density_activation(const float x, const int activation) {
   if (activation == NERFCL_ACTIVATION_SOFTPLUS) return isnan(x) ? x : fmax(x, 0.0f) + log1p(exp(-fabs(x)));
   return x < 0.0f ? 0.0f : x;
 }
 // dsigma/dx: relu' = [x > 0]; softplus' = sigmoid(x), in the form that never overflows.
-inline float density_activation_derivative(const float x, const int activation) {
+static inline float density_activation_derivative(const float x, const int activation) {
   if (activation == NERFCL_ACTIVATION_SOFTPLUS) {
     const float e = exp(-fabs(x));
     return x >= 0.0f ? 1.0f / (1.0f + e) : e / (1.0f + e);
@@ -46,12 +46,12 @@ inline float density_activation_derivative(const float x, const int activation) 
 }
 
 // tau = sigma delta, 0 when either is 0 (so inf * 0 never happens) or delta < 0; NaN propagates.
-inline float optical_depth(const float sigma, const float delta) {
+static inline float optical_depth(const float sigma, const float delta) {
   if (isnan(sigma) || isnan(delta)) return sigma + delta;
   return (sigma == 0.0f || delta <= 0.0f) ? 0.0f : sigma * delta;
 }
 // dtau/dsigma = delta where tau = sigma delta is used, else 0.
-inline float optical_depth_derivative(const float sigma, const float delta) {
+static inline float optical_depth_derivative(const float sigma, const float delta) {
   return (sigma == 0.0f || delta <= 0.0f) ? 0.0f : delta;
 }
 
@@ -63,7 +63,7 @@ static inline float3 composite_background(const uint r, const float bg_r, const 
 }
 
 // True when the ray's samples [first, first + count) lie inside a buffer of n_samples.
-inline int composite_layout_valid(const uint first, const uint count, const uint n_samples) {
+static inline int composite_layout_valid(const uint first, const uint count, const uint n_samples) {
   return first <= n_samples && count <= n_samples - first;
 }
 
@@ -74,7 +74,7 @@ __kernel void composite_forward(__global const uint* ray_offset, __global const 
                                 __global const uint* keys, const uint rays, const uint n_samples,
                                 __global const float* raw_sigma, __global const float* rgb, __global const float* delta,
                                 __global const float* t, const int activation, const float noise_std, const uint seed,
-                                const uint step, const float bg_r, const float bg_g, const float bg_b,
+                                const uint step_index, const float bg_r, const float bg_g, const float bg_b,
                                 __global const float* ray_background, const int has_ray_background,
                                 const float termination, __global float* out_rgb, __global float* out_depth,
                                 __global float* out_acc, __global float* weights) {
@@ -96,7 +96,7 @@ __kernel void composite_forward(__global const uint* ray_offset, __global const 
       weights[s] = 0.0f;
       continue;
     }
-    const float x = raw_sigma[s] + composite_noise(noise_std, seed, step, key, i);
+    const float x = raw_sigma[s] + composite_noise(noise_std, seed, step_index, key, i);
     const float tau = optical_depth(density_activation(x, activation), delta[s]);
     const float w = transmittance * -expm1(-tau);
     weights[s] = w;
@@ -123,7 +123,7 @@ __kernel void composite_backward(__global const uint* ray_offset, __global const
                                  __global const uint* keys, const uint rays, const uint n_samples,
                                  __global const float* raw_sigma, __global const float* rgb,
                                  __global const float* delta, __global const float* t, const int activation,
-                                 const float noise_std, const uint seed, const uint step, const float bg_r,
+                                 const float noise_std, const uint seed, const uint step_index, const float bg_r,
                                  const float bg_g, const float bg_b, __global const float* ray_background,
                                  const int has_ray_background, const float termination, __global const float* grad_rgb,
                                  __global const float* grad_depth, const int has_depth, __global const float* grad_acc,
@@ -145,7 +145,7 @@ __kernel void composite_backward(__global const uint* ray_offset, __global const
       continue;
     }
     included = i + 1;
-    const float x = raw_sigma[s] + composite_noise(noise_std, seed, step, key, i);
+    const float x = raw_sigma[s] + composite_noise(noise_std, seed, step_index, key, i);
     const float sigma = density_activation(x, activation);
     const float ds = delta[s];
     const float tau = optical_depth(sigma, ds);

@@ -27,7 +27,7 @@ typedef struct {
 } importance_sweep;
 
 // Fine depth for u (u non-decreasing between calls); t, w point at the ray's coarse depths and weights.
-inline float importance_next(importance_sweep* sw, const float u, __global const float* t, __global const float* w,
+static inline float importance_next(importance_sweep* sw, const float u, __global const float* t, __global const float* w,
                              const uint nc, const float total) {
   const uint last = nc - 2;  // index of the last cdf entry
   while (sw->below < last && sw->mass_next / total <= u) {
@@ -38,18 +38,18 @@ inline float importance_next(importance_sweep* sw, const float u, __global const
   const uint below = sw->below, above = below < last ? below + 1 : last;
   const float cdf_below = sw->mass_below / total;
   const float cdf_above = above == below ? cdf_below : sw->mass_next / total;
-  float step = cdf_above - cdf_below;
-  if (step < NERFCL_IMPORTANCE_MIN_STEP) step = 1.0f;
+  float cdf_step = cdf_above - cdf_below;
+  if (cdf_step < NERFCL_IMPORTANCE_MIN_STEP) cdf_step = 1.0f;
   const float bin_below = 0.5f * (t[below] + t[below + 1]);
   const float bin_above = 0.5f * (t[above] + t[above + 1]);
-  const float f = (u - cdf_below) / step;
+  const float f = (u - cdf_below) / cdf_step;
   return bin_below + f * (bin_above - bin_below);
 }
 
-inline float importance_u(const uint k, const uint nf, const int deterministic, const uint seed, const uint step,
+static inline float importance_u(const uint k, const uint nf, const int deterministic, const uint seed, const uint step_index,
                           const uint key) {
   if (deterministic) return nf > 1 ? (float)k / (float)(nf - 1) : 0.0f;
-  const float jitter = nerfcl_uniform01(nerfcl_random4(seed, NERFCL_STREAM_IMPORTANCE, step, key, k, 0u).x);
+  const float jitter = nerfcl_uniform01(nerfcl_random4(seed, NERFCL_STREAM_IMPORTANCE, step_index, key, k, 0u).x);
   return ((float)k + jitter) / (float)nf;
 }
 
@@ -57,7 +57,7 @@ inline float importance_u(const uint k, const uint nf, const int deterministic, 
 // merged_t [rays*(nc+nf)]; depths in units of t. Requires nc >= 3, nf >= 1 (checked by the host).
 __kernel void samples_importance(__global const uint* keys, const uint rays, __global const float* coarse_t,
                                  __global const float* coarse_w, const uint nc, const uint nf, const int deterministic,
-                                 const uint seed, const uint step, __global float* merged_t) {
+                                 const uint seed, const uint step_index, __global float* merged_t) {
   const uint r = get_global_id(0);
   if (r >= rays) return;
   __global const float* t = coarse_t + (size_t)r * nc;
@@ -74,13 +74,13 @@ __kernel void samples_importance(__global const uint* keys, const uint rays, __g
   sw.mass_below = 0.0f;
   sw.mass_next = w[1] + NERFCL_IMPORTANCE_PADDING;  // P_1 (nc >= 3)
   uint a = 0, k = 0;
-  float fine = importance_next(&sw, importance_u(0, nf, deterministic, seed, step, key), t, w, nc, total);
+  float fine = importance_next(&sw, importance_u(0, nf, deterministic, seed, step_index, key), t, w, nc, total);
   for (uint o = 0; o < nc + nf; ++o) {
     if (a < nc && (k >= nf || t[a] <= fine)) {
       out[o] = t[a++];
     } else {
       out[o] = fine;
-      if (++k < nf) fine = importance_next(&sw, importance_u(k, nf, deterministic, seed, step, key), t, w, nc, total);
+      if (++k < nf) fine = importance_next(&sw, importance_u(k, nf, deterministic, seed, step_index, key), t, w, nc, total);
     }
   }
 }

@@ -49,7 +49,7 @@ typedef struct {
   uint res, coarse_res, factor;
 } march_grid;
 
-inline march_grid march_make_grid(const uint res, const uint coarse_res, const uint factor, const float lo_x,
+static inline march_grid march_make_grid(const uint res, const uint coarse_res, const uint factor, const float lo_x,
                                   const float lo_y, const float lo_z, const float hi_x, const float hi_y,
                                   const float hi_z) {
   march_grid g;
@@ -68,7 +68,7 @@ inline march_grid march_make_grid(const uint res, const uint coarse_res, const u
 // Depth where the ray o + t d leaves the block of cells first_a .. first_a + span - 1 on every axis:
 // min over axes with d_a != 0 of (face_a - o_a) / d_a, face_a = lo_a + (first_a + span [d_a > 0]) size_a.
 // +INFINITY when d = 0.
-inline float march_block_exit(const float o[3], const float d[3], const march_grid* g, const int first[3],
+static inline float march_block_exit(const float o[3], const float d[3], const march_grid* g, const int first[3],
                               const int span) {
   float leave = INFINITY;
   for (int a = 0; a < 3; ++a) {
@@ -82,7 +82,7 @@ inline float march_block_exit(const float o[3], const float d[3], const march_gr
 // 1 when o + t d lies in an occupied cell. Otherwise 0 and *exit_t = the depth where the ray leaves the
 // empty cell (or the empty coarse block) around the point, or -INFINITY when the point lies outside the
 // box (beyond the slack), where nothing can be skipped.
-inline int march_lookup(const float o[3], const float d[3], const float t, const march_grid* g,
+static inline int march_lookup(const float o[3], const float d[3], const float t, const march_grid* g,
                         __global const uchar* occupied, __global const uchar* coarse, float* exit_t) {
   int cell[3], block[3];
   for (int a = 0; a < 3; ++a) {
@@ -106,12 +106,12 @@ inline int march_lookup(const float o[3], const float d[3], const float t, const
 }
 
 // Step at depth t: dt_min, or clamp(t cone, dt_min, dt_max) when cone > 0.
-inline float march_dt(const float t, const float dt_min, const float dt_max, const float cone) {
+static inline float march_dt(const float t, const float dt_min, const float dt_max, const float cone) {
   return cone > 0.0f ? clamp(t * cone, dt_min, dt_max) : dt_min;
 }
 
 // Writes sample index s: depth t, step length delta (world units), point o + t d, unit direction v, ray r.
-inline void march_store(const uint s, const float t, const float delta, const float o[3], const float d[3],
+static inline void march_store(const uint s, const float t, const float delta, const float o[3], const float d[3],
                         const float inv_norm, const uint r, __global float* out_t, __global float* out_delta,
                         __global float* points, __global float* view_dirs, __global uint* sample_ray) {
   out_t[s] = t;
@@ -127,7 +127,7 @@ inline void march_store(const uint s, const float t, const float delta, const fl
 // its sample count; when store, sample i < limit is written at index first + i. A candidate in an empty
 // cell resumes the march at the last candidate at or before the cell's exit (at least one step on): a
 // candidate past the exit is never skipped, so the emitted set equals a lookup at every candidate.
-inline uint march_ray(const uint r, const float o[3], const float d[3], const float t_near, const float t_far,
+static inline uint march_ray(const uint r, const float o[3], const float d[3], const float t_near, const float t_far,
                       const march_grid* g, __global const uchar* occupied, __global const uchar* coarse,
                       const float dt_min, const float dt_max, const float cone, const float u, const uint max_steps,
                       const int store, const uint first, const uint limit, __global float* out_t,
@@ -186,8 +186,8 @@ inline uint march_ray(const uint r, const float o[3], const float d[3], const fl
   return count;
 }
 
-inline float march_u(const int jitter, const uint seed, const uint step, const uint key) {
-  return jitter ? nerfcl_uniform01(nerfcl_random4(seed, NERFCL_STREAM_STRATIFIED, step, key, 0u, 1u).x) : 0.5f;
+static inline float march_u(const int jitter, const uint seed, const uint step_index, const uint key) {
+  return jitter ? nerfcl_uniform01(nerfcl_random4(seed, NERFCL_STREAM_STRATIFIED, step_index, key, 0u, 1u).x) : 0.5f;
 }
 
 // march_count: counts[r] = number of samples ray r emits (pass 1). Shapes: origins, directions [rays*3];
@@ -198,14 +198,14 @@ __kernel void march_count(__global const float* origins, __global const float* d
                           const uint res, const uint coarse_res, const uint factor, const float lo_x,
                           const float lo_y, const float lo_z, const float hi_x, const float hi_y, const float hi_z,
                           const float dt_min, const float dt_max, const float cone, const int jitter,
-                          const uint seed, const uint step, const uint max_steps, __global uint* counts) {
+                          const uint seed, const uint step_index, const uint max_steps, __global uint* counts) {
   const uint r = get_global_id(0);
   if (r >= rays) return;
   const march_grid g = march_make_grid(res, coarse_res, factor, lo_x, lo_y, lo_z, hi_x, hi_y, hi_z);
   const float o[3] = {origins[3 * r], origins[3 * r + 1], origins[3 * r + 2]};
   const float d[3] = {directions[3 * r], directions[3 * r + 1], directions[3 * r + 2]};
   counts[r] = march_ray(r, o, d, t_near[r], t_far[r], &g, occupied, coarse, dt_min, dt_max, cone,
-                        march_u(jitter, seed, step, keys[r]), max_steps, 0, 0u, 0u, 0, 0, 0, 0, 0);
+                        march_u(jitter, seed, step_index, keys[r]), max_steps, 0, 0u, 0u, 0, 0, 0, 0, 0);
 }
 
 // march_write: pass 2. offsets [rays+1] is the exclusive scan of the counts; ray r writes its samples at
@@ -218,7 +218,7 @@ __kernel void march_write(__global const float* origins, __global const float* d
                           const uint res, const uint coarse_res, const uint factor, const float lo_x,
                           const float lo_y, const float lo_z, const float hi_x, const float hi_y, const float hi_z,
                           const float dt_min, const float dt_max, const float cone, const int jitter,
-                          const uint seed, const uint step, const uint max_steps, __global const uint* offsets,
+                          const uint seed, const uint step_index, const uint max_steps, __global const uint* offsets,
                           const uint capacity, __global uint* ray_offset, __global uint* ray_count,
                           __global float* t, __global float* delta, __global float* points,
                           __global float* view_dirs, __global uint* sample_ray) {
@@ -231,7 +231,7 @@ __kernel void march_write(__global const float* origins, __global const float* d
   // The slot pass 1 reserved, cut at the capacity: pass 2 never writes past it.
   const uint limit = min(offsets[r + 1] - offsets[r], capacity - first);
   const uint count = march_ray(r, o, d, t_near[r], t_far[r], &g, occupied, coarse, dt_min, dt_max, cone,
-                               march_u(jitter, seed, step, keys[r]), max_steps, 1, first, limit, t, delta, points,
+                               march_u(jitter, seed, step_index, keys[r]), max_steps, 1, first, limit, t, delta, points,
                                view_dirs, sample_ray);
   ray_offset[r] = first;
   ray_count[r] = min(count, limit);
@@ -239,11 +239,11 @@ __kernel void march_write(__global const float* origins, __global const float* d
 
 // sigma = relu(x) or softplus(x), as the compositor applies them; tau = sigma delta with the compositor's
 // guards (0 when sigma = 0 or delta <= 0, NaN propagates).
-inline float visible_sigma(const float x, const int activation) {
+static inline float visible_sigma(const float x, const int activation) {
   if (activation == NERFCL_ACTIVATION_SOFTPLUS) return isnan(x) ? x : fmax(x, 0.0f) + log1p(exp(-fabs(x)));
   return x < 0.0f ? 0.0f : x;
 }
-inline float visible_tau(const float sigma, const float delta) {
+static inline float visible_tau(const float sigma, const float delta) {
   if (isnan(sigma) || isnan(delta)) return sigma + delta;
   return (sigma == 0.0f || delta <= 0.0f) ? 0.0f : sigma * delta;
 }
@@ -251,7 +251,7 @@ inline float visible_tau(const float sigma, const float delta) {
 // Visits the samples of a ray that stay visible: T_i = exp(-sum_{j<i} tau_j) over all samples, kept iff
 // T_i >= t_eps and alpha_i = 1 - exp(-tau_i) >= alpha_min; returns how many. When store, the kept ones
 // are copied (t, delta, points, view_dirs, sample_ray) to out + dst, dst = out_first, out_first + 1, ...
-inline uint visible_ray(const uint first, const uint count, __global const float* raw_sigma,
+static inline uint visible_ray(const uint first, const uint count, __global const float* raw_sigma,
                         __global const float* delta, const int activation, const float t_eps, const float alpha_min,
                         const int store, const uint out_first, __global const float* in_t,
                         __global const float* in_points, __global const float* in_dirs,

@@ -6,19 +6,19 @@
 #define NERFCL_ACTIVATION_SOFTPLUS 1
 
 // sigma = relu(x) or softplus(x) = max(x, 0) + log1p(exp(-|x|)), as the compositor applies them.
-inline float occupancy_sigma(const float x, const int activation) {
+static inline float occupancy_sigma(const float x, const int activation) {
   if (activation == NERFCL_ACTIVATION_SOFTPLUS) return isnan(x) ? x : fmax(x, 0.0f) + log1p(exp(-fabs(x)));
   return x < 0.0f ? 0.0f : x;
 }
 
-// occupancy_select: flags[c] = 1 when all, or occupied[c], or U_c < fraction, with
+// occupancy_select: flags[c] = 1 when all_cells, or occupied[c], or U_c < fraction, with
 // U_c = uniform01(word x of nerfcl_random4(seed, OCCUPANCY, step, c, 0, 0)); else 0. Shapes: [cells].
-__kernel void occupancy_select(__global const uchar* occupied, const uint cells, const int all, const float fraction,
-                               const uint seed, const uint step, __global uint* flags) {
+__kernel void occupancy_select(__global const uchar* occupied, const uint cells, const int all_cells, const float fraction,
+                               const uint seed, const uint step_index, __global uint* flags) {
   const uint c = get_global_id(0);
   if (c >= cells) return;
-  uint pick = all || occupied[c] != 0;
-  if (!pick) pick = nerfcl_uniform01(nerfcl_random4(seed, NERFCL_STREAM_OCCUPANCY, step, c, 0u, 0u).x) < fraction;
+  uint pick = all_cells || occupied[c] != 0;
+  if (!pick) pick = nerfcl_uniform01(nerfcl_random4(seed, NERFCL_STREAM_OCCUPANCY, step_index, c, 0u, 0u).x) < fraction;
   flags[c] = pick;
 }
 
@@ -32,7 +32,7 @@ __kernel void occupancy_compact(__global const uint* flags, __global const uint*
 }
 
 // Cell of probe j: first + j when identity (every cell is probed), else list[first + j].
-inline uint occupancy_probe_cell(__global const uint* list, const int identity, const uint first, const uint j) {
+static inline uint occupancy_probe_cell(__global const uint* list, const int identity, const uint first, const uint j) {
   return identity ? first + j : list[first + j];
 }
 
@@ -42,12 +42,12 @@ inline uint occupancy_probe_cell(__global const uint* list, const int identity, 
 __kernel void occupancy_probe_points(__global const uint* list, const int identity, const uint first, const uint n,
                                      const uint res, const float lo_x, const float lo_y, const float lo_z,
                                      const float hi_x, const float hi_y, const float hi_z, const uint seed,
-                                     const uint step, __global float* points) {
+                                     const uint step_index, __global float* points) {
   const uint j = get_global_id(0);
   if (j >= n) return;
   const uint c = occupancy_probe_cell(list, identity, first, j);
   const uint ix = c % res, iy = (c / res) % res, iz = c / (res * res);
-  const nerfcl_u32x4 r = nerfcl_random4(seed, NERFCL_STREAM_OCCUPANCY, step, c, 0u, 0u);
+  const nerfcl_u32x4 r = nerfcl_random4(seed, NERFCL_STREAM_OCCUPANCY, step_index, c, 0u, 0u);
   const float fres = (float)res;
   points[3 * j + 0] = lo_x + ((float)ix + nerfcl_uniform01(r.y)) * ((hi_x - lo_x) / fres);
   points[3 * j + 1] = lo_y + ((float)iy + nerfcl_uniform01(r.z)) * ((hi_y - lo_y) / fres);
@@ -79,8 +79,11 @@ __kernel void occupancy_threshold(__global const float* density, const uint cell
 }
 
 // occupancy_mean: mean[0] = (1/cells) sum_c density[c], by one work-group of NERFCL_MEAN_GROUP items
-// (each sums a strided slice, then a tree in local memory): a fixed order, so the same on every run.
+// (a power of two the host picks for the device; each sums a strided slice, then a tree in local memory):
+// a fixed order, so the same on every run.
+#ifndef NERFCL_MEAN_GROUP
 #define NERFCL_MEAN_GROUP 64
+#endif
 __kernel __attribute__((reqd_work_group_size(NERFCL_MEAN_GROUP, 1, 1))) void occupancy_mean(
     __global const float* density, const uint cells, __global float* mean) {
   __local float partial[NERFCL_MEAN_GROUP];

@@ -2,7 +2,7 @@
 // Pixel (row, col) of camera c: d_cam = ((col + 0.5 - cx)/fx, -(row + 0.5 - cy)/fy, -1), d = R d_cam,
 // o = camera origin. d is not normalised. Invalid pixels get NaN rays so the error is visible.
 
-inline void rays_write(__global float* origins, __global float* directions, const uint i, const float3 o,
+static inline void rays_write(__global float* origins, __global float* directions, const uint i, const float3 o,
                        const float3 d) {
   origins[3 * i + 0] = o.x;
   origins[3 * i + 1] = o.y;
@@ -14,7 +14,7 @@ inline void rays_write(__global float* origins, __global float* directions, cons
 
 // Ray of pixel (row, col) of camera cam; units: o in world units, d in world units per unit depth
 // (t measured along the camera's -z axis).
-inline void rays_pixel(__global const nerfcl_camera* cam, const uint row, const uint col, float3* o, float3* d) {
+static inline void rays_pixel(__global const nerfcl_camera* cam, const uint row, const uint col, float3* o, float3* d) {
   const float x = ((float)col + 0.5f - cam->cx) / cam->fx;
   const float y = -(((float)row + 0.5f - cam->cy) / cam->fy);
   const float z = -1.0f;

@@ -12,38 +12,38 @@ __kernel void layout_dense(__global uint* ray_offset, __global uint* ray_count, 
 // Depth of sample k of n in [near, far]: near + (far - near) (k + u)/n, u in [0, 1) the position inside
 // the bin (0.5 = midpoint), clamped to [near, far] against rounding (by comparisons, so NaN bounds stay
 // NaN). Non-decreasing in k for fixed bounds.
-inline float stratified_depth(const float near, const float far, const uint k, const uint n, const float u) {
+static inline float stratified_depth(const float near, const float far, const uint k, const uint n, const float u) {
   const float t = near + (far - near) * (((float)k + u) / (float)n);
   return t < near ? near : (t > far ? far : t);
 }
 
-inline float stratified_u(const int jitter, const uint seed, const uint step, const uint key, const uint k) {
-  return jitter ? nerfcl_uniform01(nerfcl_random4(seed, NERFCL_STREAM_STRATIFIED, step, key, k, 0u).x) : 0.5f;
+static inline float stratified_u(const int jitter, const uint seed, const uint step_index, const uint key, const uint k) {
+  return jitter ? nerfcl_uniform01(nerfcl_random4(seed, NERFCL_STREAM_STRATIFIED, step_index, key, k, 0u).x) : 0.5f;
 }
 
 // samples_stratified: t[r*n + k] = stratified_depth(near, far, k, n, u_rk), u_rk from
 // (seed, NERFCL_STREAM_STRATIFIED, step, keys[r], k, 0) when jitter, else 0.5. One work-item per sample.
 // Shapes: keys [rays], t [rays*n]; t in scene units along d.
 __kernel void samples_stratified(__global const uint* keys, const uint rays, const uint n, const float near,
-                                 const float far, const int jitter, const uint seed, const uint step,
+                                 const float far, const int jitter, const uint seed, const uint step_index,
                                  __global float* t) {
   const uint s = get_global_id(0);
   if (s >= rays * n) return;
   const uint r = s / n, k = s % n;
-  t[s] = stratified_depth(near, far, k, n, stratified_u(jitter, seed, step, keys[r], k));
+  t[s] = stratified_depth(near, far, k, n, stratified_u(jitter, seed, step_index, keys[r], k));
 }
 
 // samples_stratified_bounds: the same with per-ray bounds ray_near[r], ray_far[r] [rays]; far < near
 // acts as far = near. NaN bounds give NaN depths.
 __kernel void samples_stratified_bounds(__global const uint* keys, __global const float* ray_near,
                                         __global const float* ray_far, const uint rays, const uint n, const int jitter,
-                                        const uint seed, const uint step, __global float* t) {
+                                        const uint seed, const uint step_index, __global float* t) {
   const uint s = get_global_id(0);
   if (s >= rays * n) return;
   const uint r = s / n, k = s % n;
   const float near = ray_near[r];
   const float far = ray_far[r] < near ? near : ray_far[r];
-  t[s] = stratified_depth(near, far, k, n, stratified_u(jitter, seed, step, keys[r], k));
+  t[s] = stratified_depth(near, far, k, n, stratified_u(jitter, seed, step_index, keys[r], k));
 }
 
 #ifndef NERFCL_LAST_DELTA

@@ -47,6 +47,9 @@ int run_eval(int argc, char** argv) {
 
   auto ctx = nerfcl::app::open_device(parsed.count("device") ? parsed["device"].as<std::string>() : config.device);
   nerfcl::LoadedModel model = nerfcl::load_model(*ctx, model_dir, scene.background);
+  if (model.chunk_reduced)
+    std::cerr << "nerfcl: rendering in chunks of " << model.pipeline->capacity_rays()
+              << " rays (the training batch's buffers exceed this device's memory limits)\n";
   nerfcl::DeviceSplit device_split(*ctx, views, split, false, scene.background);
   // Ctrl-C / SIGTERM: finish the current view, then exit 130 / 143 without writing the JSON.
   const nerfcl::StopSignals signals;

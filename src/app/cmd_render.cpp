@@ -110,6 +110,9 @@ int run_render(int argc, char** argv) {
   fs::create_directories(out_dir);
   auto ctx = nerfcl::app::open_device(parsed.count("device") ? parsed["device"].as<std::string>() : config.device);
   nerfcl::LoadedModel model = nerfcl::load_model(*ctx, model_dir, scene.background);
+  if (model.chunk_reduced)
+    std::cerr << "nerfcl: rendering in chunks of " << model.pipeline->capacity_rays()
+              << " rays (the training batch's buffers exceed this device's memory limits)\n";
   nerfcl::DeviceSplit cameras(*ctx, views, orbit ? "orbit" : split, false, scene.background);
   std::vector<nerfcl::Image> gif_frames;
   double seconds = 0;

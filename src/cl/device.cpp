@@ -57,6 +57,33 @@ std::string DeviceInfo::type_name() const {
 
 std::string DeviceInfo::cache_key() const { return platform_name + " | " + device_name + " | " + driver_version; }
 
+namespace {
+// A byte count or size from the environment ("134217728", "128M", "1G"; K/M/G are powers of 1024), or 0
+// when unset; a malformed value is an error naming the variable.
+std::uint64_t limit_from_environment(const char* variable) {
+  const char* text = std::getenv(variable);
+  if (!text || !*text) return 0;
+  char* end = nullptr;
+  const unsigned long long value = std::strtoull(text, &end, 10);
+  std::uint64_t scale = 1;
+  if (*end == 'K' || *end == 'k') scale = 1ull << 10;
+  if (*end == 'M' || *end == 'm') scale = 1ull << 20;
+  if (*end == 'G' || *end == 'g') scale = 1ull << 30;
+  if (scale > 1) ++end;
+  if (end == text || *end != '\0' || value == 0)
+    throw Error(std::string(variable) + "='" + text + "': expected a positive number, optionally with K, M or G");
+  return value * scale;
+}
+}  // namespace
+
+void apply_limit_overrides(DeviceInfo& info) {
+  if (const std::uint64_t v = limit_from_environment(kMaxAllocationEnvVar)) info.max_allocation = std::min(info.max_allocation, v);
+  if (const std::uint64_t v = limit_from_environment(kGlobalMemoryEnvVar)) info.global_memory = std::min(info.global_memory, v);
+  if (const std::uint64_t v = limit_from_environment(kMaxWorkGroupEnvVar))
+    info.max_work_group = std::min<std::size_t>(info.max_work_group, static_cast<std::size_t>(v));
+  info.max_allocation = std::min(info.max_allocation, info.global_memory);
+}
+
 std::vector<DeviceInfo> list_devices() {
   cl_uint platform_count = 0;
   const cl_int status = clGetPlatformIDs(0, nullptr, &platform_count);
@@ -91,6 +118,7 @@ std::vector<DeviceInfo> list_devices() {
       info.local_memory = device_value<cl_ulong>(id, CL_DEVICE_LOCAL_MEM_SIZE);
       info.max_allocation = device_value<cl_ulong>(id, CL_DEVICE_MAX_MEM_ALLOC_SIZE);
       info.max_work_group = device_value<size_t>(id, CL_DEVICE_MAX_WORK_GROUP_SIZE);
+      apply_limit_overrides(info);
       devices.push_back(info);
     }
   }

@@ -394,4 +394,46 @@ double HashField::mlp_flops_per_sample_backward() const {
   return flops;
 }
 
+namespace {
+// Forward (or backward, with dX of every input but skipped_dx columns of the first layer) of an MLP.
+FieldWork mlp_work(const std::vector<Linear>& layers, bool backward, std::size_t first_layer_dx) {
+  FieldWork work;
+  for (std::size_t l = 0; l < layers.size(); ++l) {
+    const Linear& layer = layers[l];
+    const std::size_t dx = l == 0 ? first_layer_dx : layer.input_width();
+    work.flops += backward ? layer.forward_flops_per_row() * (1.0 + double(dx) / double(layer.input_width()))
+                           : layer.forward_flops_per_row();
+    work.bytes += backward ? layer.backward_bytes_per_row(dx) : layer.forward_bytes_per_row();
+  }
+  return work;
+}
+}  // namespace
+
+FieldWork HashField::density_work() const {
+  // Normalise the points (12 B in, 12 B out), the table lookups (8 corners × L levels, trilinear weights
+  // and F multiply-adds each), the density MLP, and the raw density written out.
+  const double corners = 8.0 * config_.grid.levels;
+  const FieldWork mlp = mlp_work(density_layers_, false, 0);
+  return {corners * (2.0 * config_.grid.features_per_level + 6.0) + mlp.flops,
+          24.0 + grid_->forward_bytes_per_sample() + mlp.bytes + 4.0};
+}
+
+FieldWork HashField::forward_work() const {
+  // density_work plus the SH encoding (direction in, degree² values out, ~3 flops each) and the colour
+  // MLP; rgb written out.
+  const double sh = double(sh_output_dim(config_.sh_degree));
+  const FieldWork density = density_work(), color = mlp_work(color_layers_, false, 0);
+  return {density.flops + 3.0 * sh + color.flops, density.bytes + 12.0 + 4.0 * sh + color.bytes + 12.0};
+}
+
+FieldWork HashField::backward_work() const {
+  // Both MLPs backwards (dX everywhere but the SH block of colour layer 0), then the table's gradient:
+  // 8 corners × L levels × F fixed-point atomic adds, and its conversion to floats (per table entry,
+  // amortised over the batch elsewhere: not counted here).
+  const FieldWork density = mlp_work(density_layers_, true, density_layers_.front().input_width());
+  const FieldWork color = mlp_work(color_layers_, true, static_cast<std::size_t>(config_.density_outputs));
+  return {density.flops + color.flops + 8.0 * config_.grid.levels * 2.0 * config_.grid.features_per_level,
+          density.bytes + color.bytes + grid_->backward_bytes_per_sample()};
+}
+
 }  // namespace nerfcl

@@ -46,7 +46,8 @@ void gather_pixels_random_background(Context& context, const DeviceBuffer<float>
               stored_background[1], stored_background[2], target, background);
 }
 
-LossWorkspace::LossWorkspace(Context& context) : partials(context, kLossGroupSize, "loss.partials") {}
+LossWorkspace::LossWorkspace(Context& context)
+    : partials(context, context.group_size_for(kLossGroupSize), "loss.partials") {}
 
 void mse_loss(Context& context, const DeviceBuffer<float>& pred, const DeviceBuffer<float>& target, std::size_t rays,
               float grad_scale, DeviceBuffer<float>& grad, DeviceBuffer<float>& loss_out, std::size_t loss_index,
@@ -59,14 +60,15 @@ void mse_loss(Context& context, const DeviceBuffer<float>& pred, const DeviceBuf
   require_size(routine, target, n);
   require_size(routine, grad, n);
   require_size(routine, loss_out, loss_index + 1);
-  require_size(routine, workspace.partials, kLossGroupSize);
-  // The grid depends on n only, so the order of the sum (and its result) is fixed for a given n.
-  const std::size_t groups = std::min((n + kLossGroupSize - 1) / kLossGroupSize, kLossGroupSize);
+  const std::size_t group = context.group_size_for(kLossGroupSize);
+  require_size(routine, workspace.partials, group);
+  // The grid depends on n (and the device's group size) only, so the order of the sum is fixed for a given n.
+  const std::size_t groups = std::min((n + group - 1) / group, group);
   const float grad_factor = static_cast<float>(2.0 * grad_scale / static_cast<double>(n));
-  const Defines defines = {{"NERFCL_LOSS_GROUP", std::to_string(kLossGroupSize)}};
-  context.run(context.kernel("nn/loss.cl", "mse_partial", defines), {groups * kLossGroupSize, kLossGroupSize}, pred,
-              target, static_cast<cl_uint>(n), grad_factor, grad, workspace.partials);
-  context.run(context.kernel("nn/loss.cl", "mse_final", defines), {kLossGroupSize, kLossGroupSize}, workspace.partials,
+  const Defines defines = {{"NERFCL_LOSS_GROUP", std::to_string(group)}};
+  context.run(context.kernel("nn/loss.cl", "mse_partial", defines), {groups * group, group}, pred, target,
+              static_cast<cl_uint>(n), grad_factor, grad, workspace.partials);
+  context.run(context.kernel("nn/loss.cl", "mse_final", defines), {group, group}, workspace.partials,
               static_cast<cl_uint>(groups), static_cast<cl_uint>(n), loss_out, static_cast<cl_uint>(loss_index));
 }
 

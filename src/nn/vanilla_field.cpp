@@ -57,6 +57,27 @@ void VanillaField::optimizer_step(std::uint64_t step) {
   adam_.step(mlp_->parameters(), mlp_->gradients(), config_.schedule.at(step));
 }
 
+FieldWork VanillaField::forward_work() const {
+  // gamma(x), gamma(d): 12 B in, one sin or cos (~10 flops) per value out; then every GEMM and activation.
+  FieldWork work{10.0 * double(config_.mlp.position_dim + config_.mlp.direction_dim),
+                 24.0 + 4.0 * double(config_.mlp.position_dim + config_.mlp.direction_dim)};
+  for (const Linear& layer : mlp_->layers()) work.bytes += layer.forward_bytes_per_row();
+  work.flops += mlp_->flops_per_sample_forward();
+  return work;
+}
+
+FieldWork VanillaField::density_work() const {
+  // density() runs the whole inference network (the colour branch on stale directions).
+  return forward_work();
+}
+
+FieldWork VanillaField::backward_work() const {
+  // dW of every layer and dX into the layers' inputs that are activations (not the encodings).
+  FieldWork work{mlp_->flops_per_sample_backward(), 0.0};
+  for (const Linear& layer : mlp_->layers()) work.bytes += layer.backward_bytes_per_row(layer.input_width());
+  return work;
+}
+
 std::string VanillaField::non_finite_parameters() const {
   const std::optional<AdamNonFinite> flagged = adam_.non_finite();
   if (!flagged) return "";

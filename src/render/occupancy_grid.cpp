@@ -128,7 +128,9 @@ void OccupancyGrid::update_cells(std::uint64_t step, const DensityFn& fn, bool a
   const cl_int all_occupied = (warm && config_.occupied_during_warmup) ? 1 : 0;
   if (config_.threshold_at_mean) {
     if (mean_.empty()) mean_ = DeviceBuffer<float>(ctx, 1, "occupancy.mean");
-    ctx.run(ctx.kernel("render/occupancy.cl", "occupancy_mean"), {64, 64}, density_, n_cells, mean_);
+    const std::size_t group = ctx.group_size_for(64);
+    ctx.run(ctx.kernel("render/occupancy.cl", "occupancy_mean", {{"NERFCL_MEAN_GROUP", std::to_string(group)}}),
+            {group, group}, density_, n_cells, mean_);
     ctx.run(ctx.kernel("render/occupancy.cl", "occupancy_threshold_mean"), {n, local}, density_, n_cells,
             sigma_threshold(), all_occupied, mean_, occupancy_);
   } else {

@@ -98,8 +98,19 @@ LoadedModel load_model(Context& ctx, const std::string& model_dir, const std::ar
   const Checkpoint checkpoint = read_model_checkpoint(model_dir);
   require(model.config.near_plane >= 0 && model.config.far_plane > model.config.near_plane,
           "model config in '" + model_dir + "' has no resolved near/far bounds");
-  const std::size_t capacity = capacity_rays > 0 ? capacity_rays : static_cast<std::size_t>(model.config.batch_rays);
-  model.pipeline = std::make_unique<NerfPipeline>(ctx, model.config, capacity, background);
+  // Rendering works in chunks of the pipeline's capacity: where the device cannot hold the training
+  // batch's buffers (a model trained on a bigger device), halve the chunk until they fit.
+  std::size_t capacity = capacity_rays > 0 ? capacity_rays : static_cast<std::size_t>(model.config.batch_rays);
+  for (;;) {
+    try {
+      model.pipeline = std::make_unique<NerfPipeline>(ctx, model.config, capacity, background);
+      break;
+    } catch (const DeviceMemoryError& error) {
+      if (capacity == 1) throw Error(std::string(error.what()) + ": the model does not fit this device even one ray at a time");
+      capacity = (capacity + 1) / 2;
+      model.chunk_reduced = true;
+    }
+  }
   model.progress = restore_checkpoint(checkpoint, *model.pipeline, false);
   return model;
 }

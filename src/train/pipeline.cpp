@@ -171,4 +171,15 @@ std::string NerfPipeline::non_finite_parameters() const {
   return "";
 }
 
+std::unique_ptr<NerfPipeline> make_training_pipeline(Context& ctx, const TrainConfig& config, std::size_t batch_rays,
+                                                     const std::array<float, 3>& background) {
+  try {
+    return std::make_unique<NerfPipeline>(ctx, config, batch_rays, background);
+  } catch (const DeviceMemoryError& error) {
+    std::string shrink = "lower --batch-rays (now " + std::to_string(batch_rays) + ")";
+    if (config.skip_empty) shrink += " or --march-budget (now " + std::to_string(config.march_budget) + " samples/ray)";
+    throw Error(std::string(error.what()) + ": a training batch does not fit this device; " + shrink);
+  }
+}
+
 }  // namespace nerfcl

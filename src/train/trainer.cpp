@@ -109,8 +109,6 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
       }
     }
   }
-  write_file_atomic((out / kConfigFile).string(), config.to_json().dump(2) + "\n");
-
   DeviceSplit train_split(ctx, scene.train, "train", true, scene.background);
   std::unique_ptr<DeviceSplit> test_split;
   if (!scene.test.empty()) test_split = std::make_unique<DeviceSplit>(ctx, scene.test, "test", false, scene.background);
@@ -121,7 +119,10 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
       : config.epochs > 0 ? static_cast<std::int64_t>(std::ceil(config.epochs * double(batches.batches_per_epoch())))
                           : std::int64_t(1) << 40;  // only the time budget ends the run
 
-  NerfPipeline pipeline(ctx, config, batch, scene.background);
+  const std::unique_ptr<NerfPipeline> owned_pipeline = make_training_pipeline(ctx, config, batch, scene.background);
+  NerfPipeline& pipeline = *owned_pipeline;
+  // Written once the device holds everything a step needs: a batch too big leaves no config behind.
+  write_file_atomic((out / kConfigFile).string(), config.to_json().dump(2) + "\n");
 
   TrainingProgress progress;
   MetricsLog metrics((out / kMetricsFile).string());

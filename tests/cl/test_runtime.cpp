@@ -57,3 +57,41 @@ TEST_CASE("CL errors name the call, the code and the place", "[cl]") {
   }
   CHECK(cl_status_name(-9999) == "CL_UNKNOWN(-9999)");
 }
+
+TEST_CASE("work-group sizes and buffer sizes are checked against the device's own limits", "[cl][limits]") {
+  Context& ctx = testing::test_context();
+  const std::size_t device_max = ctx.info().max_work_group;
+  // Fixed-group kernels get the largest power of two <= the preferred size the device allows.
+  for (std::size_t preferred : {std::size_t(1), std::size_t(64), std::size_t(100), std::size_t(256)}) {
+    const std::size_t g = ctx.group_size_for(preferred);
+    INFO("preferred " << preferred << " -> " << g);
+    CHECK((g & (g - 1)) == 0);
+    CHECK(g <= std::min(preferred, device_max));
+    CHECK(2 * g > std::min(preferred, device_max));
+  }
+  // A kernel compiled for groups of 64 (reqd_work_group_size) launched with 32 is a named error, not a
+  // driver's CL_INVALID_WORK_GROUP_SIZE.
+  if (device_max >= 64) {
+    cl::Kernel& kernel = ctx.kernel("nn/loss.cl", "mse_partial", {{"NERFCL_LOSS_GROUP", "64"}});
+    DeviceBuffer<float> pred(ctx, 64, "wg.pred"), target(ctx, 64, "wg.target"), grad(ctx, 64, "wg.grad"),
+        partials(ctx, 64, "wg.partials");
+    CHECK_THROWS_WITH(ctx.run(kernel, {64, 32}, pred, target, cl_uint(64), 1.0f, grad, partials),
+                      Catch::Contains("mse_partial is compiled for work-groups of 64 items"));
+    ctx.run(kernel, {64, 64}, pred, target, cl_uint(64), 1.0f, grad, partials);  // the right size runs
+    ctx.finish();
+  }
+  // A buffer past the largest allocation is refused before OpenCL sees it, naming it and the limit, and
+  // the tally of held memory is unchanged by the refusal and returns to its start when buffers go.
+  const std::size_t held = ctx.allocated_device_memory();
+  const std::size_t too_many = static_cast<std::size_t>(ctx.info().max_allocation / sizeof(float)) + 1;
+  CHECK_THROWS_AS(DeviceBuffer<float>(ctx, too_many, "wg.huge"), DeviceMemoryError);
+  CHECK_THROWS_WITH(DeviceBuffer<float>(ctx, too_many, "wg.huge"),
+                    Catch::Contains("buffer 'wg.huge'") && Catch::Contains("CL_DEVICE_MAX_MEM_ALLOC_SIZE"));
+  CHECK(ctx.allocated_device_memory() == held);
+  {
+    DeviceBuffer<float> a(ctx, 1000, "wg.a");
+    DeviceBuffer<float> b = std::move(a);
+    CHECK(ctx.allocated_device_memory() == held + 4000);
+  }
+  CHECK(ctx.allocated_device_memory() == held);
+}

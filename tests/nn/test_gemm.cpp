@@ -89,15 +89,18 @@ TEST_CASE("gemm at the MLP's big shapes takes CLBlast's indirect path with a reu
   // CLBlast switches to its indirect (padded, temp-buffer) kernel when m·n·k ≥ XGEMM_MIN_INDIRECT_SIZE³
   // (896³ on PoCL's default tuning): these are the layer shapes of a large batch (forward, dW),
   // with odd sizes; sampled rows are compared.
-  check_gemm(false, true, {65539, 67, 255}, 1.0f, 0.0f, 7, 997);  // m·n·k = 1040³
+  // On the simulator the long side shrinks to 259 rows (CLBlast may then pick its direct kernel, and
+  // the test says so): 10^9 multiply-adds would take it hours.
+  const std::size_t rows = testing::lane_size(65539, 259);
+  check_gemm(false, true, {rows, 67, 255}, 1.0f, 0.0f, 7, 997);  // m·n·k = 1040³ on a real device
   const std::size_t bytes = gemm_workspace_bytes(ctx);
-  check_gemm(true, false, {67, 255, 65539}, 1.0f, 1.0f, 8, 11);
+  check_gemm(true, false, {67, 255, rows}, 1.0f, 1.0f, 8, 11);
   if (bytes == 0) {
     WARN("CLBlast used its direct kernel on this device: the workspace was not exercised");
   } else {
     const std::size_t grown = gemm_workspace_bytes(ctx);
     CHECK(grown >= bytes);
-    check_gemm(false, true, {65539, 67, 255}, 0.5f, 1.0f, 9, 997);
+    check_gemm(false, true, {rows, 67, 255}, 0.5f, 1.0f, 9, 997);
     CHECK(gemm_workspace_bytes(ctx) == grown);  // reused, not reallocated, for a shape seen before
   }
 }

@@ -144,7 +144,7 @@ TEST_CASE("Linear forward and backward over a concatenated input match the refer
 TEST_CASE("Linear at 4096x64 rows matches the reference on sampled rows", "[nn][linear]") {
   // Upstream gradients are non-zero on the sampled rows only, so the full-size GEMMs (k = 262144 for
   // dW) are checked exactly against a reference that needs those rows alone.
-  const std::size_t rows = 4096 * 64;
+  const std::size_t rows = testing::lane_size(4096 * 64, 2048);  // the simulator: a smaller k for dW
   std::mt19937 pick(5);
   std::vector<std::size_t> sample = {0, 1, rows - 1};
   while (sample.size() < 48) sample.push_back(pick() % rows);

@@ -213,7 +213,7 @@ namespace {
 // reference needs them alone while the device runs every GEMM at full size.
 void check_big_batch(const MlpConfig& c) {
   Context& ctx = testing::test_context();
-  const std::size_t n = 4096 * 64;
+  const std::size_t n = testing::lane_size(4096 * 64, 1024);  // the simulator: every GEMM, smaller
   NerfMlp net(ctx, c, n, 44);
   const std::vector<std::size_t> rows = sample_rows(n, 40, 9);
   const MlpInputs in = make_inputs(c, n, rows, 700);

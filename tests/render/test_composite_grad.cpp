@@ -134,7 +134,7 @@ TEST_CASE("composite_backward matches central finite differences per sample", "[
 
 TEST_CASE("composite_backward directional derivative at the seed's sizes", "[render][composite][grad]") {
   Context& ctx = test_context();
-  const std::size_t rays = 4096;
+  const std::size_t rays = lane_size(4096, 16);  // the simulator: the same checks on fewer rays
   for (std::size_t n : {std::size_t(64), std::size_t(192)}) {
     for (bool softplus : {false, true}) {
       INFO("samples " << n << " softplus " << softplus);

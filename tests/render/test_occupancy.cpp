@@ -353,7 +353,7 @@ PackedSamples random_marched(Context& ctx, std::size_t rays, std::uint32_t seed,
 
 TEST_CASE("samples_compact_visible drops at most the termination threshold of weight per ray", "[occupancy][visible]") {
   Context& ctx = test_context();
-  const std::size_t rays = 300;
+  const std::size_t rays = lane_size(300, 40);
   std::size_t samples = 0;
   const PackedSamples marched = random_marched(ctx, rays, 21, &samples);
   const std::vector<cl_uint> offset = marched.layout.ray_offset.download(), count = marched.layout.ray_count.download();

@@ -35,7 +35,7 @@ std::vector<cl_uint> reference_scan(const std::vector<cl_uint>& in) {
 TEST_CASE("scan_exclusive matches a host prefix sum, out[n] = total", "[occupancy][scan]") {
   Context& ctx = test_context();
   ScanWorkspace workspace;
-  const std::size_t block = scan_block_elements();
+  const std::size_t block = scan_block_elements(ctx);
   // Sizes around the work-group and block boundaries, and one needing three levels.
   for (std::size_t n : {std::size_t(0), std::size_t(1), std::size_t(255), std::size_t(256), std::size_t(257), block - 1,
                         block, block + 1, std::size_t(100000), block * block + 1}) {

@@ -12,6 +12,10 @@ Context& test_context() {
   return *context;
 }
 
+bool on_simulator() { return test_context().info().platform_name.find("Oclgrind") != std::string::npos; }
+
+std::size_t lane_size(std::size_t full, std::size_t simulator) { return on_simulator() ? simulator : full; }
+
 std::vector<float> random_floats(std::size_t count, float lo, float hi, std::uint32_t seed) {
   std::mt19937 generator(seed);
   std::uniform_real_distribution<float> distribution(lo, hi);

@@ -13,6 +13,14 @@ namespace nerfcl::testing {
 
 Context& test_context();
 
+// True when the tests run on Oclgrind, the strict simulator of the second lane (`ctest -L strict`): it
+// executes kernels ~10^3 times slower, so the kernel tests that need big sizes for coverage shrink them
+// there (lane_size) and keep every check. Cases the lane leaves to PoCL are named by its filters
+// (tests/CMakeLists.txt).
+bool on_simulator();
+// full on a real device, simulator on Oclgrind.
+std::size_t lane_size(std::size_t full, std::size_t simulator);
+
 // Value written into output buffers before a kernel runs, so unwritten elements are caught.
 constexpr float kPoison = 1.2345678e30f;
 

@@ -156,7 +156,7 @@ TEST_CASE("weights an update made NaN never reach a checkpoint, though the loss 
     for (float v : values) REQUIRE(std::isfinite(v));
 }
 
-TEST_CASE("a hash-grid gradient overflow stops the step it happens in, naming the table", "[train][nan]") {
+TEST_CASE("a hash-grid gradient overflow stops the step it happens in, naming the table", "[train][nan][strict-step]") {
   // A loss gradient scaled by 1e30 at step 5 overflows the hash grid's fixed-point accumulator (its flag
   // turns the table's gradient into NaN) while the loss itself stays finite. Adam's flags stop the run
   // at step 5 naming the table; without them the NaN table would surface only at the next checkpoint,

@@ -2,6 +2,8 @@
 // appears in every error message about it.
 #pragma once
 
+#include <utility>
+
 #include <string>
 #include <type_traits>
 #include <vector>
@@ -25,8 +27,16 @@ class DeviceBuffer {
     upload(host);
   }
 
-  DeviceBuffer(DeviceBuffer&&) noexcept = default;
-  DeviceBuffer& operator=(DeviceBuffer&&) noexcept = default;
+  // Moves leave the source empty; the destructor returns the bytes to the context's tally.
+  DeviceBuffer(DeviceBuffer&& other) noexcept { take(other); }
+  DeviceBuffer& operator=(DeviceBuffer&& other) noexcept {
+    if (this != &other) {
+      release();
+      take(other);
+    }
+    return *this;
+  }
+  ~DeviceBuffer() { release(); }
   DeviceBuffer(const DeviceBuffer&) = delete;
   DeviceBuffer& operator=(const DeviceBuffer&) = delete;
 
@@ -57,7 +67,17 @@ class DeviceBuffer {
   std::size_t count_ = 0;
   std::string name_;
 
+  std::size_t allocated_ = 0;  // bytes charged to the context's tally (0 when empty or moved from)
+
   void check_range(const char* what, std::size_t offset, std::size_t count) const;
+  void take(DeviceBuffer& other) noexcept {
+    context_ = std::exchange(other.context_, nullptr);
+    buffer_ = std::move(other.buffer_);
+    count_ = std::exchange(other.count_, 0);
+    name_ = std::move(other.name_);
+    allocated_ = std::exchange(other.allocated_, 0);
+  }
+  void release() noexcept;
 };
 
 }  // namespace nerfcl
@@ -71,9 +91,18 @@ DeviceBuffer<T>::DeviceBuffer(Context& context, std::size_t count, std::string n
     : context_(&context), count_(count), name_(std::move(name)) {
   cl_int status = CL_SUCCESS;
   const std::size_t bytes = std::max<std::size_t>(count, 1) * sizeof(T);
+  context.reserve_device_memory(name_, bytes);  // DeviceMemoryError when the device cannot hold it
   buffer_ = cl::Buffer(context.context(), CL_MEM_READ_WRITE, bytes, nullptr, &status);
+  if (status != CL_SUCCESS) context.return_device_memory(bytes);
   NERFCL_CL_CHECK_CTX(status, "allocating buffer '" + name_ + "' of " + std::to_string(count) + " elements (" +
                                   std::to_string(bytes) + " bytes)");
+  allocated_ = bytes;
+}
+
+template <typename T>
+void DeviceBuffer<T>::release() noexcept {
+  if (context_ && allocated_ > 0) context_->return_device_memory(allocated_);
+  allocated_ = 0;
 }
 
 template <typename T>

@@ -1,6 +1,8 @@
 // One OpenCL device opened for work: context, in-order queue, and its program cache.
 #pragma once
 
+#include <algorithm>
+#include <map>
 #include <memory>
 #include <string>
 
@@ -47,10 +49,27 @@ class Context {
   // Work-group size used by nerfcl's element-wise kernels on this device (64 on GPUs; larger on
   // CPUs, where PoCL runs a work-group as one loop and small groups cost scheduling overhead).
   std::size_t default_local_size() const { return info_.is_cpu() ? 256 : 64; }
+  // The work-group size of a kernel written for fixed groups (reqd_work_group_size, a tree in local
+  // memory): the largest power of two <= preferred that the device allows.
+  std::size_t group_size_for(std::size_t preferred) const;
 
   void finish();
 
+  // The tally of device memory held by nerfcl's buffers (CLBlast's scratch aside). reserve throws
+  // DeviceMemoryError naming the buffer, its size and the limit when bytes exceed the device's largest
+  // allocation or would take the tally past its global memory; return gives them back.
+  void reserve_device_memory(const std::string& buffer, std::size_t bytes);
+  void return_device_memory(std::size_t bytes) noexcept { allocated_bytes_ -= std::min(bytes, allocated_bytes_); }
+  std::size_t allocated_device_memory() const { return allocated_bytes_; }
+
  private:
+  std::size_t allocated_bytes_ = 0;
+  // Per kernel: CL_KERNEL_WORK_GROUP_SIZE and CL_KERNEL_COMPILE_WORK_GROUP_SIZE[0] (0: none required).
+  struct KernelLimits {
+    std::size_t max_group = 0, required_group = 0;
+  };
+  std::map<cl_kernel, KernelLimits> kernel_limits_;
+  const KernelLimits& kernel_limits(const cl::Kernel& kernel);
   DeviceInfo info_;
   cl::Device device_;
   cl::Context context_;

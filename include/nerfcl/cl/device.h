@@ -39,6 +39,15 @@ struct DeviceInfo {
 // the machine has no OpenCL platform at all.
 std::vector<DeviceInfo> list_devices();
 
+// Environment variables that lower a device's limits as nerfcl sees them (never raise them), to test
+// on a big device what a small one does: the largest single allocation, the global memory, and the
+// work-group size. Values are bytes (or items), with an optional K, M or G suffix.
+constexpr const char* kMaxAllocationEnvVar = "NERFCL_MAX_ALLOC_BYTES";
+constexpr const char* kGlobalMemoryEnvVar = "NERFCL_GLOBAL_MEM_BYTES";
+constexpr const char* kMaxWorkGroupEnvVar = "NERFCL_MAX_WORK_GROUP";
+// Applies those variables to info (list_devices does it for every device).
+void apply_limit_overrides(DeviceInfo& info);
+
 // Environment variable consulted when no --device is given.
 constexpr const char* kDeviceEnvVar = "NERFCL_DEVICE";
 

@@ -13,6 +13,15 @@
 
 namespace nerfcl {
 
+// Arithmetic and device memory traffic per sample of one field call, for the roofline table of `nerfcl
+// bench step`: flops counts a multiply-add as 2 (GEMMs dominate; element-wise work is counted roughly),
+// bytes counts each kernel's reads and writes of device memory once (table gathers at their useful size,
+// every layer's activations in and out), ignoring what caches save or what cache lines waste.
+struct FieldWork {
+  double flops = 0.0;
+  double bytes = 0.0;
+};
+
 class RadianceField {
  public:
   virtual ~RadianceField() = default;
@@ -33,6 +42,11 @@ class RadianceField {
                         std::size_t n) = 0;
   // Raw density only at points [n*3] (n <= capacity), saving nothing: for occupancy-grid updates.
   virtual void density(const DeviceBuffer<float>& points, std::size_t n, DeviceBuffer<float>& raw_sigma) = 0;
+
+  // Work per sample of forward(), backward() and density() (see FieldWork).
+  virtual FieldWork forward_work() const = 0;
+  virtual FieldWork backward_work() const = 0;
+  virtual FieldWork density_work() const = 0;
 
   // One optimiser step with the gradients of the last backward; the learning rate(s) are a pure
   // function of step.

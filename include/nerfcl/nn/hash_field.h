@@ -71,6 +71,9 @@ class HashField : public RadianceField {
   void backward(const DeviceBuffer<float>& grad_raw_sigma, const DeviceBuffer<float>& grad_rgb, std::size_t n) override;
   // Uses its own buffers: it leaves the last forward's saved values intact.
   void density(const DeviceBuffer<float>& points, std::size_t n, DeviceBuffer<float>& raw_sigma) override;
+  FieldWork forward_work() const override;
+  FieldWork backward_work() const override;
+  FieldWork density_work() const override;
   void optimizer_step(std::uint64_t step) override;
   // Adam groups: "hash table", "density MLP layer k weights|biases", "colour MLP layer k weights|biases".
   std::string non_finite_parameters() const override;

@@ -69,6 +69,15 @@ class Linear {
   std::vector<GemmShape> forward_gemm_shapes(std::size_t rows) const;
   std::vector<GemmShape> backward_gemm_shapes(std::size_t rows, const std::vector<bool>& input_grads) const;
   double forward_flops_per_row() const { return 2.0 * double(output_width_) * double(input_width_); }
+  // Device bytes per row of forward(): the GEMM reads X and writes Z once, the fused bias + activation
+  // pass reads and writes Z once (weights are read once per call, negligible per row at training sizes).
+  double forward_bytes_per_row() const { return 4.0 * (double(input_width_) + 3.0 * double(output_width_)); }
+  // Device bytes per row of backward() with dX of dx_width input columns: the activation/bias pass reads
+  // Z and dY and writes dZ, dW = dZᵀX reads dZ and X, dX = dZ·W reads dZ and writes dX.
+  double backward_bytes_per_row(std::size_t dx_width) const {
+    return 4.0 * (3.0 * double(output_width_) + double(output_width_) + double(input_width_) +
+                  (dx_width > 0 ? double(output_width_) + double(dx_width) : 0.0));
+  }
 
   // PyTorch nn.Linear default initialisation: W and b ~ U[-1/sqrt(fan_in), 1/sqrt(fan_in)) with
   // fan_in = input_width, from Philox (seed, NERFCL_STREAM_INIT; counter (layer, i, 0, 0)) where i

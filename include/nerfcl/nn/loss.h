@@ -21,12 +21,13 @@ void gather_pixels_random_background(Context& context, const DeviceBuffer<float>
                                      std::size_t rays, const std::array<float, 3>& stored_background, cl_uint seed,
                                      cl_uint step, DeviceBuffer<float>& target, DeviceBuffer<float>& background);
 
-// Work-group size of the loss reduction (fixed, so the summation order is too).
+// Work-group size of the loss reduction: this, or the largest power of two below it that the device
+// allows (Context::group_size_for); fixed per device, so the summation order is too.
 constexpr std::size_t kLossGroupSize = 256;
 
 // Scratch of mse_loss: one partial sum per work-group of the first reduction stage.
 struct LossWorkspace {
-  DeviceBuffer<float> partials;  // [kLossGroupSize]
+  DeviceBuffer<float> partials;  // [group size]
   LossWorkspace() = default;
   explicit LossWorkspace(Context& context);
 };

@@ -30,6 +30,9 @@ class VanillaField : public RadianceField {
                DeviceBuffer<float>& raw_sigma, DeviceBuffer<float>& rgb) override;
   void backward(const DeviceBuffer<float>& grad_raw_sigma, const DeviceBuffer<float>& grad_rgb, std::size_t n) override;
   void density(const DeviceBuffer<float>& points, std::size_t n, DeviceBuffer<float>& raw_sigma) override;
+  FieldWork forward_work() const override;
+  FieldWork backward_work() const override;
+  FieldWork density_work() const override;
   void optimizer_step(std::uint64_t step) override;
   // One Adam group covers the arena (one launch per step); a flagged step is traced to its layer on
   // the host by finding the first non-finite gradient or parameter.

@@ -15,7 +15,7 @@ struct ScanWorkspace {
 };
 
 // Elements one work-group scans (work-group size x items per work-item of kernels/render/scan.cl).
-std::size_t scan_block_elements();
+std::size_t scan_block_elements(const Context& context);
 
 // out[i] = sum_{j<i} in[j] for i = 0 .. n, so out[n] is the total (out needs n + 1 elements, in n; n may
 // be 0, giving out[0] = 0). in and out may be the same buffer when it holds n + 1 elements. Sums wrap

@@ -37,11 +37,13 @@ TrainConfig read_model_config(const std::string& model_dir);
 Checkpoint read_model_checkpoint(const std::string& model_dir);
 
 // A pipeline rebuilt from a saved model (weights only) for eval and render. capacity_rays of 0 uses
-// the training batch size, so rendering never needs more memory than a training step.
+// the training batch size, so rendering never needs more memory than a training step; where the device
+// cannot hold that much (DeviceMemoryError), the chunk is halved until it fits.
 struct LoadedModel {
   TrainConfig config;
   TrainingProgress progress;
   std::unique_ptr<NerfPipeline> pipeline;
+  bool chunk_reduced = false;  // the chunk is smaller than asked, for the device's memory limits
 };
 LoadedModel load_model(Context& ctx, const std::string& model_dir, const std::array<float, 3>& background,
                        std::size_t capacity_rays = 0);

@@ -119,4 +119,10 @@ class NerfPipeline {
   void backward_pass(PassBuffers& pass, RadianceField& field, std::size_t n);
 };
 
+// The training pipeline for batches of batch_rays rays; a batch the device cannot hold is an Error naming
+// the buffer, its size, the device's limit and the options that shrink it (--batch-rays, and with
+// skipping --march-budget), thrown before anything is allocated for good.
+std::unique_ptr<NerfPipeline> make_training_pipeline(Context& ctx, const TrainConfig& config, std::size_t batch_rays,
+                                                     const std::array<float, 3>& background);
+
 }  // namespace nerfcl

@@ -12,6 +12,13 @@ class Error : public std::runtime_error {
   explicit Error(const std::string& message) : std::runtime_error(message) {}
 };
 
+// A buffer the device cannot hold (over CL_DEVICE_MAX_MEM_ALLOC_SIZE, or past its global memory with
+// the buffers already allocated): callers that can work in smaller pieces catch it and retry.
+class DeviceMemoryError : public Error {
+ public:
+  explicit DeviceMemoryError(const std::string& message) : Error(message) {}
+};
+
 // Throws Error with message when condition is false. Used for argument and shape validation.
 inline void require(bool condition, const std::string& message) {
   if (!condition) throw Error(message);
