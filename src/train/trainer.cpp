@@ -89,7 +89,7 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   if (config.scene_box.empty()) config.scene_box = resolve_scene_box(scene, config.near_plane, config.far_plane);
   config.validate();
 
-  fs::create_directories(out / "renders");
+  fs::create_directories(out);
   const RunLock lock(out.string());  // held until the run returns: no second trainer in this folder
   if (const int stale = lock.remove_stale_temporaries(); stale > 0)
     std::cerr << "nerfcl: removed " << stale << " unfinished temporary file(s) a killed run left in " << out.string()
@@ -123,6 +123,7 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   NerfPipeline& pipeline = *owned_pipeline;
   // Written once the device holds everything a step needs: a batch too big leaves no config behind.
   write_file_atomic((out / kConfigFile).string(), config.to_json().dump(2) + "\n");
+  fs::create_directories(out / "renders");
 
   TrainingProgress progress;
   MetricsLog metrics((out / kMetricsFile).string());

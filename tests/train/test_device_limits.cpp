@@ -39,6 +39,7 @@ TEST_CASE("a training batch too big for the device is a named error that leaves 
   CHECK_FALSE(fs::exists(dir / "config.json"));
   CHECK_FALSE(fs::exists(dir / "checkpoint.bin"));
   CHECK_FALSE(fs::exists(dir / "train.lock"));
+  CHECK(fs::is_empty(dir));  // not even the renders folder
 
   // The same for the sum of the buffers against the global memory.
   fs::remove_all(dir);
