@@ -3,8 +3,6 @@
 // the same steps with CLBlast's default GEMM parameters and with the tuning `nerfcl tune` saved.
 #include "bench_step_main.h"
 
-#include "step_roofline.h"
-
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -20,6 +18,7 @@
 #include "nerfcl/train/model_io.h"
 #include "nerfcl/train/step_profiler.h"
 #include "nerfcl/train/train_step.h"
+#include "step_roofline.h"
 
 #ifndef NERFCL_SOURCE_DIR
 #define NERFCL_SOURCE_DIR "."
@@ -201,12 +200,14 @@ int bench_step_main(int argc, char** argv) {
     const app::BenchMetadata meta = app::bench_metadata(ctx->info());
     const bool have_tuning = apply_gemm_tuning(*ctx) == GemmTuningStatus::Applied;
     StepBench bench(*ctx, scene, config);
-    if (!model_dir.empty()) bench.next_step = restore_checkpoint(read_model_checkpoint(model_dir), bench.pipeline, true).step;
+    if (!model_dir.empty())
+      bench.next_step = restore_checkpoint(read_model_checkpoint(model_dir), bench.pipeline, true).step;
     if (config.skip_empty)
-      std::printf("device: %s (driver %s, CLBlast %s)\npreset: %s, %d rays/step, empty-space skipping (%d^3 grid, "
-                  "budget %d samples/ray), from step %lld\n",
-                  meta.device.c_str(), meta.driver.c_str(), meta.clblast.c_str(), preset.c_str(), config.batch_rays,
-                  config.occupancy_resolution, config.march_budget, static_cast<long long>(bench.next_step));
+      std::printf(
+          "device: %s (driver %s, CLBlast %s)\npreset: %s, %d rays/step, empty-space skipping (%d^3 grid, "
+          "budget %d samples/ray), from step %lld\n",
+          meta.device.c_str(), meta.driver.c_str(), meta.clblast.c_str(), preset.c_str(), config.batch_rays,
+          config.occupancy_resolution, config.march_budget, static_cast<long long>(bench.next_step));
     else
       std::printf("device: %s (driver %s, CLBlast %s)\npreset: %s, %d rays/step, %d+%d samples/ray, %s\n",
                   meta.device.c_str(), meta.driver.c_str(), meta.clblast.c_str(), preset.c_str(), config.batch_rays,
@@ -248,13 +249,16 @@ int bench_step_main(int argc, char** argv) {
       std::printf("CLBlast %s\n", have_tuning ? "tuned" : "untuned");
       print_single(last);
     }
-    const double samples = config.skip_empty ? last.counts.field_samples
-                                             : double(config.batch_rays) * (config.coarse_samples +
-                                                                            (config.hierarchical ? config.samples_per_ray_fine() : 0));
-    std::printf("%.0f rays/s, %.0f samples/s", last.counts.rays / (last.step_ms * 1e-3), samples / (last.step_ms * 1e-3));
+    const double samples =
+        config.skip_empty ? last.counts.field_samples
+                          : double(config.batch_rays) *
+                                (config.coarse_samples + (config.hierarchical ? config.samples_per_ray_fine() : 0));
+    std::printf("%.0f rays/s, %.0f samples/s", last.counts.rays / (last.step_ms * 1e-3),
+                samples / (last.step_ms * 1e-3));
     if (config.skip_empty)
-      std::printf(" (%.1f marched, %.1f evaluated samples/ray; %.0f grid probes/step)", last.counts.marched_samples / last.counts.rays,
-                  last.counts.field_samples / last.counts.rays, last.counts.probes);
+      std::printf(" (%.1f marched, %.1f evaluated samples/ray; %.0f grid probes/step)",
+                  last.counts.marched_samples / last.counts.rays, last.counts.field_samples / last.counts.rays,
+                  last.counts.probes);
     std::printf("\n\n");
     // The roofline of the last configuration timed: each phase's work against the device's limits.
     const DeviceLimits limits = measure_device_limits(*ctx);

@@ -35,7 +35,8 @@ DeviceLimits measure_device_limits(Context& ctx) {
   b.fill(0.25f);
   double best = 1e30;
   for (int rep = 0; rep < 4; ++rep) {
-    const double s = seconds_of(ctx, [&] { gemm(ctx, Transpose::No, Transpose::No, n, n, n, 1.0f, a, 0, n, b, 0, n, 0.0f, c, 0, n); });
+    const double s = seconds_of(
+        ctx, [&] { gemm(ctx, Transpose::No, Transpose::No, n, n, n, 1.0f, a, 0, n, b, 0, n, 0.0f, c, 0, n); });
     if (rep > 0) best = std::min(best, s);
   }
   limits.gemm_size = n;
@@ -86,8 +87,8 @@ std::map<std::string, FieldWork> phase_work(const TrainConfig& config, NerfPipel
     // Grid updates: the probed cells' density, and every cell's decayed maximum read and written
     // (4 + 4 B) with its occupancy bit.
     const double cells = double(march->grid().cells());
-    work["occupancy update"] = counts.probes * coarse.density_work() +
-                               counts.grid_updates * FieldWork{4.0 * cells, 9.0 * cells};
+    work["occupancy update"] =
+        counts.probes * coarse.density_work() + counts.grid_updates * FieldWork{4.0 * cells, 9.0 * cells};
     return work;
   }
   const double coarse_samples = rays * config.coarse_samples;
@@ -95,9 +96,10 @@ std::map<std::string, FieldWork> phase_work(const TrainConfig& config, NerfPipel
   // Sampling: t read (and for stratified samples written), points, directions, delta written.
   work["sampling"] = {10.0 * (coarse_samples + fine_samples), 36.0 * (coarse_samples + fine_samples)};
   work["coarse field forward"] = coarse_samples * coarse.forward_work();
-  work["composite"] = (coarse_samples + fine_samples) * composite_sample + (pipeline.fine_field() ? 2 : 1) * rays * composite_ray;
-  work["composite backward"] =
-      (coarse_samples + fine_samples) * composite_backward_sample + (pipeline.fine_field() ? 2 : 1) * rays * composite_ray;
+  work["composite"] =
+      (coarse_samples + fine_samples) * composite_sample + (pipeline.fine_field() ? 2 : 1) * rays * composite_ray;
+  work["composite backward"] = (coarse_samples + fine_samples) * composite_backward_sample +
+                               (pipeline.fine_field() ? 2 : 1) * rays * composite_ray;
   work["field backward"] = coarse_samples * coarse.backward_work();
   if (RadianceField* fine = pipeline.fine_field()) {
     work["fine field forward"] = fine_samples * fine->forward_work();
@@ -105,7 +107,8 @@ std::map<std::string, FieldWork> phase_work(const TrainConfig& config, NerfPipel
     // Importance sampling per ray: weights read, a CDF, N_f inverse-CDF searches (log2 N_c steps),
     // then the merge of N_c + N_f depths (read twice, written once).
     const double nc = config.coarse_samples, nf = config.fine_samples;
-    work["importance sampling"] = {rays * (3.0 * nc + nf * 12.0 + 2.0 * (nc + nf)), rays * 4.0 * (2.0 * nc + 3.0 * (nc + nf))};
+    work["importance sampling"] = {rays * (3.0 * nc + nf * 12.0 + 2.0 * (nc + nf)),
+                                   rays * 4.0 * (2.0 * nc + 3.0 * (nc + nf))};
   }
   return work;
 }

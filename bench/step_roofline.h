@@ -26,15 +26,16 @@ DeviceLimits measure_device_limits(Context& ctx);
 
 // Per-step means over the timed steps.
 struct StepCounts {
-  double rays = 0.0;            // rays rendered (skipping may render a prefix of the batch)
-  double marched_samples = 0.0; // skipping: samples the march emitted
-  double field_samples = 0.0;   // skipping: samples the full field evaluated (after early termination)
-  double probes = 0.0;          // skipping: grid-update density queries
-  double grid_updates = 0.0;    // skipping: grid updates (each rewrites every cell)
+  double rays = 0.0;             // rays rendered (skipping may render a prefix of the batch)
+  double marched_samples = 0.0;  // skipping: samples the march emitted
+  double field_samples = 0.0;    // skipping: samples the full field evaluated (after early termination)
+  double probes = 0.0;           // skipping: grid-update density queries
+  double grid_updates = 0.0;     // skipping: grid updates (each rewrites every cell)
 };
 
 // The work of each phase a step of this pipeline marks, per step (phases with no model are absent).
-std::map<std::string, FieldWork> phase_work(const TrainConfig& config, NerfPipeline& pipeline, const StepCounts& counts);
+std::map<std::string, FieldWork> phase_work(const TrainConfig& config, NerfPipeline& pipeline,
+                                            const StepCounts& counts);
 
 // One row per phase: ms, FLOPs, bytes, achieved rates, the bound (compute or memory), the limit's time
 // and the fraction of the limit reached (limit time / measured time). Printed and as JSON.

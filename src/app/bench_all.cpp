@@ -47,8 +47,9 @@ std::string file_stem(const std::string& device) {
 
 int run_bench_all(int argc, char** argv) {
   cxxopts::Options options(argv[0], "every benchmark for one row per device of the cross-vendor table");
-  options.add_options()("device", "device index or name substring (default: every device)", cxxopts::value<std::string>())(
-      "json-dir", "folder for the per-device files", cxxopts::value<std::string>()->default_value("runs/bench-all"))(
+  options.add_options()("device", "device index or name substring (default: every device)",
+                        cxxopts::value<std::string>())("json-dir", "folder for the per-device files",
+                                                       cxxopts::value<std::string>()->default_value("runs/bench-all"))(
       "tune", "run `nerfcl tune` first on a device without a tuning record (~3 minutes on a CPU)")(
       "quality-seconds", "training budget of the quality run", cxxopts::value<double>()->default_value("60"))(
       "h,help", "show this help");
@@ -81,7 +82,8 @@ int run_bench_all(int argc, char** argv) {
     if (parsed.count("tune")) {
       auto ctx = nerfcl::Context::open(index);
       if (nerfcl::apply_gemm_tuning(*ctx) != nerfcl::GemmTuningStatus::Applied) {
-        const int status = run_in_process(nerfcl::app::command_table().at("tune").run, "nerfcl tune", {"--device", index});
+        const int status =
+            run_in_process(nerfcl::app::command_table().at("tune").run, "nerfcl tune", {"--device", index});
         result["tuned_here"] = status == 0;
       }
     }
@@ -97,7 +99,8 @@ int run_bench_all(int argc, char** argv) {
       std::fflush(stdout);
       const int status = run_in_process(benches.at(name).run, "nerfcl bench " + name, args);
       if (status != 0) {
-        std::fprintf(stderr, "bench all: `bench %s` failed on device %s (exit %d)\n", name.c_str(), index.c_str(), status);
+        std::fprintf(stderr, "bench all: `bench %s` failed on device %s (exit %d)\n", name.c_str(), index.c_str(),
+                     status);
         result[name] = {{"failed", status}};
         ++failures;
         continue;
@@ -116,7 +119,8 @@ int run_bench_all(int argc, char** argv) {
 std::pair<double, double> weighted_gemm(const nlohmann::json& gemm) {
   double flops = 0, ours = 0, blas = 0;
   bool any_tuned = false;
-  for (const auto& row : gemm.value("rows", nlohmann::json::array())) any_tuned = any_tuned || row.value("tuned", false);
+  for (const auto& row : gemm.value("rows", nlohmann::json::array()))
+    any_tuned = any_tuned || row.value("tuned", false);
   for (const auto& row : gemm.value("rows", nlohmann::json::array())) {
     if (row.value("tuned", false) != any_tuned) continue;
     const double f = 2.0 * row.value("m", 0.0) * row.value("n", 0.0) * row.value("k", 0.0) * row.value("count", 1.0);
@@ -173,5 +177,6 @@ int run_bench_merge(int argc, char** argv) {
 
 const nerfcl::app::BenchRegistrar all_bench("all", "every benchmark, one JSON file per device (bench merge: the table)",
                                             run_bench_all);
-const nerfcl::app::BenchRegistrar merge_bench("merge", "the cross-vendor table from `bench all` files", run_bench_merge);
+const nerfcl::app::BenchRegistrar merge_bench("merge", "the cross-vendor table from `bench all` files",
+                                              run_bench_merge);
 }  // namespace

@@ -56,15 +56,14 @@ int run_eval(int argc, char** argv) {
   std::printf("%-6s %-24s %9s %7s %9s\n", "index", "view", "PSNR(dB)", "SSIM", "seconds");
   std::fflush(stdout);
   double psnr_sum = 0, ssim_sum = 0, seconds = 0;
-  const auto scores = nerfcl::evaluate_views(*ctx, *model.pipeline, views, device_split, 0, true, nullptr,
-                                             [&](const nerfcl::ViewScore& s) {
-                                               std::printf("%-6d %-24s %9.3f %7.4f %9.3f\n", s.index, s.name.c_str(),
-                                                           s.psnr, s.ssim, s.seconds);
-                                               std::fflush(stdout);
-                                               psnr_sum += s.psnr;
-                                               ssim_sum += s.ssim;
-                                               seconds += s.seconds;
-                                             });
+  const auto scores = nerfcl::evaluate_views(
+      *ctx, *model.pipeline, views, device_split, 0, true, nullptr, [&](const nerfcl::ViewScore& s) {
+        std::printf("%-6d %-24s %9.3f %7.4f %9.3f\n", s.index, s.name.c_str(), s.psnr, s.ssim, s.seconds);
+        std::fflush(stdout);
+        psnr_sum += s.psnr;
+        ssim_sum += s.ssim;
+        seconds += s.seconds;
+      });
   if (const int signal = nerfcl::StopSignals::requested()) {
     std::cerr << "interrupted: " << scores.size() << " of " << views.size() << " views scored; no summary"
               << (parsed.count("json") ? " and no JSON" : "") << " written\n";

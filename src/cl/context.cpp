@@ -15,8 +15,7 @@ std::string kernel_name(const cl::Kernel& kernel) {
 namespace {
 cl::Context make_context(const DeviceInfo& info) {
   cl_int status = CL_SUCCESS;
-  cl_context_properties properties[] = {CL_CONTEXT_PLATFORM, reinterpret_cast<cl_context_properties>(info.platform),
-                                        0};
+  cl_context_properties properties[] = {CL_CONTEXT_PLATFORM, reinterpret_cast<cl_context_properties>(info.platform), 0};
   cl::Context context(cl::Device(info.device, true), properties, nullptr, nullptr, &status);
   NERFCL_CL_CHECK_CTX(status, "creating a context on " + info.device_name);
   return context;
@@ -69,8 +68,8 @@ void Context::enqueue(cl::Kernel& kernel, Launch1D launch) {
   const std::size_t allowed = std::min(info_.max_work_group, limits.max_group);
   if (limits.required_group > 0 && (local != limits.required_group || local > allowed))
     throw Error(kernel_name(kernel) + " is compiled for work-groups of " + std::to_string(limits.required_group) +
-                " items; launched with " + std::to_string(local) + " on " + info_.device_name +
-                ", which allows " + std::to_string(allowed) + " for it");
+                " items; launched with " + std::to_string(local) + " on " + info_.device_name + ", which allows " +
+                std::to_string(allowed) + " for it");
   if (local > allowed) local = allowed;
   std::size_t global = launch.global;
   if (local > 0) global = (global + local - 1) / local * local;

@@ -77,8 +77,10 @@ std::uint64_t limit_from_environment(const char* variable) {
 }  // namespace
 
 void apply_limit_overrides(DeviceInfo& info) {
-  if (const std::uint64_t v = limit_from_environment(kMaxAllocationEnvVar)) info.max_allocation = std::min(info.max_allocation, v);
-  if (const std::uint64_t v = limit_from_environment(kGlobalMemoryEnvVar)) info.global_memory = std::min(info.global_memory, v);
+  if (const std::uint64_t v = limit_from_environment(kMaxAllocationEnvVar))
+    info.max_allocation = std::min(info.max_allocation, v);
+  if (const std::uint64_t v = limit_from_environment(kGlobalMemoryEnvVar))
+    info.global_memory = std::min(info.global_memory, v);
   if (const std::uint64_t v = limit_from_environment(kMaxWorkGroupEnvVar))
     info.max_work_group = std::min<std::size_t>(info.max_work_group, static_cast<std::size_t>(v));
   info.max_allocation = std::min(info.max_allocation, info.global_memory);

@@ -187,10 +187,10 @@ HashField::HashField(Context& ctx, const HashFieldConfig& config, const std::arr
   for (const std::vector<Linear>* mlp : {&density_layers_, &color_layers_})
     for (std::size_t l = 0; l < mlp->size(); ++l) {
       const Linear& layer = (*mlp)[l];
-      const std::string name = std::string(mlp == &density_layers_ ? "density" : "colour") + " MLP layer " +
-                               std::to_string(l);
-      groups.push_back({layer.weight_offset(), layer.output_width() * layer.input_width(), 1.0f, eps, wd,
-                        name + " weights"});
+      const std::string name =
+          std::string(mlp == &density_layers_ ? "density" : "colour") + " MLP layer " + std::to_string(l);
+      groups.push_back(
+          {layer.weight_offset(), layer.output_width() * layer.input_width(), 1.0f, eps, wd, name + " weights"});
       groups.push_back({layer.bias_offset(), layer.output_width(), 1.0f, eps, 0.0f, name + " biases"});
     }
   adam_->set_groups(std::move(groups));

@@ -38,8 +38,8 @@ void scan_level(Context& context, const DeviceBuffer<cl_uint>& in, std::size_t n
   if (blocks == 1) return;
   // The block totals, scanned in place, become each block's offset.
   scan_level(context, sums, blocks, sums, blocks, workspace, level + 1);
-  context.run(context.kernel("render/scan.cl", "scan_add", scan_defines(context)), {n_out, context.default_local_size()}, out,
-              static_cast<cl_uint>(n_out), sums);
+  context.run(context.kernel("render/scan.cl", "scan_add", scan_defines(context)),
+              {n_out, context.default_local_size()}, out, static_cast<cl_uint>(n_out), sums);
 }
 
 }  // namespace

@@ -106,7 +106,8 @@ LoadedModel load_model(Context& ctx, const std::string& model_dir, const std::ar
       model.pipeline = std::make_unique<NerfPipeline>(ctx, model.config, capacity, background);
       break;
     } catch (const DeviceMemoryError& error) {
-      if (capacity == 1) throw Error(std::string(error.what()) + ": the model does not fit this device even one ray at a time");
+      if (capacity == 1)
+        throw Error(std::string(error.what()) + ": the model does not fit this device even one ray at a time");
       capacity = (capacity + 1) / 2;
       model.chunk_reduced = true;
     }

@@ -120,9 +120,11 @@ void NerfPipeline::loss(std::size_t n, const DeviceBuffer<float>& target) {
     mark("loss");
     return;
   }
-  mse_loss(ctx_, coarse_.composite.rgb, target, n, loss_gradient_scale_, coarse_.grad_ray_rgb, coarse_.loss, 0, loss_workspace_);
+  mse_loss(ctx_, coarse_.composite.rgb, target, n, loss_gradient_scale_, coarse_.grad_ray_rgb, coarse_.loss, 0,
+           loss_workspace_);
   if (fine_)
-    mse_loss(ctx_, fine_->composite.rgb, target, n, loss_gradient_scale_, fine_->grad_ray_rgb, fine_->loss, 0, loss_workspace_);
+    mse_loss(ctx_, fine_->composite.rgb, target, n, loss_gradient_scale_, fine_->grad_ray_rgb, fine_->loss, 0,
+             loss_workspace_);
   mark("loss");
 }
 

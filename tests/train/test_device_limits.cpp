@@ -51,7 +51,8 @@ TEST_CASE("a training batch too big for the device is a named error that leaves 
   CHECK_FALSE(fs::exists(dir / "config.json"));
 
   // A malformed override is refused by name.
-  const testing::CommandResult bad = testing::run_command("NERFCL_MAX_ALLOC_BYTES=lots " + std::string(NERFCL_BINARY) + " devices");
+  const testing::CommandResult bad =
+      testing::run_command("NERFCL_MAX_ALLOC_BYTES=lots " + std::string(NERFCL_BINARY) + " devices");
   CHECK(bad.exit_code != 0);
   CHECK_THAT(bad.output, Catch::Contains("NERFCL_MAX_ALLOC_BYTES='lots'"));
 }
@@ -62,9 +63,9 @@ TEST_CASE("eval and render on a device too small for the training batch work in 
   REQUIRE(testing::run_nerfcl(small_train(model, 6)).exit_code == 0);
   const fs::path full = model / "full.json", small = model / "small.json";
   REQUIRE(testing::run_nerfcl("eval --model '" + model.string() + "' --json '" + full.string() + "'").exit_code == 0);
-  const testing::CommandResult chunked = testing::run_command(
-      "NERFCL_MAX_ALLOC_BYTES=2M " + std::string(NERFCL_BINARY) + " eval --model '" + model.string() + "' --json '" +
-      small.string() + "'");
+  const testing::CommandResult chunked =
+      testing::run_command("NERFCL_MAX_ALLOC_BYTES=2M " + std::string(NERFCL_BINARY) + " eval --model '" +
+                           model.string() + "' --json '" + small.string() + "'");
   INFO(chunked.output);
   REQUIRE(chunked.exit_code == 0);
   CHECK_THAT(chunked.output, Catch::Contains("rendering in chunks of 128 rays"));
@@ -75,9 +76,9 @@ TEST_CASE("eval and render on a device too small for the training batch work in 
   for (std::size_t v = 0; v < a["views"].size(); ++v)
     CHECK(b["views"][v]["psnr"].get<double>() == Approx(a["views"][v]["psnr"].get<double>()).margin(1e-3));
   const fs::path renders = model / "renders_small";
-  const testing::CommandResult render = testing::run_command(
-      "NERFCL_MAX_ALLOC_BYTES=2M " + std::string(NERFCL_BINARY) + " render --model '" + model.string() +
-      "' --out '" + renders.string() + "' --orbit 2");
+  const testing::CommandResult render =
+      testing::run_command("NERFCL_MAX_ALLOC_BYTES=2M " + std::string(NERFCL_BINARY) + " render --model '" +
+                           model.string() + "' --out '" + renders.string() + "' --orbit 2");
   INFO(render.output);
   CHECK(render.exit_code == 0);
   CHECK(fs::exists(renders / "orbit_0001.png"));

@@ -281,9 +281,9 @@ TEST_CASE("eval stops on SIGINT after a whole view and writes no JSON", "[train]
   args[9] = "8";  // --steps: any trained model will do
   REQUIRE(wait_for(spawn(args)) == 0);
   const fs::path table = out / "table.txt";
-  const pid_t pid = spawn({NERFCL_BINARY, "eval", "--model", model.string(), "--split", "train", "--json",
-                           (out / "scores.json").string()},
-                          table.string());
+  const pid_t pid = spawn(
+      {NERFCL_BINARY, "eval", "--model", model.string(), "--split", "train", "--json", (out / "scores.json").string()},
+      table.string());
   // The header is printed once the signal handlers are in place, before the first view.
   auto text = [&]() {
     std::ifstream file(table);
@@ -300,7 +300,8 @@ TEST_CASE("eval stops on SIGINT after a whole view and writes no JSON", "[train]
   const std::string printed = text();
   CHECK(printed.find("mean") == std::string::npos);  // no summary of a partial split
   int rows = 0;
-  for (std::size_t at = printed.find("train/r_"); at != std::string::npos; at = printed.find("train/r_", at + 1)) ++rows;
+  for (std::size_t at = printed.find("train/r_"); at != std::string::npos; at = printed.find("train/r_", at + 1))
+    ++rows;
   CHECK(rows < 100);  // it stopped early (rows printed as views finish)
   for (const auto& entry : fs::directory_iterator(out)) {
     INFO(entry.path());

@@ -3,6 +3,7 @@
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <filesystem>
+#include <functional>
 #include <sstream>
 
 #include "nerfcl/train/checkpoint.h"
@@ -64,6 +65,24 @@ TrainOptions quiet(const fs::path& dir) {
   options.progress_bar = false;
   return options;
 }
+
+// A 10-step run of config with no evaluation, a checkpoint every checkpoint_every steps and one fault
+// set by inject; the result and the checkpoint it left, every value of which must be finite.
+std::pair<TrainResult, Checkpoint> run_with_fault(TrainConfig config, std::int64_t checkpoint_every,
+                                                  const std::string& name,
+                                                  const std::function<void(TrainOptions&)>& inject) {
+  config.steps = 10;
+  config.checkpoint_every = checkpoint_every;
+  config.eval_views = 0;
+  const fs::path dir = fresh_dir(name);
+  TrainOptions options = quiet(dir);
+  inject(options);
+  const TrainResult result = train(testing::test_context(), config, options);
+  const Checkpoint kept = load_checkpoint((dir / kCheckpointFile).string());
+  for (const auto& [array, values] : kept.arrays)
+    for (float v : values) REQUIRE(std::isfinite(v));
+  return {result, kept};
+}
 }  // namespace
 
 TEST_CASE("a small coarse + fine model learns the lego past a measured PSNR", "[train][e2e]") {
@@ -120,40 +139,23 @@ TEST_CASE("resume after an interruption ends with the same weights as an uninter
 }
 
 TEST_CASE("a NaN loss stops training and keeps the last good checkpoint", "[train][nan]") {
-  TrainConfig config = tiny_config();
-  config.steps = 10;
-  config.checkpoint_every = 3;
-  config.eval_views = 0;
-  const fs::path dir = fresh_dir("nan");
-  TrainOptions options = quiet(dir);
-  options.inject_nan_at = 7;
-  const TrainResult result = train(testing::test_context(), config, options);
+  const auto [result, kept] =
+      run_with_fault(tiny_config(), 3, "nan", [](TrainOptions& options) { options.inject_nan_at = 7; });
   CHECK(result.status == TrainStatus::NonFinite);
   CHECK_THAT(result.message, Catch::Contains("at step 7") && Catch::Contains("step 6"));
-  const Checkpoint kept = load_checkpoint((dir / kCheckpointFile).string());
   CHECK(kept.meta.at("step") == 6);
-  for (float v : kept.array("coarse.parameters")) REQUIRE(std::isfinite(v));
 }
 
 TEST_CASE("weights an update made NaN never reach a checkpoint, though the loss was finite", "[train][nan]") {
   // NaN Adam moments before step 7: step 7's loss is computed before its update (finite), the update
   // writes NaN weights; the optimiser's flags stop the run at that very step, before its checkpoint.
-  TrainConfig config = tiny_config();
-  config.steps = 10;
-  config.checkpoint_every = 1;
-  config.eval_views = 0;
-  const fs::path dir = fresh_dir("nan_update");
-  TrainOptions options = quiet(dir);
-  options.inject_nan_moments_at = 7;
-  const TrainResult result = train(testing::test_context(), config, options);
+  const auto [result, kept] =
+      run_with_fault(tiny_config(), 1, "nan_update", [](TrainOptions& options) { options.inject_nan_moments_at = 7; });
   CHECK(result.status == TrainStatus::NonFinite);
   CHECK_THAT(result.message, Catch::Contains("coarse field: non-finite update of 'vanilla MLP layer") &&
                                  Catch::Contains("at step 7") && Catch::Contains("loss was still finite") &&
                                  Catch::Contains("step 7)"));
-  const Checkpoint kept = load_checkpoint((dir / kCheckpointFile).string());
   CHECK(kept.meta.at("step") == 7);
-  for (const auto& [name, values] : kept.arrays)
-    for (float v : values) REQUIRE(std::isfinite(v));
 }
 
 TEST_CASE("a hash-grid gradient overflow stops the step it happens in, naming the table", "[train][nan][strict-step]") {
@@ -169,20 +171,12 @@ TEST_CASE("a hash-grid gradient overflow stops the step it happens in, naming th
   config.hash_log2_table_size = 10;
   config.hash_finest_resolution = 32;
   config.hash_learning_rate = 1e-2f;
-  config.steps = 10;
-  config.checkpoint_every = 1;
-  config.eval_views = 0;
-  const fs::path dir = fresh_dir("nan_gradient");
-  TrainOptions options = quiet(dir);
-  options.inject_gradient_overflow_at = 5;
-  const TrainResult result = train(testing::test_context(), config, options);
+  const auto [result, kept] =
+      run_with_fault(config, 1, "nan_gradient", [](TrainOptions& options) { options.inject_gradient_overflow_at = 5; });
   CHECK(result.status == TrainStatus::NonFinite);
   CHECK_THAT(result.message, Catch::Contains("non-finite gradient in 'hash table' at step 5") &&
                                  Catch::Contains("loss was still finite") && Catch::Contains("(step 5)"));
-  const Checkpoint kept = load_checkpoint((dir / kCheckpointFile).string());
   CHECK(kept.meta.at("step") == 5);
-  for (const auto& [name, values] : kept.arrays)
-    for (float v : values) REQUIRE(std::isfinite(v));
 }
 
 TEST_CASE("a torn newest checkpoint falls back to the previous one", "[train][resume]") {

@@ -2,10 +2,9 @@
 // appears in every error message about it.
 #pragma once
 
-#include <utility>
-
 #include <string>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "nerfcl/cl/check.h"
@@ -23,7 +22,8 @@ class DeviceBuffer {
   DeviceBuffer() = default;
   // Allocates count elements (at least one element is allocated, as OpenCL forbids empty buffers).
   DeviceBuffer(Context& context, std::size_t count, std::string name);
-  DeviceBuffer(Context& context, const std::vector<T>& host, std::string name) : DeviceBuffer(context, host.size(), std::move(name)) {
+  DeviceBuffer(Context& context, const std::vector<T>& host, std::string name)
+      : DeviceBuffer(context, host.size(), std::move(name)) {
     upload(host);
   }
 
@@ -117,16 +117,18 @@ template <typename T>
 void DeviceBuffer<T>::upload(const T* host, std::size_t count, std::size_t offset) {
   check_range("upload", offset, count);
   if (count == 0) return;
-  NERFCL_CL_CHECK_CTX(context_->queue().enqueueWriteBuffer(buffer_, CL_TRUE, offset * sizeof(T), count * sizeof(T), host),
-                      "upload to '" + name_ + "'");
+  NERFCL_CL_CHECK_CTX(
+      context_->queue().enqueueWriteBuffer(buffer_, CL_TRUE, offset * sizeof(T), count * sizeof(T), host),
+      "upload to '" + name_ + "'");
 }
 
 template <typename T>
 void DeviceBuffer<T>::download(T* host, std::size_t count, std::size_t offset) const {
   check_range("download", offset, count);
   if (count == 0) return;
-  NERFCL_CL_CHECK_CTX(context_->queue().enqueueReadBuffer(buffer_, CL_TRUE, offset * sizeof(T), count * sizeof(T), host),
-                      "download from '" + name_ + "'");
+  NERFCL_CL_CHECK_CTX(
+      context_->queue().enqueueReadBuffer(buffer_, CL_TRUE, offset * sizeof(T), count * sizeof(T), host),
+      "download from '" + name_ + "'");
 }
 
 template <typename T>
@@ -139,7 +141,8 @@ void DeviceBuffer<T>::fill(const T& value, std::size_t offset, std::size_t count
 }
 
 template <typename T>
-void DeviceBuffer<T>::copy_from(const DeviceBuffer& src, std::size_t count, std::size_t src_offset, std::size_t dst_offset) {
+void DeviceBuffer<T>::copy_from(const DeviceBuffer& src, std::size_t count, std::size_t src_offset,
+                                std::size_t dst_offset) {
   src.check_range("copy source", src_offset, count);
   check_range("copy destination", dst_offset, count);
   if (count == 0) return;

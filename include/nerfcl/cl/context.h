@@ -106,9 +106,9 @@ void Context::set_arg(cl::Kernel& kernel, cl_uint index, const T& value) {
 template <typename T>
 void Context::set_arg(cl::Kernel& kernel, cl_uint index, const DeviceBuffer<T>& buffer) {
   const cl_mem mem = buffer.raw();
-  NERFCL_CL_CHECK_CTX(kernel.setArg(index, sizeof(cl_mem), &mem), "kernel " + kernel_name(kernel) + " argument " +
-                                                                      std::to_string(index) + " (buffer '" +
-                                                                      buffer.name() + "')");
+  NERFCL_CL_CHECK_CTX(
+      kernel.setArg(index, sizeof(cl_mem), &mem),
+      "kernel " + kernel_name(kernel) + " argument " + std::to_string(index) + " (buffer '" + buffer.name() + "')");
 }
 
 template <typename... Args>

@@ -11,7 +11,7 @@ namespace nerfcl {
 
 // Everything `nerfcl devices` prints about one device, plus the handles to open it.
 struct DeviceInfo {
-  int index = -1;                 // position in the flattened (platform, device) list
+  int index = -1;  // position in the flattened (platform, device) list
   cl_platform_id platform = nullptr;
   cl_device_id device = nullptr;
   std::string platform_name;
@@ -19,8 +19,8 @@ struct DeviceInfo {
   std::string device_name;
   std::string vendor;
   std::string driver_version;
-  std::string device_version;     // "OpenCL 3.0 ..."
-  std::string opencl_c_version;   // "OpenCL C 1.2 ..."
+  std::string device_version;    // "OpenCL 3.0 ..."
+  std::string opencl_c_version;  // "OpenCL C 1.2 ..."
   cl_device_type type = 0;
   unsigned compute_units = 0;
   std::uint64_t global_memory = 0;

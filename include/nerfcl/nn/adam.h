@@ -48,8 +48,8 @@ struct AdamParameterGroup {
 
 // A parameter group whose step went non-finite (adam.cl's status flags), as Adam::non_finite reports it.
 struct AdamNonFinite {
-  std::string group;      // the group's name
-  bool gradient = false;  // true: a NaN/inf gradient arrived; false: finite gradients, the update overflowed
+  std::string group;             // the group's name
+  bool gradient = false;         // true: a NaN/inf gradient arrived; false: finite gradients, the update overflowed
   std::string describe() const;  // "non-finite gradient in 'hash table'" / "non-finite update of ..."
 };
 
