@@ -32,10 +32,11 @@ set(NERFCL_TEST_AREAS "")  # ctest entries: one per area that has tests
 set(NERFCL_BENCHES "")
 set(NERFCL_APP_SOURCES "")
 # Fragments, each owned by one module: cl, data, render (rays, samplers, compositing), nn (GEMM,
-# layers, MLP, Adam), nn_io (encodings, loss), tune, train (trainer, eval, render commands).
+# layers, MLP, Adam), nn_io (encodings, loss), tune, train (trainer, eval, render commands), view
+# (the browser viewer).
 set(NERFCL_FRAGMENTS src/cl/files.cmake src/data/files.cmake src/render/files.cmake src/nn/files.cmake
     src/nn/files_io.cmake src/cl/files_tune.cmake src/train/files.cmake src/render/files_occupancy.cmake
-    src/nn/files_hash.cmake src/app/files_bench.cmake)
+    src/nn/files_hash.cmake src/app/files_bench.cmake src/view/files.cmake)
 foreach(fragment IN LISTS NERFCL_FRAGMENTS)
   if(EXISTS "${CMAKE_SOURCE_DIR}/${fragment}")
     include("${CMAKE_SOURCE_DIR}/${fragment}")
@@ -52,6 +53,8 @@ target_link_libraries(nerfcl_core PUBLIC PkgConfig::OPENCL PkgConfig::CLBLAST Pk
                       PkgConfig::OIIO nlohmann_json::nlohmann_json Threads::Threads)
 include(cmake/nerfcl_kernels.cmake)
 nerfcl_embed_kernels(nerfcl_core ${NERFCL_KERNELS})
+nerfcl_embed_text(nerfcl_core src/view/web_assets.cpp ${NERFCL_WEB_PAGE_FILES})
+target_link_libraries(nerfcl_core PUBLIC PkgConfig::HTTPLIB)
 
 add_executable(nerfcl src/app/main.cpp ${NERFCL_APP_SOURCES})
 target_link_libraries(nerfcl PRIVATE nerfcl_core cxxopts::cxxopts)

@@ -1,4 +1,5 @@
-# Script mode (cmake -P): turns one OpenCL C file into a C++ raw-string include.
+# Script mode (cmake -P): turns one OpenCL C file (or another embedded text file, such as the viewer's
+# page) into a C++ raw-string include.
 # Inputs: IN (the .cl or shared .h file), OUT (the .inc to write). The delimiter is chosen so that no
 # kernel text can close the raw string early; the build fails loudly if a file ever contains it.
 file(READ "${IN}" text)

@@ -30,3 +30,25 @@ function(nerfcl_embed_kernels target)
   target_include_directories(${target} PRIVATE "${gen_dir}")
   set_source_files_properties("${registry}" PROPERTIES OBJECT_DEPENDS "${outputs}")
 endfunction()
+
+# Embeds other text files (the viewer's page) the same way: FILE.ext -> generated/text/FILE_ext.inc, a
+# raw string the consumer source #includes (it is rebuilt when a file changes).
+function(nerfcl_embed_text target consumer)
+  set(gen_dir "${CMAKE_CURRENT_BINARY_DIR}/generated/text")
+  set(outputs "")
+  foreach(rel IN LISTS ARGN)
+    get_filename_component(file_name "${rel}" NAME)
+    string(MAKE_C_IDENTIFIER "${file_name}" ident)
+    set(out "${gen_dir}/${ident}.inc")
+    add_custom_command(
+      OUTPUT "${out}"
+      COMMAND ${CMAKE_COMMAND} -DIN=${CMAKE_SOURCE_DIR}/${rel} -DOUT=${out}
+              -P ${CMAKE_SOURCE_DIR}/cmake/embed_kernel.cmake
+      DEPENDS "${CMAKE_SOURCE_DIR}/${rel}" "${CMAKE_SOURCE_DIR}/cmake/embed_kernel.cmake"
+      COMMENT "Embedding ${rel}" VERBATIM)
+    list(APPEND outputs "${out}")
+  endforeach()
+  target_sources(${target} PRIVATE ${outputs})
+  target_include_directories(${target} PRIVATE "${gen_dir}")
+  set_source_files_properties("${CMAKE_SOURCE_DIR}/${consumer}" PROPERTIES OBJECT_DEPENDS "${outputs}")
+endfunction()

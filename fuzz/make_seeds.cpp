@@ -52,6 +52,12 @@ int main(int argc, char** argv) {
             "{\"file_path\": \"train/r_1.png\", \"transform_matrix\": "
             "[[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 4], [0, 0, 0, 1]]}]}");
   write(out / "fuzz_blender_json" / "empty_frames.json", std::string("{\"camera_angle_x\": 0.5, \"frames\": []}"));
+  // The viewer's frame queries: a minimal one and one with every parameter.
+  write(out / "fuzz_frame_request" / "minimal.txt",
+        std::string("pose=1,0,0,0,0,0,-1,-4,0,1,0,0&width=50&height=50&fx=69.4"));
+  write(out / "fuzz_frame_request" / "full.txt",
+        std::string("pose=1,0,0,0,0,0,-1,-4,0,1,0,0,0,0,0,1&width=64&height=48&fx=55.5&fy=60&cx=30.5&cy=20"
+                    "&mode=depth&format=jpg&client=c1&seq=7&t=3"));
   // PNG: gray, RGB, RGBA, gray+alpha, written by the project's own writer.
   for (int channels : {1, 2, 3, 4}) {
     nerfcl::Image image{5, 3, channels, std::vector<float>(5 * 3 * channels)};

@@ -15,7 +15,6 @@ int run_devices(int argc, char** argv) {
       options, argc, argv,
       std::string("Select a device elsewhere with --device INDEX|NAME or $") + nerfcl::kDeviceEnvVar + ".\n");
   if (!parsed_or_help) return 0;
-  const cxxopts::ParseResult& parsed = *parsed_or_help;
   const auto devices = nerfcl::list_devices();
   std::cout << nerfcl::format_device_table(devices);
   std::cout << "default: [" << nerfcl::select_device("").index << "]\n";

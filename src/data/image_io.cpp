@@ -3,6 +3,7 @@
 // Error that names the file.
 #include "nerfcl/data/image_io.h"
 
+#include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
@@ -205,6 +206,43 @@ void write_image(const std::string& path, const Image& image) {
   }
   if (!ok || !output->close()) fail_write(*output, temporary, path);
   finish_write(temporary, path);
+}
+
+std::string encode_image(const Image& image, const std::string& format, int jpeg_quality) {
+  const std::string what = "an in-memory ." + format + " frame";
+  check_image(image, what);
+  require(format == "png" || format == "jpg", "cannot encode " + what + ": only png and jpg are encoded");
+  require(jpeg_quality >= 1 && jpeg_quality <= 100, "JPEG quality must be in [1, 100]");
+  OIIO::ImageSpec spec = output_spec(image.width, image.height, image.channels, OIIO::TypeDesc::UINT8);
+  if (format == "jpg") spec.attribute("CompressionQuality", jpeg_quality);
+  const std::vector<std::uint8_t> pixels = to_8bit(image.data, what);
+  std::vector<unsigned char> buffer;
+  OIIO::Filesystem::IOVecOutput proxy(buffer);  // the writer's bytes go to buffer, no file is opened
+  auto output = OIIO::ImageOutput::create("frame." + format, &proxy);
+  if (!output) throw Error("cannot encode " + what + ": " + global_oiio_error());
+  if (!output->open("frame." + format, spec)) fail_write(*output, "", what);
+  if (!output->write_image(OIIO::TypeDesc::UINT8, pixels.data()) || !output->close()) fail_write(*output, "", what);
+  return std::string(buffer.begin(), buffer.end());
+}
+
+Image decode_image(const std::string& bytes, const std::string& what) {
+  require(!bytes.empty(), "cannot decode " + what + ": no bytes");
+  OIIO::Filesystem::IOMemReader proxy(const_cast<char*>(bytes.data()), bytes.size());
+  OIIO::ImageSpec config;
+  config.attribute("oiio:UnassociatedAlpha", 1);
+  // The format is sniffed from the bytes: PNG and JPEG signatures.
+  const bool png = bytes.size() > 4 && bytes.compare(1, 3, "PNG") == 0;
+  const bool jpeg =
+      bytes.size() > 2 && static_cast<unsigned char>(bytes[0]) == 0xFF && static_cast<unsigned char>(bytes[1]) == 0xD8;
+  require(png || jpeg, "cannot decode " + what + ": neither PNG nor JPEG data");
+  const std::string name = png ? "frame.png" : "frame.jpg";  // names the reader; no file is opened
+  auto input = OIIO::ImageInput::create(name, /*do_open=*/false, &config, &proxy);
+  if (!input || !input->set_ioproxy(&proxy)) throw Error("cannot decode " + what + ": " + global_oiio_error());
+  OIIO::ImageSpec spec;
+  if (!input->open(name, spec, config)) throw Error("cannot decode " + what + ": " + input_error(*input));
+  Image image = decode_current(*input, 0, what);
+  input->close();
+  return image;
 }
 
 void write_animated_gif(const std::string& path, const std::vector<Image>& frames, float fps) {

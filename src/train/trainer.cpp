@@ -16,6 +16,7 @@
 #include "nerfcl/train/evaluate.h"
 #include "nerfcl/train/image_metrics.h"
 #include "nerfcl/train/metrics_log.h"
+#include "nerfcl/train/model_cameras.h"
 #include "nerfcl/train/model_io.h"
 #include "nerfcl/train/progress.h"
 #include "nerfcl/train/run_lock.h"
@@ -122,6 +123,8 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   const std::unique_ptr<NerfPipeline> owned_pipeline = make_training_pipeline(ctx, config, batch, scene.background);
   NerfPipeline& pipeline = *owned_pipeline;
   // Written once the device holds everything a step needs: a batch too big leaves no config behind.
+  // The cameras first: a viewer that sees config.json finds the cameras beside it (train/model_cameras.h).
+  write_model_cameras(out.string(), model_cameras_from_scene(scene, config.near_plane, config.far_plane));
   write_file_atomic((out / kConfigFile).string(), config.to_json().dump(2) + "\n");
   fs::create_directories(out / "renders");
 

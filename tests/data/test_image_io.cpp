@@ -151,3 +151,42 @@ TEST_CASE("image I/O errors name the file and the problem", "[data][image_io]") 
   CHECK_THROWS_WITH(write_image(dir.str("no/such/folder/x.png"), big), Catch::Contains("cannot write image"));
   CHECK_FALSE(fs::exists(dir.str("no/such/folder/x.png.tmp")));
 }
+
+TEST_CASE("in-memory PNG and JPEG frames decode to what was encoded", "[data][image_io]") {
+  TempDir dir;
+  for (int channels : {1, 3, 4}) {
+    std::vector<int> levels;
+    const Image image =
+        testing::random_8bit_image(9, 6, channels, 700u + static_cast<std::uint32_t>(channels), &levels);
+    // PNG: lossless, the same levels as write_image's file (which read_image gives back).
+    const std::string png = encode_image(image, "png");
+    CHECK(png.compare(1, 3, "PNG") == 0);
+    const Image back = decode_image(png, "frame");
+    write_image(dir.str("same.png"), image);
+    const Image file = read_image(dir.str("same.png"));
+    REQUIRE(back.channels == channels);
+    REQUIRE(back.data.size() == file.data.size());
+    for (std::size_t i = 0; i < back.data.size(); ++i) REQUIRE(back.data[i] == file.data[i]);
+  }
+  // JPEG is lossy: a smooth gradient at quality 95 comes back within 3 levels everywhere.
+  Image smooth;
+  smooth.width = 32;
+  smooth.height = 16;
+  smooth.channels = 3;
+  for (int y = 0; y < 16; ++y)
+    for (int x = 0; x < 32; ++x)
+      for (int c = 0; c < 3; ++c) smooth.data.push_back(float(x + 2 * y + 10 * c) / 100.0f);
+  const std::string jpeg = encode_image(smooth, "jpg", 95);
+  CHECK(static_cast<unsigned char>(jpeg[0]) == 0xFF);
+  const Image lossy = decode_image(jpeg, "frame");
+  REQUIRE(lossy.data.size() == smooth.data.size());
+  for (std::size_t i = 0; i < lossy.data.size(); ++i) CHECK(std::fabs(lossy.data[i] - smooth.data[i]) <= 3.0f / 255);
+  CHECK_THROWS_WITH(encode_image(smooth, "exr"), Catch::Contains("only png and jpg"));
+  CHECK_THROWS_WITH(encode_image(smooth, "jpg", 0), Catch::Contains("JPEG quality"));
+  CHECK_THROWS_WITH(decode_image("", "the frame"), Catch::Contains("no bytes"));
+  CHECK_THROWS_WITH(decode_image("GIF89a....", "the frame"), Catch::Contains("neither PNG nor JPEG"));
+  CHECK_THROWS_WITH(decode_image(jpeg.substr(0, 40), "the frame"), Catch::Contains("cannot decode the frame"));
+  Image nan_image = smooth;
+  nan_image.data[5] = std::nanf("");
+  CHECK_THROWS_WITH(encode_image(nan_image, "png"), Catch::Contains("NaN"));
+}

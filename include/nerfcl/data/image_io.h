@@ -32,6 +32,13 @@ ImageHeader read_image_header(const std::string& path);
 // path + ".tmp" first and renamed, so a reader never sees a half-written file.
 void write_image(const std::string& path, const Image& image);
 
+// The bytes of a .png (8-bit, the same rounding as write_image) or .jpg (8-bit, the given quality in
+// [1, 100]) file holding image; format is "png" or "jpg". For serving frames without touching disk.
+std::string encode_image(const Image& image, const std::string& format, int jpeg_quality = 90);
+// Decodes the bytes of an image file (PNG, JPEG, ...) the way read_image decodes a file; what names the
+// source in errors.
+Image decode_image(const std::string& bytes, const std::string& what);
+
 // Writes an animated GIF (OpenImageIO's GIF writer, one subimage per frame, "FramesPerSecond"), all
 // frames the same size with 3 (RGB) or 4 channels. GIF stores 1/100 s delays, so fps is rounded.
 void write_animated_gif(const std::string& path, const std::vector<Image>& frames, float fps);

@@ -1,0 +1,108 @@
+// The viewer tests' trained model and viewer process.
+#include "view/viewer_fixture.h"
+
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <catch2/catch.hpp>
+#include <chrono>
+#include <cstdio>
+#include <regex>
+#include <thread>
+#include <vector>
+
+#include "support/test_context.h"
+
+extern char** environ;
+
+namespace nerfcl::testing {
+namespace fs = std::filesystem;
+
+const ViewerModel& trained_viewer_model() {
+  static const ViewerModel model = [] {
+    ViewerModel m;
+    const fs::path root = fs::temp_directory_path() / ("nerfcl_test_viewer_" + std::to_string(::getpid()));
+    fs::remove_all(root);
+    m.model = root / "model";
+    m.renders = root / "renders";
+    // The default preset (hash grid, empty-space skipping) as a user trains it, shortened to 60 steps.
+    const CommandResult train = run_nerfcl("train --data " + std::string(NERFCL_SOURCE_DIR) +
+                                           "/data/lego_100 --downscale 2 --steps 60 --time-budget 0 "
+                                           "--eval-every 0 --eval-every-seconds 0 --max-test-views 2 --out " +
+                                           m.model.string());
+    INFO(train.output);
+    REQUIRE(train.exit_code == 0);
+    const CommandResult render =
+        run_nerfcl("render --model " + m.model.string() + " --split test --max-views 1 --out " + m.renders.string());
+    INFO(render.output);
+    REQUIRE(render.exit_code == 0);
+    return m;
+  }();
+  return model;
+}
+
+ViewerProcess::ViewerProcess(const fs::path& model_dir, const std::string& extra_args) {
+  int out[2];
+  REQUIRE(::pipe2(out, O_CLOEXEC) == 0);
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_adddup2(&actions, out[1], STDOUT_FILENO);
+  posix_spawn_file_actions_addclose(&actions, out[0]);
+  const std::string command =
+      std::string("exec ") + NERFCL_BINARY + " view --model '" + model_dir.string() + "' --port 0 " + extra_args;
+  std::vector<char*> argv = {const_cast<char*>("/bin/sh"), const_cast<char*>("-c"), const_cast<char*>(command.c_str()),
+                             nullptr};
+  REQUIRE(posix_spawn(&pid_, "/bin/sh", &actions, nullptr, argv.data(), environ) == 0);
+  posix_spawn_file_actions_destroy(&actions);
+  ::close(out[1]);
+  // The first stdout line names the URL: "... at http://127.0.0.1:PORT/".
+  std::string text;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  const std::regex url(R"(http://127\.0\.0\.1:(\d+)/)");
+  std::smatch match;
+  char buffer[256];
+  while (!std::regex_search(text, match, url) && std::chrono::steady_clock::now() < deadline) {
+    const ssize_t got = ::read(out[0], buffer, sizeof(buffer));
+    if (got <= 0) break;
+    text.append(buffer, static_cast<std::size_t>(got));
+  }
+  ::close(out[0]);  // later output goes nowhere (the viewer ignores SIGPIPE-free printf failures)
+  INFO("viewer said: " << text);
+  REQUIRE(std::regex_search(text, match, url));
+  port_ = std::stoi(match[1].str());
+}
+
+bool ViewerProcess::running() const {
+  if (pid_ <= 0) return false;
+  int status = 0;
+  return ::waitpid(pid_, &status, WNOHANG) == 0;
+}
+
+int ViewerProcess::stop() {
+  if (pid_ <= 0) return -1;
+  ::kill(pid_, SIGTERM);
+  int status = 0;
+  const pid_t done = ::waitpid(pid_, &status, 0);
+  pid_ = -1;
+  if (done <= 0) return -1;
+  if (WIFEXITED(status)) return WEXITSTATUS(status);
+  if (WIFSIGNALED(status)) return 128 + WTERMSIG(status);
+  return -1;
+}
+
+ViewerProcess::~ViewerProcess() { stop(); }
+
+std::string number_list(const float* values, int count) {
+  std::string text;
+  char number[32];
+  for (int i = 0; i < count; ++i) {
+    std::snprintf(number, sizeof(number), "%.9g", double(values[i]));
+    text += (i ? "," : "") + std::string(number);
+  }
+  return text;
+}
+
+}  // namespace nerfcl::testing
