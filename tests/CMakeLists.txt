@@ -29,7 +29,8 @@ if(NERFCL_OCLGRIND)
   # strict_step, ten whole training steps of a small hash model ([strict-step]).
   set(strict_filters "cl=[cl]" "render=[render]" "occupancy=[occupancy]"
                      "nn=[nn]~[linear]~[mlp]~[gradcheck]~[train],[nn_io]" "hash=[hash]~[fit]"
-                     "skip=[skip]~[e2e]~[resume]" "step=[strict-step]")
+                     "skip=[skip]~[e2e]~[resume]" "step=[strict-step]"
+                     "limits=[strict-render]")
   foreach(entry IN LISTS strict_filters)
     string(REGEX REPLACE "=.*" "" name "${entry}")
     string(REGEX REPLACE "^[^=]*=" "" filter "${entry}")

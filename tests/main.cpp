@@ -1,7 +1,6 @@
 // Catch2 entry point of the test suite; prints the device under test once.
 #define CATCH_CONFIG_RUNNER
 #include <catch2/catch.hpp>
-
 #include <iostream>
 
 #include "support/test_context.h"
@@ -15,5 +14,7 @@ int main(int argc, char* argv[]) {
     std::cerr << "cannot open an OpenCL device for the tests: " << error.what() << "\n";
     return 2;
   }
-  return Catch::Session().run(argc, argv);
+  const int failures = Catch::Session().run(argc, argv);
+  nerfcl::testing::release_test_context();
+  return failures;
 }

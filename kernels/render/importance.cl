@@ -26,18 +26,24 @@ typedef struct {
   float mass_next;   // P_{below+1} (= P_below at the last edge)
 } importance_sweep;
 
+// cdf_index = P_index / P_last, with cdf_last = 1 exactly: P_last / total is x / x (the same sums in the
+// same order), which is 1 only under correctly rounded division, and OpenCL 1.2 allows 2.5 ulp.
+static inline float importance_cdf(const float mass, const uint index, const uint last, const float total) {
+  return index >= last ? 1.0f : mass / total;
+}
+
 // Fine depth for u (u non-decreasing between calls); t, w point at the ray's coarse depths and weights.
 static inline float importance_next(importance_sweep* sw, const float u, __global const float* t, __global const float* w,
                              const uint nc, const float total) {
   const uint last = nc - 2;  // index of the last cdf entry
-  while (sw->below < last && sw->mass_next / total <= u) {
+  while (sw->below < last && importance_cdf(sw->mass_next, sw->below + 1, last, total) <= u) {
     sw->below += 1;
     sw->mass_below = sw->mass_next;
     if (sw->below < last) sw->mass_next = sw->mass_below + (w[sw->below + 1] + NERFCL_IMPORTANCE_PADDING);
   }
   const uint below = sw->below, above = below < last ? below + 1 : last;
-  const float cdf_below = sw->mass_below / total;
-  const float cdf_above = above == below ? cdf_below : sw->mass_next / total;
+  const float cdf_below = importance_cdf(sw->mass_below, below, last, total);
+  const float cdf_above = above == below ? cdf_below : importance_cdf(sw->mass_next, above, last, total);
   float cdf_step = cdf_above - cdf_below;
   if (cdf_step < NERFCL_IMPORTANCE_MIN_STEP) cdf_step = 1.0f;
   const float bin_below = 0.5f * (t[below] + t[below + 1]);
@@ -48,7 +54,8 @@ static inline float importance_next(importance_sweep* sw, const float u, __globa
 
 static inline float importance_u(const uint k, const uint nf, const int deterministic, const uint seed, const uint step_index,
                           const uint key) {
-  if (deterministic) return nf > 1 ? (float)k / (float)(nf - 1) : 0.0f;
+  // The last deterministic u is 1 exactly (k / (nf-1) would be (nf-1)/(nf-1): 1 only if correctly rounded).
+  if (deterministic) return nf > 1 ? (k + 1 == nf ? 1.0f : (float)k / (float)(nf - 1)) : 0.0f;
   const float jitter = nerfcl_uniform01(nerfcl_random4(seed, NERFCL_STREAM_IMPORTANCE, step_index, key, k, 0u).x);
   return ((float)k + jitter) / (float)nf;
 }

@@ -3,6 +3,8 @@
 
 #include <array>
 
+#include "nerfcl/cl/gemm.h"
+
 namespace nerfcl {
 
 std::string kernel_name(const cl::Kernel& kernel) {
@@ -29,6 +31,8 @@ cl::CommandQueue make_queue(const cl::Context& context, const DeviceInfo& info) 
   return queue;
 }
 }  // namespace
+
+Context::~Context() { gemm_release_context(*this); }
 
 Context::Context(const DeviceInfo& device)
     : info_(device),

@@ -278,6 +278,14 @@ void gemm_release_workspace(const Context& ctx) {
   workspaces().erase(ctx.context()());
 }
 
+void gemm_release_context(const Context& ctx) noexcept {
+  try {
+    gemm_release_workspace(ctx);
+  } catch (...) {
+  }
+  (void)clblast::ClearCache();  // a status, not an exception: nothing to do about a failure at teardown
+}
+
 GemmShapeRecorder::GemmShapeRecorder() {
   std::lock_guard<std::mutex> lock(registry_mutex());
   require(!recording().active, "only one GemmShapeRecorder may be alive at a time");

@@ -132,6 +132,7 @@ double gemm_error(Context& ctx, const GemmShape& s, float alpha, float beta, std
   for (std::size_t index = 0; index < c.size(); ++index) {
     const std::size_t i = index / ldc, j = index % ldc;
     if (i >= s.m || j >= s.n) {
+      // Bit-exact on every device: padding and guard are never written, so they must hold the uploaded bits.
       if (c[index] != c0[index]) return std::numeric_limits<double>::infinity();  // padding or guard written
       continue;
     }
@@ -164,6 +165,7 @@ TEST_CASE("GEMM tuning records round-trip through the cache file", "[tune][cache
   const std::map<std::string, GemmTuning> read = read_gemm_tuning_file(path);
   REQUIRE(read.size() == 2);
   const GemmTuning& back = read.at(record.device_key);
+  // Exact: strings, integers and doubles (12.5, 0.05, ...) survive the JSON text; nlohmann writes round-trip digits.
   CHECK(back.to_json() == record.to_json());
   CHECK(back.parameters == record.parameters);
   CHECK(back.rows == 4096);
@@ -365,7 +367,10 @@ TEST_CASE("tuned GEMMs match a host double reference", "[tune][gemm]") {
     override_gemm_parameters(ctx, parameters);
     for (const auto& [shape, scalars] : shapes) {
       INFO(name << ": " << shape.to_string() << " alpha " << scalars.first << " beta " << scalars.second);
-      // fp32 rounding over k ≤ 300 terms stays near sqrt(k)·6e-8 ≈ 1e-6 of Σ|a·b|.
+      // Error relative to Σ|a·b| + |beta·c0|: k products and partial sums plus alpha/beta, one rounding each
+      // (2^-24). Worst case (k + 2)·2^-24 = 1.8e-5 at k = 300 needs same-sign terms all rounding one way; these
+      // random signed operands typically give ~sqrt(k)·2^-24 ≤ 1.1e-6 in any summation order, with or without FMA
+      // (which only removes roundings). 1e-5 leaves ≥ 9×; a wrong kernel gives O(1).
       CHECK(gemm_error(ctx, shape, scalars.first, scalars.second, seed++) < 1e-5);
     }
     CHECK(verify_gemm_small_shapes(ctx) == "");
@@ -379,11 +384,14 @@ TEST_CASE("the checks notice results that are wrong", "[tune][gemm]") {
   const GemmShape ran{48, 40, 33, false, true}, other{48, 40, 33, true, false};
   GemmOperands operands(ctx, {ran, other});
   operands.run(ran);
+  // k = 33: even the worst case (33 + 2)·2^-24 = 2.1e-6 of Σ|a·b| is under 1e-5; NaN/Inf give +Inf (fail).
   CHECK(operands.max_error(ran, 0) < 1e-5);
   CHECK(operands.max_error(ran, 16) < 1e-5);
+  // The other product differs by ~N(0, 2k/9) ≈ ±2.7 per entry against Σ|a·b| ≈ k/4 ≈ 8: ~0.3 normalised, so
+  // every one of the 20 sampled entries falling under 1e-2 has odds ~0.02^20.
   CHECK(operands.max_error(other, 0) > 1e-2);
   CHECK(operands.max_error(other, 16) > 1e-2);
-  // The test's own reference agrees with gemm() and rejects a wrong alpha.
+  // The test's own reference agrees with gemm() (same k = 33 bound) and rejects a wrong alpha.
   CHECK(gemm_error(ctx, ran, 1.0f, 0.0f, 5) < 1e-5);
   const std::vector<float> a = testing::random_floats(48 * 33, -1, 1, 3), b = testing::random_floats(40 * 33, -1, 1, 4);
   DeviceBuffer<float> da(ctx, a, "test.a"), db(ctx, b, "test.b"), dc(ctx, 48 * 40, "test.c");
@@ -392,6 +400,7 @@ TEST_CASE("the checks notice results that are wrong", "[tune][gemm]") {
   const std::vector<double> ref = reference_gemm(ran, a, 33, b, 33, std::vector<float>(48 * 40, 0.0f), 40, 1.0, 0.0);
   double worst = 0;
   for (std::size_t i = 0; i < c.size(); ++i) worst = std::max(worst, std::fabs(c[i] - ref[i]));
+  // alpha 2 against alpha 1: the difference is |C| itself, ~N(0, 33/9) per entry; the largest of 1 920 is ≫ 0.1.
   CHECK(worst > 0.1);
 }
 
@@ -413,10 +422,12 @@ TEST_CASE("a tiny time-limited search returns a valid, verified parameter set", 
   CHECK(stages == std::vector<std::string>{"baseline", "Xgemm", "XgemmDirect", "threshold", "final"});
   CHECK(result.device_key == ctx.info().cache_key());
   CHECK(result.clblast_version == clblast_version_string());
-  CHECK(result.candidates >= 2);  // one indirect, one direct
-  CHECK(result.gflops_before > 0);
+  CHECK(result.candidates >= 2);    // one indirect, one direct
+  CHECK(result.gflops_before > 0);  // rates: only "measured and positive" (NaN fails), no device figure
   CHECK(result.gflops_after > 0);
-  CHECK(result.tuning_seconds < 120.0);  // the limit stops new candidates; builds can overrun it
+  // The 20 s limit stops new candidates; builds can overrun it. 120 s is slack for kernel builds on a loaded
+  // machine (margin not measured); a search that ignored the limit would run for minutes.
+  CHECK(result.tuning_seconds < 120.0);
   CHECK(result.shapes.size() == vanilla_gemm_shapes(512).size());
   // What the search leaves applied is its result over CLBlast's defaults, and it is correct.
   GemmParameters expected = default_gemm_parameters(ctx);
@@ -425,6 +436,7 @@ TEST_CASE("a tiny time-limited search returns a valid, verified parameter set", 
   CHECK(current_gemm_parameters(ctx) == expected);
   CHECK(gemm_parameters_problem(expected, ctx.info()).empty());
   CHECK(verify_gemm_small_shapes(ctx) == "");
+  // Bound as in "tuned GEMMs match ...": k = 63 (worst case 3.9e-6) and k = 512 (random ~1.4e-6, worst 3e-5).
   CHECK(gemm_error(ctx, GemmShape{512, 256, 63, false, true}, 1.0f, 0.0f, 77) < 1e-5);
   CHECK(gemm_error(ctx, GemmShape{256, 63, 512, true, false}, 1.0f, 0.0f, 78) < 1e-5);
   // The record survives the cache file.
@@ -444,7 +456,7 @@ TEST_CASE("vanilla_gemm_calls lists the GEMMs NerfMlp runs in one training step"
   const std::vector<WeightedGemmShape> shapes = vanilla_gemm_shapes(1024);
   double calls = 0;
   for (const WeightedGemmShape& s : shapes) calls += s.count;
-  CHECK(calls == vanilla_gemm_calls(1024).size());
+  CHECK(calls == vanilla_gemm_calls(1024).size());  // a sum of small integer counts: exact in double
   CHECK(shapes.front().shape == GemmShape{1024, 256, 63, false, true});
   CHECK(shapes[1].shape == GemmShape{1024, 256, 256, false, true});
   CHECK(shapes[1].count == 8);  // trunk 1-4, 6, 7, the h block of trunk 5, feature
@@ -472,7 +484,7 @@ TEST_CASE("the GEMM benchmark reports every shape with device and build facts", 
   CHECK(row["trans_a"] == false);
   CHECK(row["trans_b"] == true);
   CHECK(row["tuned"] == false);
-  CHECK(row["gflops"].get<double>() > 0);
+  CHECK(row["gflops"].get<double>() > 0);  // a measured rate, only required positive (NaN fails)
   CHECK(row.contains("openblas_gflops"));
   if (have_openblas()) CHECK(row["openblas_gflops"].get<double>() > 0);
   CHECK(report.format_table().find("m=64 n=32 k=16") != std::string::npos);

@@ -7,13 +7,14 @@
 using namespace nerfcl;
 
 TEST_CASE("philox4x32-10 matches the Random123 known-answer vectors", "[cl][random]") {
-  // kat_vectors of Random123: philox4x32 10 rounds.
+  // kat_vectors of Random123: philox4x32 10 rounds. Exact: 32-bit integer multiply, mul_hi, xor and add mod 2^32.
   nerfcl_u32x4 zero = nerfcl_philox4x32_10(0, 0, 0, 0, 0, 0);
   CHECK(zero.x == 0x6627e8d5u);
   CHECK(zero.y == 0xe169c58du);
   CHECK(zero.z == 0xbc57ac4cu);
   CHECK(zero.w == 0x9b00dbd8u);
-  nerfcl_u32x4 ones = nerfcl_philox4x32_10(0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu);
+  nerfcl_u32x4 ones =
+      nerfcl_philox4x32_10(0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu);
   CHECK(ones.x == 0x408f276du);
   CHECK(ones.y == 0x41c83b0eu);
   CHECK(ones.z == 0xa20bc7c6u);
@@ -34,9 +35,11 @@ TEST_CASE("device Philox equals host Philox bit for bit", "[cl][random]") {
   const std::vector<float> device = out.download();
   for (cl_uint i = 0; i < n; ++i) {
     const float host = nerfcl_uniform01(nerfcl_random4(seed, stream, step, i, 0, 0).x);
+    // Bit-exact on every device: the words are integer arithmetic (same source for host and kernel), and the
+    // float is (bits >> 8) < 2^24 converted exactly, times 2^-24 exactly (a normal value or 0: no FTZ effect).
     REQUIRE(device[i] == host);
-    REQUIRE(device[i] >= 0.0f);
+    REQUIRE(device[i] >= 0.0f);  // by construction: at most (2^24 - 1) / 2^24
     REQUIRE(device[i] < 1.0f);
   }
-  for (cl_uint i = n; i < n + 16; ++i) REQUIRE(device[i] == testing::kPoison);  // guard region untouched
+  for (cl_uint i = n; i < n + 16; ++i) REQUIRE(device[i] == testing::kPoison);  // guard untouched: the fill's bits
 }

@@ -29,6 +29,7 @@ TEST_CASE("device buffers round-trip and name themselves in errors", "[cl]") {
   std::vector<float> host(10);
   for (int i = 0; i < 10; ++i) host[i] = 0.5f * i;
   buffer.upload(host);
+  // Every float comparison here is exact on any device: upload, fill, copy and download only move bits.
   CHECK(buffer.download() == host);
   buffer.fill(3.0f, 2, 3);
   const std::vector<float> filled = buffer.download();
@@ -61,7 +62,7 @@ TEST_CASE("CL errors name the call, the code and the place", "[cl]") {
 TEST_CASE("work-group sizes and buffer sizes are checked against the device's own limits", "[cl][limits]") {
   Context& ctx = testing::test_context();
   const std::size_t device_max = ctx.info().max_work_group;
-  // Fixed-group kernels get the largest power of two <= the preferred size the device allows.
+  // Fixed-group kernels get the largest power of two <= the preferred size the device allows (integers: exact).
   for (std::size_t preferred : {std::size_t(1), std::size_t(64), std::size_t(100), std::size_t(256)}) {
     const std::size_t g = ctx.group_size_for(preferred);
     INFO("preferred " << preferred << " -> " << g);

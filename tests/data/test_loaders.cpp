@@ -30,6 +30,8 @@ std::vector<double> reference_rgb(const Image& rgba, const std::array<float, 3>&
   return out;
 }
 
+// Host loader: a float composite per pixel (4 roundings of values <= 1, <= 2.4e-7), then a double block mean
+// rounded once to float (3e-8), against the same float inputs in double: <= 3e-7; 2e-6 leaves 6x.
 void check_pixels(const View& view, const std::vector<double>& ref) {
   REQUIRE(view.rgb.size() == ref.size());
   for (std::size_t i = 0; i < ref.size(); ++i) REQUIRE(view.rgb[i] == Approx(ref[i]).margin(2e-6));
@@ -53,6 +55,7 @@ TEST_CASE("Blender scenes load with poses, intrinsics and composited pixels", "[
   REQUIRE(scene.train.size() == 3);
   REQUIRE(scene.test.size() == 2);
   CHECK(scene.val.empty());  // no transforms_val.json: fine
+  // Exact: Blender's fixed near/far/box constants, the default background and 0.5 W are copied or exact.
   CHECK(scene.near_plane == 2.0f);
   CHECK(scene.far_plane == 6.0f);
   CHECK(scene.background == std::array<float, 3>{1, 1, 1});  // white by default
@@ -63,16 +66,18 @@ TEST_CASE("Blender scenes load with poses, intrinsics and composited pixels", "[
   const Intrinsics& k = scene.train[0].intrinsics;
   CHECK(k.width == 12);
   CHECK(k.height == 8);
-  CHECK(k.fx == Approx(0.5 * 12 / std::tan(0.5 * kAngle)).epsilon(1e-6));
-  CHECK(k.fy == k.fx);
+  CHECK(k.fx == Approx(0.5 * 12 / std::tan(0.5 * kAngle)).epsilon(1e-6));  // the double focal rounded to float: 6e-8
+  CHECK(k.fy == k.fx);  // exact: both are the same double cast to float
   CHECK(k.cx == 6.0f);
   CHECK(k.cy == 4.0f);
+  // Exact: the pose is written with 17 digits and parsed back to the same floats.
   CHECK(scene.train[2].camera_to_world == testing::test_pose(0.3 * 2, 0.1f * 2, 0.5f, 4.0f));
   for (std::size_t i = 0; i < 3; ++i) check_pixels(scene.train[i], reference_rgb(images[i], {1, 1, 1}, 1));
   check_pixels(scene.test[1], reference_rgb(images[4], {1, 1, 1}, 1));
   CHECK(&scene.split("train") == &scene.train);
   CHECK(&scene.split("val") == &scene.val);
   CHECK_THROWS_WITH(scene.split("validation"), Catch::Contains("unknown split 'validation'"));
+  // Min and max of copied camera centres: exact (0.1f * 2 is the float 0.2f, so the Approx is only slack).
   const Aabb box = camera_bounds(scene);
   CHECK(box.lo[0] == 0.0f);
   CHECK(box.hi[0] == Approx(0.2f));
@@ -96,8 +101,8 @@ TEST_CASE("Blender load options: background, downscale, splits, view limit", "[d
   const Intrinsics& k = small.train[0].intrinsics;
   CHECK(k.width == 3);
   CHECK(k.height == 2);
-  CHECK(k.fx == Approx(0.5 * 12 / std::tan(0.5 * kAngle) / 4).epsilon(1e-6));
-  CHECK(k.cx == 1.5f);
+  CHECK(k.fx == Approx(0.5 * 12 / std::tan(0.5 * kAngle) / 4).epsilon(1e-6));  // float rounding 6e-8; / 4 exact
+  CHECK(k.cx == 1.5f);                                                         // exact: 6 / 4 and 4 / 4
   CHECK(k.cy == 1.0f);
   check_pixels(small.train[0], reference_rgb(images[0], {1, 1, 1}, 4));
   check_pixels(small.test[0], reference_rgb(images[2], {1, 1, 1}, 4));
@@ -109,6 +114,7 @@ TEST_CASE("Blender load options: background, downscale, splits, view limit", "[d
   CHECK(limited.train.size() == 1);
   CHECK(limited.test.empty());
 
+  // Exact: constants, and "0.5" parses to the float 0.5.
   CHECK(parse_background("white") == std::array<float, 3>{1, 1, 1});
   CHECK(parse_background("black") == std::array<float, 3>{0, 0, 0});
   CHECK(parse_background("0.5") == std::array<float, 3>{0.5f, 0.5f, 0.5f});

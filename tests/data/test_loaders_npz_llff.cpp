@@ -91,6 +91,8 @@ TEST_CASE("Tiny NeRF npz: splits, intrinsics, pixels as stored", "[data][loaders
     REQUIRE(scene.train.size() == 2);  // fewer than 101 images: all but the last
     REQUIRE(scene.test.size() == 1);
     CHECK(scene.val.empty());
+    // Exact throughout: the loader's constants, and npz values copied (float32 -> double -> float is lossless);
+    // 25 / 2 and 0.5 W are exact.
     CHECK(scene.near_plane == 2.0f);
     CHECK(scene.far_plane == 6.0f);
     CHECK(scene.background == std::array<float, 3>{0, 0, 0});
@@ -124,6 +126,7 @@ TEST_CASE("Tiny NeRF npz: splits, intrinsics, pixels as stored", "[data][loaders
   CHECK(scene.test[4].intrinsics.width == 1);
   CHECK(scene.test[4].intrinsics.fx == 12.5f);
   const float* first = &big.images[104 * 12];
+  // A double block mean rounded once to float: <= 3e-8; 1e-6 leaves 30x.
   CHECK(scene.test[4].rgb[1] == Approx((double(first[1]) + first[4] + first[7] + first[10]) / 4).margin(1e-6));
   const SceneSummary summary = inspect_scene(dir.str("big.npz"));
   CHECK(summary.splits[0].views == 100);
@@ -216,6 +219,7 @@ TEST_CASE("LLFF: axis reorder, focal scaling, every 8th view is test, bounds", "
   CHECK(scene.val.empty());
   CHECK(scene.test[1].name == "images_2/image108");
   CHECK(scene.train[0].name == "images_2/image101");
+  // Bounds and focal: one double -> float rounding each (6e-8), under Catch's default eps 1.2e-5.
   CHECK(scene.near_plane == Approx(0.9 * 10.0));
   CHECK(scene.far_plane == Approx(59.0));
   CHECK(scene.background == std::array<float, 3>{0, 0, 0});
@@ -228,9 +232,10 @@ TEST_CASE("LLFF: axis reorder, focal scaling, every 8th view is test, bounds", "
   const std::array<float, 16>& m = scene.test[1].camera_to_world;
   const double c = std::cos(0.8), s = std::sin(0.8);
   const double expected[16] = {c, 0, s, 4.0, 0, 1, 0, 5.0, -s, 0, c, 6.0, 0, 0, 0, 1};
+  // The double rotation (reordered and negated exactly) rounded to float: <= 3e-8 per entry; 1e-6 leaves 30x.
   for (int i = 0; i < 16; ++i) CHECK(m[i] == Approx(expected[i]).margin(1e-6));
   const Image image = read_image(dir.str("images_2/image108.png"));
-  CHECK(scene.test[1].rgb == image.data);
+  CHECK(scene.test[1].rgb == image.data);  // exact: RGB without downscale is copied from the same decode
   options.downscale = 2;
   options.splits = {"test"};
   const Scene half = load_scene(dir.str(), options);

@@ -1,6 +1,7 @@
 // The real scenes: the bundled data/ (lego_100, tiny npz) and, when present, ../shared/data (lego,
 // tiny npz, fern); `nerfcl info` and `nerfcl export-scene` end to end.
 #include <catch2/catch.hpp>
+#include <limits>
 #include <nlohmann/json.hpp>
 
 #include "data_test_util.h"
@@ -42,9 +43,11 @@ TEST_CASE("the bundled lego_100 scene loads: 100 train, 25 test, 100x100", "[dat
     for (const View& view : *split) {
       CHECK(view.intrinsics.width == 100);
       CHECK(view.intrinsics.height == 100);
+      // Focal margins in this file are the literal's 3 decimals (here exact 138.888879: 1.2e-4 off), not rounding.
       CHECK(view.intrinsics.fx == Approx(138.889).margin(1e-3));
     }
-  // A white background shows at the corners of every lego view.
+  // A white background shows at the corners of every lego view. Exact: the corner is transparent (8-bit alpha
+  // 0), so the host composite rgb * 0 + 1 * 1 rounds nothing; the background is a copy of the default.
   CHECK(scene.train[0].rgb[0] == 1.0f);
   CHECK(scene.background == std::array<float, 3>{1, 1, 1});
   // The bundled Tiny NeRF copy.
@@ -66,12 +69,18 @@ TEST_CASE("lego_100 equals the shared 800x800 lego box-filtered by 8, on any bac
     const Scene full = load_scene(testing::shared_data_dir() + "/nerf_synthetic/lego", options);
     REQUIRE(full.train.size() == 2);
     for (std::size_t v = 0; v < 2; ++v) {
+      // Exact: export copies the JSON verbatim (round-trip digits), so both parse to the same floats.
       CHECK(full.train[v].camera_to_world == small.train[v].camera_to_world);
+      // float(400 / t) / 8 and float(50 / t) are in fact equal (power-of-two scalings round alike); 1e-6 would
+      // still cover an independent rounding of each (1 float ulp, 1.1e-7).
       CHECK(full.train[v].intrinsics.fx == Approx(small.train[v].intrinsics.fx).epsilon(1e-6));
       double worst = 0;
-      for (std::size_t i = 0; i < full.train[v].rgb.size(); ++i)
-        worst = std::max(worst, std::fabs(static_cast<double>(full.train[v].rgb[i]) - small.train[v].rgb[i]));
-      // 8-bit colour and alpha each round by <= 0.5/255 in the export: <= 1/255 after compositing.
+      for (std::size_t i = 0; i < full.train[v].rgb.size(); ++i) {
+        const double error = std::fabs(static_cast<double>(full.train[v].rgb[i]) - small.train[v].rgb[i]);
+        worst = std::max(worst, std::isnan(error) ? std::numeric_limits<double>::infinity() : error);  // NaN fails
+      }
+      // 8-bit colour and alpha each round by <= 0.5/255 in the export: dC = dc (a + da) + (c - bg) da <= 1/255
+      // after compositing; 1e-6 is the float slack (k/255 in float, 4 composite roundings: <= 3e-7).
       CHECK(worst <= 1.0 / 255.0 + 1e-6);
     }
   }
@@ -84,7 +93,7 @@ TEST_CASE("inspect_scene reports the shared scenes without decoding them", "[dat
     CHECK_FALSE(lego.splits[1].present);
     CHECK(lego.splits[2].views == 200);
     CHECK(lego.splits[0].intrinsics.width == 800);
-    CHECK(lego.splits[0].intrinsics.fx == Approx(1111.111).margin(1e-3));
+    CHECK(lego.splits[0].intrinsics.fx == Approx(1111.111).margin(1e-3));  // exact 1111.11103
     CHECK(lego.image_channels == 4);
   }
   if (have_shared("tiny_nerf/tiny_nerf_lego_derived.npz")) {
@@ -102,7 +111,8 @@ TEST_CASE("inspect_scene reports the shared scenes without decoding them", "[dat
     CHECK(fern.splits[2].views == 3);
     CHECK(fern.splits[0].intrinsics.width == 504);
     CHECK(fern.splits[0].intrinsics.height == 378);
-    CHECK(fern.splits[0].intrinsics.fx == Approx(407.566).margin(1e-3));
+    CHECK(fern.splits[0].intrinsics.fx == Approx(407.566).margin(1e-3));  // exact 407.56579
+    // Literals rounded from the data (0.9 x min near 16.9853 = 15.2868, max far 80.0021); 0.05 is 10x that.
     CHECK(fern.near_plane == Approx(0.9 * 16.99).margin(0.05));
     CHECK(fern.far_plane == Approx(80.0).margin(0.05));
   }
@@ -118,9 +128,11 @@ TEST_CASE("the shared fern scene loads, with downscale", "[data][scenes]") {
   CHECK(fern.test[1].name == "images_8/image008");
   CHECK(fern.train[0].intrinsics.width == 252);
   CHECK(fern.train[0].intrinsics.height == 189);
-  CHECK(fern.train[0].intrinsics.fx == Approx(407.566 / 2).margin(1e-3));
+  CHECK(fern.train[0].intrinsics.fx == Approx(407.566 / 2).margin(1e-3));  // exact 203.78290
   // Forward-facing: all viewing axes (third rotation column) agree, and the reordered rotation stays
-  // right-handed (det +1).
+  // right-handed (det +1). The data's smallest axis cosine to view 0 is 0.965 (15 degrees, a geometric
+  // fact; 0.9 is 26 degrees). det: the float64 rotations are orthonormal to 3e-16; float storage and the float
+  // products add <= ~1e-6, so 1e-4 catches a reflection or a swapped column, not rounding.
   const std::array<float, 16>& first = fern.test[0].camera_to_world;
   for (const View& view : fern.train) {
     const std::array<float, 16>& m = view.camera_to_world;
@@ -176,7 +188,7 @@ TEST_CASE("export-scene writes a premultiplied box-filtered Blender copy that lo
   const nlohmann::json test = nlohmann::json::parse(testing::read_bytes(out + "/transforms_test.json"));
   REQUIRE(test["frames"].size() == 3);
   CHECK(test["frames"][1]["file_path"] == "./test/r_2");
-  CHECK(test["frames"][1]["rotation"] == 0.1);
+  CHECK(test["frames"][1]["rotation"] == 0.1);  // exact: the double is copied through round-trip JSON text
   CHECK_FALSE(fs::exists(out + "/transforms_val.json"));
   // Reloaded on any background, the export equals the downscaled composite of the source (<= 1/255).
   for (const std::array<float, 3>& bg : {std::array<float, 3>{1, 1, 1}, std::array<float, 3>{0.3f, 0.6f, 0.0f}}) {
@@ -191,14 +203,17 @@ TEST_CASE("export-scene writes a premultiplied box-filtered Blender copy that lo
     for (std::size_t i : {0u, 1u}) {
       const View& a = exported.train[i];
       const View& b = reference.train[i];
+      // float(2 / t) against float(4 / t) / 2: equal by power-of-two scaling; Catch's eps 1.2e-5 is slack.
       CHECK(a.intrinsics.fx == Approx(b.intrinsics.fx));
-      CHECK(a.camera_to_world == b.camera_to_world);
+      CHECK(a.camera_to_world == b.camera_to_world);  // exact: the JSON is copied with round-trip digits
+      // <= 1/255 from the 8-bit colour and alpha as above, 1e-6 float slack; NaN fails the <=.
       for (std::size_t p = 0; p < a.rgb.size(); ++p) REQUIRE(std::fabs(a.rgb[p] - b.rgb[p]) <= 1.0f / 255.0f + 1e-6f);
     }
     CHECK(exported.test[2].name == "test/r_4");
-    CHECK(exported.test[2].camera_to_world == reference.test[4].camera_to_world);
+    CHECK(exported.test[2].camera_to_world == reference.test[4].camera_to_world);  // exact, as above
   }
-  // The stored RGBA is straight: alpha is the block mean, colour the alpha-weighted mean.
+  // The stored RGBA is straight: alpha is the block mean, colour the alpha-weighted mean; each value is
+  // rounded to the nearest 8-bit level (<= 0.5/255), 1e-6 float slack.
   const Image stored = read_image(out + "/train/r_0.png");
   const Image expected = downscale_box(images[0], 2);
   for (std::size_t p = 0; p < stored.data.size(); ++p)

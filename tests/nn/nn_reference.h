@@ -96,10 +96,11 @@ class RefMlp {
   // One row: pos [position_dim], dir [direction_dim]; outputs sigma and rgb[3]. When grads is not
   // null, also back-propagates dL/dsigma = gs and dL/drgb = gr, adding dL/dθ into grads and writing
   // dL/dpos, dL/ddir (if given). relu_pattern (if given) gets z > 0 of every ReLU unit appended, so
-  // finite differences can tell when a step crossed a kink.
+  // finite differences can tell when a step crossed a kink; relu_inputs (if given) gets every ReLU's z.
   void row(const std::vector<double>& p, const double* pos, const double* dir, double& sigma, double rgb[3],
            double gs = 0, const double* gr = nullptr, std::vector<double>* grads = nullptr, double* gpos = nullptr,
-           double* gdir = nullptr, std::vector<char>* relu_pattern = nullptr) const {
+           double* gdir = nullptr, std::vector<char>* relu_pattern = nullptr,
+           std::vector<double>* relu_inputs = nullptr) const {
     const int depth = c_.depth;
     // Forward, keeping each layer's input vector and pre-activation.
     std::vector<std::vector<double>> inputs(layers_.size()), z(layers_.size());
@@ -114,6 +115,7 @@ class RefMlp {
         z[li][o] = s;
         y[o] = ref_activate(l.act, s);
         if (relu_pattern && l.act == Activation::ReLU) relu_pattern->push_back(s > 0);
+        if (relu_inputs && l.act == Activation::ReLU) relu_inputs->push_back(s);
       }
       return y;
     };

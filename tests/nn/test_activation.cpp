@@ -22,11 +22,13 @@ std::vector<float> activation_inputs(std::size_t n, std::uint32_t seed) {
   return x;
 }
 
-// fp32 exp/log1p/expm1 are within a few ulp (OpenCL 1.2 §7.4): 1e-6 relative is ~8 ulp; the
-// absolute 1e-7 covers outputs that round to 0 or 1 in float (sigmoid(±100), 1 - y near y = 1).
+// OpenCL 1.2 §7.4 (no native_*): sigmoid 1/(1 + exp(-z)) ≤ 3 (exp) + 0.5 (add) + 2.5 ulp (divide) = 7.2e-7
+// relative, softplus ≤ 3 (exp) + 2 (log1p) + 0.5 ulp = 6.6e-7, ReLU/none exact; the bias test's rounded z = y + b adds
+// ≤ 2.1e-7 where sigmoid ≥ 0.1. The absolute 1e-7 covers tiny outputs: sigmoid(-100) = 0, softplus(-100) flushed.
 bool close(double got, double want) { return std::fabs(got - want) <= 1e-6 * std::fabs(want) + 1e-7; }
-// Derivatives come from the float output y, which is known to ~2^-23 absolute near saturation
-// (sigmoid(15) rounds to 1 - 6e-8 or 1): dx carries an extra 2^-23·|dy| ≈ 1.2e-7·|dy|.
+// dx is computed from the device's y, which near y = 1 is off by ≤ 3.5·2^-24 = 2.1e-7 absolute (2.5-ulp division,
+// rounding of 1 + e^-z); sigmoid' = y(1 - y) passes that on ×|1 - 2y| ≤ 1, so 2e-7·|dy| + 1e-7 covers |dy| ≤ 2.
+// Softplus' = -expm1(-y) (3 ulp) inherits ≤ 6.6e-7·y·e^-y from y: inside the relative and |dy| terms.
 bool close_dx(double got, double want, double dy) {
   return std::fabs(got - want) <= 1e-6 * std::fabs(want) + 2e-7 * std::fabs(dy) + 1e-7;
 }
@@ -54,7 +56,7 @@ TEST_CASE("activation_forward and activation_backward match double references", 
       }
       CHECK(bad_y == 0);
       CHECK(bad_dx == 0);
-      for (std::size_t i = n; i < n + guard; ++i) {
+      for (std::size_t i = n; i < n + guard; ++i) {  // guard cells are never written: bit-exact
         REQUIRE(got_y[i] == kPoison);
         REQUIRE(got_dx[i] == kPoison);
       }
@@ -89,7 +91,7 @@ TEST_CASE("bias_activation_forward works in place on a padded view", "[nn][activ
           const std::size_t c = (i - offset) % ld;
           if (!close(got[i], testing::ref_activate(act, double(init[i]) + double(bias[3 + c])))) ++bad;
         } else if (std::memcmp(&got[i], &init[i], sizeof(float)) != 0) {
-          ++touched;
+          ++touched;  // outside the view: never written, so bit-identical on every device
         }
       }
       CHECK(bad == 0);
@@ -135,7 +137,9 @@ TEST_CASE("activation_backward_bias gives dz and deterministic column sums", "[n
             sum += want;
             abs_sum += std::fabs(want);
           }
-          // fp32 sums of ≤ 256 terms per block, then of the blocks: |error| ≤ 2^-24·256·Σ|terms|.
+          // fp32 sums over 256-row blocks, then over ≤ 4 blocks: ≤ 255 + 3 roundings on any term's path, so
+          // |error| ≤ 258·2^-24·Σ|terms| = 1.54e-5·Σ|terms|; the 6e-7·Σ|terms| + 1e-7 left cover each dz's own error
+          // (y was rounded to float: ≤ 2^-25·|dy| per term, plus a few ulp of dz).
           if (!(std::fabs(got_b[bias_offset + c] - sum) <= 1.6e-5 * abs_sum + 1e-7)) ++bad_b;
         }
         CHECK(bad_dz == 0);
@@ -147,7 +151,8 @@ TEST_CASE("activation_backward_bias gives dz and deterministic column sums", "[n
           for (float v : untouched) REQUIRE(v == kPoison);
         }
 
-        // Accumulate adds to the existing gradient; a second run is bit-identical (fixed order).
+        // Accumulate adds to the existing gradient. Bit-exact on every device: the second run repeats the same
+        // kernels in the same fixed order (no atomics) on the same data, and first + first = 2·first exactly.
         if (!in_place) {
           const std::vector<float> first = got_b;
           activation_backward_bias(ctx, act, yv, matrix(dy_buf, cols, offset, ld), &dz, rows, &bias_grad, bias_offset,
@@ -160,6 +165,7 @@ TEST_CASE("activation_backward_bias gives dz and deterministic column sums", "[n
 }
 
 TEST_CASE("activation_backward_bias with no rows zeroes or keeps the bias gradient", "[nn][activation]") {
+  // Bit-exact: with no rows the routine only fills zeros or writes nothing (no arithmetic).
   Context& ctx = testing::test_context();
   DeviceBuffer<float> dy(ctx, 8, "abb0.dy"), bias(ctx, 8, "abb0.bias"), partial(ctx, 8, "abb0.partial");
   bias.fill(0.5f);

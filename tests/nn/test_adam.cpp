@@ -69,8 +69,10 @@ TEST_CASE("Adam follows the double reference for 100 steps", "[nn][adam]") {
       lr_sum += lr;
       if (step % 10 == 9) {
         const std::vector<float> got = params.download();
-        // Each fp32 update is within a few ulp of its exact value (≤ 1e-6 · lr), and storing p in
-        // float rounds by ≤ 2^-24·|p| per step: over ≤ 100 steps, 1e-6·Σlr + 100·2^-24·|p|. A
+        // Per step the update u (|u| ≲ lr: |m̂|/√v̂ ≈ 1 at most here) is off by ≤ ~21·2^-24 = 1.25e-6 relative: sqrt
+        // 3 ulp, division 2.5 ulp (OpenCL 1.2), a dozen correctly rounded ops (FMA contraction only removes some).
+        // These do not all share a sign, so 100 steps stay well inside 1e-6·Σlr (a random walk gives ~1e-7·Σlr);
+        // storing p in float rounds by ≤ 2^-24·|p| per step: 100·2^-24 = 6e-6 (1e-9 absolute for p near 0). A
         // missing bias correction or a wrong moment is off by ~lr = 1e-2.
         std::size_t bad = 0;
         for (std::size_t i = 0; i < n; ++i)
@@ -80,7 +82,7 @@ TEST_CASE("Adam follows the double reference for 100 steps", "[nn][adam]") {
       }
     }
     CHECK(adam.steps() == 100);
-    // The parameters did move (by ~Σ lr for persistent-sign gradients).
+    // The parameters did move: element 5's gradient keeps its sign, so it moves by ≈ Σlr = 0.22 (> 0.1).
     CHECK(std::fabs(params.download()[5] - p0[5]) > 0.1);
   }
 }
@@ -105,6 +107,8 @@ TEST_CASE("Adam parameter groups use their own settings and leave the rest untou
   const std::vector<float> got = params.download();
   for (std::size_t i = 0; i < n; ++i) {
     INFO("parameter " << i);
+    // Outside the groups no kernel writes: bit-exact. Inside, 10 steps of lr ≤ 1e-2: updates ≤ 10·1.25e-6·1e-2
+    // and float storage of |p| < 2 ≤ 10·2^-24 = 6e-7, together < 1e-6.
     if ((i >= 300 && i < 400) || i >= 700)
       REQUIRE(got[i] == p0[i]);
     else
@@ -133,6 +137,8 @@ TEST_CASE("Adam state round-trips bit-exactly through download and upload", "[nn
     a.step(pa, grads, 1e-3f);
     b.step(pb, grads, 1e-3f);
   }
+  // Bit-exact on every device: the state is copied bit for bit, then both run the same kernel on the same bits
+  // with the same host-computed step sizes (the same IEEE operations in the same order).
   CHECK(pa.download() == pb.download());
   CHECK(a.download_state() == b.download_state());
   CHECK_THROWS_WITH(b.upload_state(std::vector<float>(n), 1), Catch::Contains("expected 1026"));
@@ -142,6 +148,8 @@ TEST_CASE("Adam state round-trips bit-exactly through download and upload", "[nn
 }
 
 TEST_CASE("learning-rate schedule is NeRF's exponential decay", "[nn][adam]") {
+  // Host double arithmetic. at(0) is exact (pow(x, 0) = 1); the others carry ≤ 4 float/double roundings
+  // (5e-4f, 0.1f, the result: ≤ 2.4e-7 relative), inside epsilon(1e-6). The JSON round trip is exact.
   const LearningRateSchedule s;
   CHECK(s.at(0) == 5e-4f);
   CHECK(s.at(250000) == Approx(5e-5).epsilon(1e-6));

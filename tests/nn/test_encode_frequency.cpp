@@ -62,11 +62,13 @@ TEST_CASE("encode_frequency matches the seed's embedder in double", "[nn_io][enc
         for (std::size_t j = 0; j < ld; ++j) {
           const float v = got[i * ld + j];
           if (j < col || j >= col + out_dim) {
-            REQUIRE(v == kPoison);  // columns outside the window are untouched
+            REQUIRE(v == kPoison);  // columns outside the window are never written: bit-exact
             continue;
           }
           INFO("row " << i << " column " << j - col << " input " << in[i * c.dim]);
-          // OpenCL sin/cos/sinpi/cospi: <= 4 ulp with full range reduction, i.e. <= 2.4e-7 for |value| <= 1.
+          // 2^k p is exact in float and the reference takes the same argument (times pi in double: ~1e-12 off at
+          // 2^9·4·pi), so no argument rounding is amplified by 2^k. OpenCL 1.2 sin/cos/sincos/sinpi/cospi: ≤ 4 ulp
+          // (full range reduction, no native_*), ≤ 4·2^-24 = 2.4e-7 for |value| < 1; copies of p are exact.
           REQUIRE(std::fabs(v - want[j - col]) <= 5e-7);
         }
       }

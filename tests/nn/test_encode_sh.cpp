@@ -87,10 +87,12 @@ TEST_CASE("encode_sh matches real spherical harmonics in double", "[hash][sh]") 
         for (std::size_t j = 0; j < ld; ++j) {
           const float v = got[i * ld + j];
           if (j < col || j >= col + width) {
-            bad += v != kPoison;
+            bad += v != kPoison;  // never written: bit-exact
             continue;
           }
-          // |Y| <= 1.1 here; fp32 polynomials of a float unit vector (|d| = 1 ± 1.2e-7): ~5e-7.
+          // Kernel: only correctly rounded * and -: ≤ 6.8·2^-24 = 4.0e-7 (worst Y_3^0 = c·z(5z² - 3) at a pole;
+          // contraction only removes roundings). Input: |d| = 1 ± 3.5·2^-24 after float normalisation, Y's radial
+          // slope ≤ 4.5: 3.3e-7 for this data (computed host-side; 9.4e-7 at worst). Sum 7.3e-7 < 1e-6.
           if (!(std::fabs(v - want[j - col]) <= 1e-6)) {
             if (bad < 5) UNSCOPED_INFO("row " << i << " Y" << j - col << " got " << v << " want " << want[j - col]);
             ++bad;
@@ -123,10 +125,13 @@ TEST_CASE("encode_sh values are orthonormal on the sphere", "[hash][sh]") {
       double s = 0.0;
       for (std::size_t i = 0; i < n; ++i) s += double(y[i * w + a]) * y[i * w + b];
       s *= 4.0 * M_PI / n;
-      worst = std::max(worst, std::fabs(s - (a == b ? 1.0 : 0.0)));
+      const double e = std::fabs(s - (a == b ? 1.0 : 0.0));
+      worst = std::max(worst, e == e ? e : HUGE_VAL);  // std::max(x, NaN) is x: keep a NaN from passing
     }
   INFO("worst |Gram - I| " << worst);
-  CHECK(worst < 1e-3);  // a wrong constant or sign pattern is off by >= 1e-2
+  // The lattice quadrature alone is off by 4.5e-6 (computed in double) and float Y add ≤ 2e-6: 1e-3 is only a
+  // structural check; a wrong constant or sign pattern is off by >= 1e-2 (the first test checks values to 1e-6).
+  CHECK(worst < 1e-3);
 }
 
 TEST_CASE("encode_sh checks degree and buffers", "[hash][sh]") {

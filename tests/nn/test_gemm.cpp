@@ -56,7 +56,9 @@ void check_gemm(bool ta, bool tb, Case s, float alpha, float beta, std::uint32_t
   const std::vector<float> got = dc.download();
   std::vector<double> want(c0.begin(), c0.end());
   host_gemm(ta, tb, s.m, s.n, s.k, alpha, a, ao, lda, b, bo, ldb, beta, want, co, ldc, row_stride);
-  // Inner products of k fp32 terms in [-1, 1]: error ≲ k·2^-24 relative to Σ|terms| ≤ k.
+  // CLBlast sums each output's k products in order (an FMA or a rounded product, then an add): ≤ 2^-24·|partial sum|
+  // per step, and partial sums of these zero-mean terms stay ≲ √k, so ≲ 2^-24·k^1.5 in the worst sign pattern (within
+  // 1e-6·k up to k ≈ 280), ~2^-24·k/7 typical (k = 65539: ~6e-4 vs 0.066). 1e-6 absolute: alpha, beta·C roundings.
   const double tol = 1e-6 * double(s.k) + 1e-6;
   std::size_t bad = 0, touched = 0;
   for (std::size_t i = 0; i < got.size(); ++i) {
@@ -64,7 +66,7 @@ void check_gemm(bool ta, bool tb, Case s, float alpha, float beta, std::uint32_t
     if (inside) {
       if (checked_row((i - co) / ldc, s.m, row_stride) && !(std::fabs(got[i] - want[i]) <= tol)) ++bad;
     } else if (!(std::memcmp(&got[i], &c0[i], sizeof(float)) == 0)) {
-      ++touched;  // padding columns, the offset prefix and the guard region stay bit-identical
+      ++touched;  // padding, offset prefix, guard: outside C's view BLAS writes nothing, bit-identical on any device
     }
   }
   CHECK(bad == 0);

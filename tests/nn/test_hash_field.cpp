@@ -38,6 +38,8 @@ struct RefField {
     const std::uint64_t T = 1ull << g.log2_table_size;
     std::uint64_t off = 0;
     for (int lv = 0; lv < g.levels; ++lv) {
+      // + 1e-6: pow's ~1e-16 error must not floor an integer N_l (N_max) to one below; no tested level lies
+      // within 1e-6 below an integer otherwise (the library uses a relative 1e-9 for the same purpose).
       const std::uint64_t n = std::uint64_t(std::floor(g.base_resolution * std::pow(b, lv) + 1e-6));
       const std::uint64_t v = (n + 1) * (n + 1) * (n + 1);
       res.push_back(n);
@@ -277,12 +279,15 @@ TEST_CASE("hash field forward and parameter gradients match the double model and
   }
   for (std::size_t i = 0; i < n; ++i) {
     INFO("sample " << i << " inside " << inside_box(&s.points[3 * i]));
-    if (!inside_box(&s.points[3 * i])) CHECK(got_raw[i] == c.outside_raw_sigma);
-    // fp32 through box mapping, 2 levels and 5 small layers: ~1e-6 of the output scale.
+    if (!inside_box(&s.points[3 * i])) CHECK(got_raw[i] == c.outside_raw_sigma);  // a copied constant: exact
+    // The box mapping ((p - lo)·inv, 3 roundings) and the grid give the same bits on every device; what varies is
+    // the density GEMMs' order and FMA over ≤ 8 terms (≤ 8·2^-24 of Σ|terms|): ~1e-6 of the scale in all.
     CHECK(std::fabs(got_raw[i] - want_raw[i]) <= 1e-5 * scale_raw);
+    // rgb = sigmoid(z): its own 6 ulp (≤ 3.6e-7) plus σ' ≤ 1/4 times z's error (u off by ≤ 1.8e-7, ×N = 5 ×|Δtable|
+    // ≤ 2 into a feature, then three ≤ 21-term layers): an estimate, not a strict bound; the tightest check here.
     for (int k = 0; k < 3; ++k) CHECK(std::fabs(got_rgb[3 * i + k] - want_rgb[3 * i + k]) <= 1e-6);
   }
-  for (std::size_t i = n; i < n + 5; ++i) CHECK(got_raw[i] == kPoison);
+  for (std::size_t i = n; i < n + 5; ++i) CHECK(got_raw[i] == kPoison);  // guard cells: never written
   for (std::size_t i = 3 * n; i < 3 * n + 5; ++i) CHECK(got_rgb[i] == kPoison);
 
   // L = Σ a_i raw_i + Σ b_ik rgb_ik, so (a, b) is dL/d(outputs).
@@ -304,7 +309,8 @@ TEST_CASE("hash field forward and parameter gradients match the double model and
   };
   ref.min_abs_relu_input = INFINITY;
   loss(p0);
-  // Central differences with h = 1e-6 are wrong only across a ReLU kink closer than ~1e-6.
+  // A step h moves a ReLU input by ≤ h·|∂z/∂θ| (≲ 1e-5 here), so with every input ≥ 1e-4 from its kink no central
+  // difference straddles one.
   REQUIRE(ref.min_abs_relu_input > 1e-4);
   const double h = 1e-6;
   std::vector<double> fd(ref.params);
@@ -316,8 +322,9 @@ TEST_CASE("hash field forward and parameter gradients match the double model and
     fd[k] = (up - loss(p)) / (2 * h);
     p[k] = p0[k];
   }
-  // Compare per block (table, each layer) relative to the block's largest gradient; fp32
-  // backward through 5 layers: ~1e-6, FD truncation h² and rounding 1e-16/h: 1e-10.
+  // Compare per block (table, each layer) relative to the block's largest gradient. fp32 backward: ~1e-6 (≤ 37-row
+  // GEMM sums, fixed-point table sums ≤ 4.2e-7). FD in double: L's round-off (~1e-14, |L| ~ 10) over 2h gives ~5e-9,
+  // ≤ 5e-6 of a block scale ≥ 1e-3; truncation h²·f'''/6 ~ 1e-13.
   const std::size_t table = field.table_parameter_count();
   std::vector<std::pair<std::size_t, std::size_t>> blocks = {{0, table}};
   for (const auto* mlp : {&ref.density, &ref.color})
@@ -358,6 +365,8 @@ TEST_CASE("hash field density() equals forward's raw density and leaves backward
   field.density(pts2, n, raw2);  // between forward and backward, on other points
   field.backward(ga, gb, n);
   const std::vector<float> g_after = field.gradients().download();
+  // Bit-exact on one device: the same kernels and GEMM shapes on the same inputs repeat the same IEEE operations
+  // in the same order (fixed-order sums, fixed-point table gradients, no float atomics).
   CHECK(std::memcmp(g_clean.data(), g_after.data(), g_clean.size() * sizeof(float)) == 0);
   field.density(pts, n, raw2);
   const std::vector<float> a = raw.download(), b = raw2.download();
@@ -410,6 +419,7 @@ TEST_CASE("hash field state round-trips and Adam skips weight decay on table and
     f->backward(ga, gb, n);
     f->optimizer_step(3);
   }
+  // Bit-exact: b holds a's state bit for bit, and both run the same operations on it (see density() above).
   const auto sa = a.state(true), sb = b.state(true);
   for (const auto& [name, values] : sa) {
     INFO(name);
@@ -424,7 +434,9 @@ TEST_CASE("hash field state round-trips and Adam skips weight decay on table and
   CHECK_THROWS_WITH(b.load_state(saved, {}, true), Catch::Contains("hash.adam"));
 
   // Zero gradients: with L2 weight decay the weights' Adam gradient is wd·w, so each weight moves by
-  // ~lr towards 0 on the first step; biases and the table (no decay) must not move at all.
+  // ~lr towards 0 on the first step; biases and the table (no decay) must not move at all (bit-exact: g = 0 gives
+  // m = v = 0 and an update of exactly 0 / eps = 0). The weights' step is lr·(1 - eps/|g| ~ 1e-8) within a few ulp,
+  // and storing w1 rounds by ≤ 2^-26 (|w| < 0.5): 1.5e-6·lr; 1e-3·lr catches a missing or doubled decay step.
   HashField f(ctx, c, kLo, kHi, n, 23);
   const auto before = f.state(false);
   f.gradients().fill(0.0f);
@@ -513,8 +525,8 @@ TEST_CASE("hash field fits a known density and colour function", "[hash][field][
   };
   const auto density = fit(150, 1.0f, 0.0f);
   INFO("density fit: raw sigma mse " << density.first << " (target variance 2.33)");
-  CHECK(density.first < 0.01 * 2.33);
+  CHECK(density.first < 0.01 * 2.33);  // measured 0.01 % of the variance; 1 %; no table gradient: 99 %
   const auto colour = fit(200, 0.0f, 1.0f);
   INFO("colour fit: rgb mse " << colour.second << " (target variance 0.033)");
-  CHECK(colour.second < 0.02 * 0.0333);
+  CHECK(colour.second < 0.02 * 0.0333);  // measured 0.2 % of the variance; 2 %; no table gradient: 60 %
 }

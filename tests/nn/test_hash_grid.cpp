@@ -38,6 +38,8 @@ struct RefGrid {
     const double b = L > 1 ? std::exp(std::log(double(e.finest_resolution) / e.base_resolution) / (L - 1)) : 1.0;
     std::uint64_t off = 0;
     for (int l = 0; l < L; ++l) {
+      // + 1e-6: pow's ~1e-16 error must not floor an integer N_l (N_max) to one below; no tested level lies
+      // within 1e-6 below an integer otherwise (the library uses a relative 1e-9 for the same purpose).
       const std::uint64_t n = std::uint64_t(std::floor(e.base_resolution * std::pow(b, l) + 1e-6));
       const std::uint64_t vertices = (n + 1) * (n + 1) * (n + 1);
       res.push_back(n);
@@ -120,7 +122,7 @@ const HashGridEncoding kCases[] = {
 TEST_CASE("hash grid level layout follows Instant-NGP", "[hash][grid]") {
   const HashGridEncoding e;  // defaults: L 16, T 19, F 2, 16 -> 512
   const std::uint32_t expected[16] = {16, 20, 25, 32, 40, 50, 64, 80, 101, 128, 161, 203, 256, 322, 406, 512};
-  CHECK(e.per_level_scale() == Approx(std::pow(2.0, 1.0 / 3.0)).epsilon(1e-12));
+  CHECK(e.per_level_scale() == Approx(std::pow(2.0, 1.0 / 3.0)).epsilon(1e-12));  // host exp(log(32)/15): ~1e-16
   for (int l = 0; l < 16; ++l) {
     INFO("level " << l);
     CHECK(e.resolution(l) == expected[l]);
@@ -186,10 +188,12 @@ TEST_CASE("hash grid forward matches the double reference", "[hash][grid]") {
         for (std::size_t j = 0; j < ld; ++j) {
           const float v = got[i * ld + j];
           if (j < col || j >= col + width) {
-            bad += v != kPoison;
+            bad += v != kPoison;  // never written: bit-exact
             continue;
           }
-          // |table| <= 1 and Σw = 1: fp32 weights (3 roundings) and 8 fma's give ~1e-6 at most.
+          // Each weight: 3 factors rounded once (one fma each) and 2 products, ≤ 5·2^-24 relative; the 8 fma's add
+          // ≤ 8·2^-24 of partial sums ≤ Σw|table| ≤ 1: ≤ 13·2^-24 = 7.7e-7. Only correctly rounded ops and explicit
+          // fma (nothing to contract, no ulp-bounded built-in): the same bits on every device, up to subnormal flush.
           if (!(std::fabs(v - want[i * width + j - col]) <= 2e-6)) {
             if (bad < 5)
               UNSCOPED_INFO("row " << i << " col " << j - col << " got " << v << " want " << want[i * width + j - col]);
@@ -237,9 +241,10 @@ TEST_CASE("hash grid backward matches reference sums and finite differences", "[
             });
         std::size_t bad = 0;
         for (std::size_t k = 0; k < P; ++k) {
-          // fp32 product w·g (<= 3 roundings of 2^-24 in w, one in the product) and the final
-          // int64 -> float conversion: 3e-7 relative; fixed point: 2^-41 per contribution.
-          const double bound = 3e-7 * magnitude[k] + count[k] * std::ldexp(1.0, -41) + 1e-300;
+          // w·g: 3 once-rounded factors (exact when N is a power of two), 2 products for w and 1 for w·g, then the
+          // int64 -> float conversion: ≤ 7·2^-24 = 4.2e-7 of Σ|w·g|; fixed point: ≤ 2^-41 per contribution, summed
+          // exactly. As in forward, every device gives the same bits (up to flushed subnormals).
+          const double bound = 4.2e-7 * magnitude[k] + count[k] * std::ldexp(1.0, -41) + 1e-300;
           if (!(std::fabs(got[goff + k] - want[k]) <= bound)) {
             if (bad < 5)
               UNSCOPED_INFO("entry " << k << std::setprecision(12) << " got " << got[goff + k] << " want " << want[k]
@@ -247,13 +252,14 @@ TEST_CASE("hash grid backward matches reference sums and finite differences", "[
             ++bad;
           }
         }
-        for (std::size_t k = 0; k < goff; ++k) bad += got[k] != kPoison;
+        for (std::size_t k = 0; k < goff; ++k) bad += got[k] != kPoison;  // outside the gradient: never written
         for (std::size_t k = goff + P; k < got.size(); ++k) bad += got[k] != kPoison;
         CHECK(bad == 0);
 
         // Finite differences of L(table) = Σ g·features(table) on the double reference (L is linear
         // in the table, so central differences are exact up to rounding): checks that the
-        // reference sums above are the derivative, entry by entry, on a subset of entries.
+        // reference sums above are the derivative, entry by entry, on a subset of entries. Bound: the device
+        // bound above plus 1e-12 for L's double round-off over 2h = 2e-3 (|L| < 0.1: ~5e-14 typical).
         if (n == 33) {
           std::vector<double> table = to_double_vector(random_floats(P, -1.0f, 1.0f, 5));
           auto loss = [&](const std::vector<double>& t) {
@@ -271,7 +277,8 @@ TEST_CASE("hash grid backward matches reference sums and finite differences", "[
             const double up = loss(t);
             t[k] = table[k] - h;
             const double fd = (up - loss(t)) / (2 * h);
-            fd_bad += !(std::fabs(fd - got[goff + k]) <= 3e-7 * magnitude[k] + count[k] * std::ldexp(1.0, -41) + 1e-12);
+            fd_bad +=
+                !(std::fabs(fd - got[goff + k]) <= 4.2e-7 * magnitude[k] + count[k] * std::ldexp(1.0, -41) + 1e-12);
             ++checked;
           }
           CHECK(checked > 50);
@@ -317,11 +324,15 @@ TEST_CASE("hash grid backward is deterministic and both atomic paths agree bit f
     grid.backward(pts_dev, n, g_dev, width, 0, grad, 0);
     runs.push_back(grad.download());
   }
+  // Bit-exact by design on every device: each contribution is rounded to a multiple of 2^-40 by the same
+  // correctly rounded ops, integer addition is order-independent (the split path carries exactly), and the one
+  // int64 -> float conversion is deterministic.
   for (std::size_t r = 1; r < runs.size(); ++r) {
     INFO("run " << r);
     CHECK(std::memcmp(runs[r].data(), runs[0].data(), P * sizeof(float)) == 0);
   }
-  // Several entries received thousands of contributions: the sums are not trivially small.
+  // Several entries received thousands of contributions: the sums are not trivially small (a level-0 vertex
+  // sums 2·10^4 terms w·g with E[(w·g)²] ≈ 0.05: standard deviation ≈ 30, so > 10 on fixed data).
   double biggest = 0.0;
   for (float v : runs[0]) biggest = std::max(biggest, double(std::fabs(v)));
   CHECK(biggest > 10.0);
@@ -355,7 +366,7 @@ TEST_CASE("hash grid backward reports NaN, infinity and overflow as NaN gradient
     CHECK(run(origin, big) == P);
     big[2 * width] = 0.0f;  // two of them fit: 6e6 < 2^23
     CHECK(run(origin, big) == 0);
-    CHECK(grad.download()[0] == 6e6f);
+    CHECK(grad.download()[0] == 6e6f);  // exact: weight 1, 3e6·2^40 and the sum are integers, 6e6 is a float
     // And a clean call afterwards is clean again (the flag is reset per call).
     g[5] = 0.5f;
     CHECK(run(pts, g) == 0);
@@ -389,10 +400,12 @@ TEST_CASE("hash grid checks its buffers and initialises from Philox", "[hash][gr
     lo = std::min(lo, double(v));
     hi = std::max(hi, double(v));
   }
+  // Host Philox, fixed data. U[-1e-4, 1e-4) from 24-bit integers: float rounding keeps both ends inside; among
+  // 10.5M draws P(none above 0.9999e-4) = e^-525. The mean's standard deviation is 5.8e-5 / sqrt(1.05e7) = 1.8e-8.
   CHECK(lo >= -1e-4);
   CHECK(hi < 1e-4);
   CHECK(hi > 0.9999e-4);
-  CHECK(std::fabs(sum / double(b.size())) < 1e-7);  // std of the mean: 5.8e-5 / sqrt(1e7) = 1.8e-8
+  CHECK(std::fabs(sum / double(b.size())) < 1e-7);  // 5.6 standard deviations
   HashGrid::initialize(big, a, 0, 43, 3);
   CHECK(std::memcmp(a.data(), b.data(), 64 * sizeof(float)) != 0);  // another seed, other values
 }

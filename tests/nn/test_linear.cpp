@@ -49,7 +49,7 @@ LinearRun run_linear(Activation act, std::size_t rows, std::size_t w0, std::size
   run.grads = g.download();
   run.dx0 = gx0.download();
   run.dx1 = gx1.download();
-  for (std::size_t i = 0; i < guard; ++i) {
+  for (std::size_t i = 0; i < guard; ++i) {  // guard cells are never written: bit-exact
     REQUIRE(run.y[rows * out + i] == kPoison);
     REQUIRE(run.dx0[rows * w0 + i] == kPoison);
   }
@@ -111,21 +111,25 @@ void check_linear(Activation act, std::size_t rows, std::size_t w0, std::size_t 
       dev_dx1.push_back(run.dx1[1 + r * ld1 + i]);
     }
   }
-  // fp32 GEMMs with k ≤ 1000 terms (or 4096·64 terms of which only the checked rows are non-zero):
-  // errors are a few 1e-7 of the largest value; 1e-5 leaves room for the reduction order.
+  // fp32 GEMMs with k ≤ 1000 terms (or 4096·64 terms of which only the checked rows are non-zero; adding zeros is
+  // exact): the rounding errors of these random-sign sums grow like √k·2^-24·|partial sums|, a few 1e-7 of the
+  // largest value, and activations add ≤ 7.2e-7; 1e-5 leaves 10x for another device's summation order and FMA.
+  // No tolerance covers a ReLU input within the device's rounding (~2e-7) of 0 taking the other side; the closest
+  // here is 2.2e-6 (computed for this data), over 10x the typical error.
   CHECK(testing::max_scaled_error(dev_y, ref_y) < 1e-5);
   CHECK(testing::max_scaled_error(run.grads, ref_grads) < 1e-5);
   CHECK(testing::max_scaled_error(dev_dx0, ref_dx0) < 1e-5);
   CHECK(testing::max_scaled_error(dev_dx1, ref_dx1) < 1e-5);
   if (!all_rows) {
-    // Rows with zero upstream gradient get exactly zero input gradient (and keep the accumulated).
+    // Rows with zero upstream gradient get exactly zero input gradient (and keep the accumulated). Bit-exact on
+    // every device: dz = 0·act' = 0, Σ 0·w = 0 and C + 0 = C in IEEE arithmetic (finite values).
     for (std::size_t r = 0; r < rows; r += 4099) {
       if (std::find(rows_checked.begin(), rows_checked.end(), r) != rows_checked.end()) continue;
       for (std::size_t i = 0; i < w0; ++i) REQUIRE(run.dx0[r * w0 + i] == 0.0f);
       for (std::size_t i = 0; i < w1; ++i) REQUIRE(run.dx1[1 + r * ld1 + i] == dx1_init[1 + r * ld1 + i]);
     }
   }
-  // The padding columns of the strided dX1 block stay untouched.
+  // The padding columns of the strided dX1 block stay untouched (outside the GEMM's view: bit-exact).
   for (std::size_t r = 0; r < std::min<std::size_t>(rows, 50); ++r)
     for (std::size_t c = w1; c < ld1; ++c) REQUIRE(run.dx1[1 + r * ld1 + c] == dx1_init[1 + r * ld1 + c]);
 }
@@ -161,7 +165,7 @@ TEST_CASE("Linear with no rows zeroes its parameter gradients", "[nn][linear]") 
   g.fill(kPoison);
   const auto saved = layer.forward(ctx, p, {matrix(x, 3)}, mutable_matrix(y, 2), 0);
   layer.backward(ctx, p, g, saved, matrix(y, 2), mutable_matrix(y, 2), {InputGradient{}}, partial);
-  const std::vector<float> got = g.download();
+  const std::vector<float> got = g.download();  // a fill and untouched guards: bit-exact
   CHECK(got[0] == kPoison);
   for (std::size_t i = 1; i <= layer.parameter_count(); ++i) CHECK(got[i] == 0.0f);
   CHECK(got[layer.parameter_count() + 1] == kPoison);
@@ -180,13 +184,16 @@ TEST_CASE("Linear::initialize is PyTorch's default from Philox", "[nn][linear]")
     REQUIRE(std::fabs(v) <= bound);
     sum += v;
     sum_sq += double(v) * v;
-    // Counter (layer, i, 0, 0), key (seed, NERFCL_STREAM_INIT), first word, mapped to [-b, b).
+    // Counter (layer, i, 0, 0), key (seed, NERFCL_STREAM_INIT), first word, mapped to [-b, b). Bit-exact: host
+    // integer Philox, a 24-bit integer scaled by 2^-24 (exact) and the same double expression as Linear::initialize.
     const double u =
         (nerfcl_philox4x32_10(7u, std::uint32_t(i), 0u, 0u, 1234u, NERFCL_STREAM_INIT).x >> 8) / 16777216.0;
     REQUIRE(v == static_cast<float>((2.0 * u - 1.0) * bound));
   }
   const double n = double(layer.parameter_count());
-  CHECK(std::fabs(sum / n) < 0.01);                           // mean 0 (std error 0.072/sqrt(3250))
+  // Fixed host data: the mean's standard error is 0.072/sqrt(3250) = 1.3e-3 (0.01 is 8 of them); the variance's
+  // is b²·sqrt(4/45)/sqrt(3250) = 8.2e-5 (5e-4 is 6 of them).
+  CHECK(std::fabs(sum / n) < 0.01);                           // mean 0
   CHECK(std::fabs(sum_sq / n - bound * bound / 3.0) < 5e-4);  // variance b²/3 = 0.0052
   std::vector<float> other(host.size(), kPoison);
   layer.initialize(other, 1235u, 7u);

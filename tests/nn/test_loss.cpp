@@ -27,6 +27,7 @@ TEST_CASE("gather_pixels picks the target colours of global pixel ids", "[nn_io]
     target.fill(kPoison);
     gather_pixels(ctx, stack_dev, ids_dev, rays, target);
     const std::vector<float> got = target.download();
+    // Bit-exact: pure data movement (a gather), and the guard cells are never written.
     for (std::size_t r = 0; r < rays; ++r)
       for (int c = 0; c < 3; ++c) REQUIRE(got[3 * r + c] == stack[3 * ids[r] + c]);
     for (std::size_t i = 3 * rays; i < got.size(); ++i) REQUIRE(got[i] == kPoison);
@@ -68,15 +69,17 @@ TEST_CASE("gather_pixels_random_background re-composites each pixel over its ray
     const double b[3] = {nerfcl_uniform01(bits.x), nerfcl_uniform01(bits.y), nerfcl_uniform01(bits.z)};
     const std::size_t p = ids[r];
     for (int c = 0; c < 3; ++c) {
+      // Bit-exact: integer Philox on both sides, then a 24-bit integer times 2^-24 (exact in float).
       REQUIRE(got_bg[3 * r + c] == float(b[c]));
       const double want = double(colour[3 * p + c]) * alpha[p] + (1.0 - alpha[p]) * b[c];
-      // stored pixel rounded once, then one multiply-add: a few ulps of values <= 2.
+      // Values ≤ 1, so each rounding is ≤ 2^-25: 4 in the host's stored pixel, 4 in the kernel (1 - alpha, b - bg,
+      // product, sum; FMA contraction drops one): ≤ 8·2^-25 = 2.4e-7.
       REQUIRE(std::fabs(got[3 * r + c] - want) <= 1e-6);
       mean_bg += b[c];
     }
   }
   mean_bg /= 3.0 * rays;
-  CHECK(std::fabs(mean_bg - 0.5) < 0.03);  // uniform on [0, 1): the mean of 1500 draws, ~4 sigma
+  CHECK(std::fabs(mean_bg - 0.5) < 0.03);  // host-side, fixed: a mean of 1500 U[0, 1) draws, sigma 7.5e-3: 4 sigma
   DeviceBuffer<float> short_alpha(ctx, pixels - 1, "test.short_alpha");
   CHECK_THROWS_WITH(gather_pixels_random_background(ctx, stack_dev, short_alpha, ids_dev, rays, stored_bg, seed, step,
                                                     target, background),
@@ -103,15 +106,19 @@ TEST_CASE("mse_loss: mean squared error on the device, its gradient, determinist
       const double d = double(pred[i]) - target[i];
       sum += d * d;
       const double want = scale * 2.0 * d / double(n);
+      // d (1 rounding), the host's float grad_factor (1) and the product (1): ≤ 3·2^-24 = 1.8e-7 relative; the
+      // 1e-30 lets d = 0 give exactly 0.
       REQUIRE(std::fabs(g[i] - want) <= 1e-6 * std::fabs(want) + 1e-30);
     }
-    for (std::size_t i = n; i < g.size(); ++i) REQUIRE(g[i] == kPoison);
-    // Tree sum of n fp32 squares: error ~log2(n) ulps plus the per-thread strided sums; 1e-5 relative.
+    for (std::size_t i = n; i < g.size(); ++i) REQUIRE(g[i] == kPoison);  // never written: bit-exact
+    // Squares are ≥ 0, so the relative error is at most the roundings on one term's path: d and d² (3), the
+    // per-thread strided sum (≤ n / G² terms, G = group size), two trees of log2 G levels (16 at G = 256) and the
+    // division (2.5 ulp = 5·2^-24): ≤ 25·2^-24 = 1.5e-6 for these n at G = 256 (≤ 3e-6 at G = 64), within 1e-5.
     CHECK(std::fabs(l[2] - sum / n) <= 1e-5 * (sum / n));
     CHECK(l[0] == kPoison);
     CHECK(l[1] == kPoison);
     CHECK(l[3] == kPoison);
-    // The same inputs give the same bits (fixed reduction order, no atomics).
+    // The same inputs give the same bits (fixed reduction order, no atomics): bit-exact on any one device.
     mse_loss(ctx, pred_dev, target_dev, rays, scale, grad, losses, 0, workspace);
     const std::vector<float> again = losses.download();
     CHECK(std::memcmp(&again[0], &l[2], sizeof(float)) == 0);
@@ -123,6 +130,7 @@ TEST_CASE("mse_loss: mean squared error on the device, its gradient, determinist
 }
 
 TEST_CASE("psnr_from_mse", "[nn_io][loss]") {
+  // Host double: -10·log10(mse) is within a few 1e-16 of 20 and 30 (Approx: 1.2e-5 relative); log10(1) = +0 exactly.
   CHECK(psnr_from_mse(0.01) == Approx(20.0));
   CHECK(psnr_from_mse(1.0) == 0.0);
   CHECK(psnr_from_mse(1e-3) == Approx(30.0));

@@ -2,6 +2,7 @@
 // no-view-dirs variant, forward and every gradient, at 1, 7, 1000 and 4096·64 rows; plus config,
 // layout, inference path, GEMM shape listing, parameter I/O and determinism.
 #include <catch2/catch.hpp>
+#include <cmath>
 #include <cstring>
 #include <random>
 
@@ -35,6 +36,30 @@ MlpInputs make_inputs(const MlpConfig& c, std::size_t n, const std::vector<std::
   return in;
 }
 
+// The rows of in whose reference ReLU inputs all lie at least 1e-5 from 0 keep their upstream gradient;
+// the others get none. The device's fp32 pre-activations are off by ~1e-7 (see kTolerance), so a unit
+// closer to its kink than that may fall on the other side, which changes the row's gradient by O(1) and
+// no tolerance covers; 1e-5 is 100x that error and drops ~2% of the rows (P(|z| < 1e-5) per unit times
+// ~2000 units per row).
+MlpInputs away_from_kinks(const NerfMlp& net, MlpInputs in, const std::vector<std::size_t>& rows) {
+  const MlpConfig& c = net.config();
+  const testing::RefMlp ref(c);
+  const std::vector<double> p = testing::to_double(net.download_parameters());
+  for (std::size_t r : rows) {
+    const std::vector<double> pos(in.pos.begin() + r * c.position_dim, in.pos.begin() + (r + 1) * c.position_dim);
+    const std::vector<double> dir(in.dir.begin() + r * c.direction_dim, in.dir.begin() + (r + 1) * c.direction_dim);
+    std::vector<double> z;
+    double sigma = 0, rgb[3];
+    ref.row(p, pos.data(), dir.data(), sigma, rgb, 0, nullptr, nullptr, nullptr, nullptr, nullptr, &z);
+    bool near_kink = false;
+    for (double v : z) near_kink = near_kink || std::fabs(v) < 1e-5;
+    if (!near_kink) continue;
+    in.gs[r] = 0;
+    for (int k = 0; k < 3; ++k) in.gr[3 * r + k] = 0;
+  }
+  return in;
+}
+
 struct MlpOutputs {
   std::vector<float> sigma, rgb, grads, gpos, gdir;
 };
@@ -55,7 +80,7 @@ MlpOutputs run_device(NerfMlp& net, const MlpInputs& in, std::size_t n, bool inp
   gdir.fill(kPoison);
   net.backward(gs, gr, n, input_grads ? &gpos : nullptr, input_grads ? &gdir : nullptr);
   MlpOutputs out{sigma.download(), rgb.download(), net.gradients().download(), gpos.download(), gdir.download()};
-  for (std::size_t i = 0; i < guard; ++i) {
+  for (std::size_t i = 0; i < guard; ++i) {  // guard cells are never written: bit-exact
     REQUIRE(out.sigma[n + i] == kPoison);
     REQUIRE(out.rgb[3 * n + i] == kPoison);
     REQUIRE(out.gpos[n * c.position_dim + i] == kPoison);
@@ -127,9 +152,11 @@ std::vector<std::size_t> sample_rows(std::size_t n, std::size_t count, std::uint
 }
 
 // Error bound of the device (fp32, CLBlast) against the double reference, relative to the largest
-// value of each tensor: 8 chained layers of ≤ 319-term fp32 inner products give ~1e-6 in practice;
-// parameter gradients sum ≤ 1000 rows on top. 2e-5 keeps a margin without hiding a wrong term
-// (a wrong gradient is off by O(1)).
+// value of each tensor: 8 chained layers of ≤ 319-term fp32 inner products, whose random-sign rounding errors grow
+// like √k·2^-24 (~1e-6 in practice), plus sigmoid's 6 ulp; parameter gradients sum ≤ 1000 rows on top. 2e-5 keeps
+// 10x for another device's summation order and FMA without hiding a wrong term (a wrong gradient is off by O(1)).
+// No tolerance covers a ReLU input within that rounding of 0 flipping sides (it changes one row's gradient by
+// O(1)): the reference comparisons drop the gradient of such rows (away_from_kinks).
 constexpr double kTolerance = 2e-5;
 
 }  // namespace
@@ -185,7 +212,8 @@ TEST_CASE("vanilla MLP forward and gradients match the reference at 1, 7 and 100
   NerfMlp net(ctx, MlpConfig{}, 1000, 42);
   for (std::size_t n : {1, 7, 1000}) {
     INFO("rows " << n);
-    const MlpInputs in = make_inputs(net.config(), n, all_rows(n), 500 + std::uint32_t(n));
+    const MlpInputs in =
+        away_from_kinks(net, make_inputs(net.config(), n, all_rows(n), 500 + std::uint32_t(n)), all_rows(n));
     const MlpOutputs dev = run_device(net, in, n, true);
     check_against_reference(net, in, dev, all_rows(n), true, kTolerance);
   }
@@ -202,7 +230,7 @@ TEST_CASE("no-view-dirs MLP forward and gradients match the reference", "[nn][ml
   NerfMlp net(ctx, c, 1000, 43);
   for (std::size_t n : {7, 1000}) {
     INFO("rows " << n);
-    const MlpInputs in = make_inputs(c, n, all_rows(n), 600 + std::uint32_t(n));
+    const MlpInputs in = away_from_kinks(net, make_inputs(c, n, all_rows(n), 600 + std::uint32_t(n)), all_rows(n));
     const MlpOutputs dev = run_device(net, in, n, true);
     check_against_reference(net, in, dev, all_rows(n), true, kTolerance);
   }
@@ -216,10 +244,10 @@ void check_big_batch(const MlpConfig& c) {
   const std::size_t n = testing::lane_size(4096 * 64, 1024);  // the simulator: every GEMM, smaller
   NerfMlp net(ctx, c, n, 44);
   const std::vector<std::size_t> rows = sample_rows(n, 40, 9);
-  const MlpInputs in = make_inputs(c, n, rows, 700);
+  const MlpInputs in = away_from_kinks(net, make_inputs(c, n, rows, 700), rows);
   const MlpOutputs dev = run_device(net, in, n, true);
   check_against_reference(net, in, dev, rows, true, kTolerance);
-  // Rows without upstream gradient get exactly zero input gradient.
+  // Rows without upstream gradient get exactly zero input gradient (bit-exact: 0·x = 0 and sums of zeros are 0).
   for (std::size_t r = 1; r < n; r += 9973) {
     if (std::binary_search(rows.begin(), rows.end(), r)) continue;
     for (int k = 0; k < c.position_dim; ++k) REQUIRE(dev.gpos[r * c.position_dim + k] == 0.0f);
@@ -251,6 +279,8 @@ TEST_CASE("forward_inference equals forward bit for bit, with or without trainin
   DeviceBuffer<float> pos(ctx, in.pos, "inf.pos"), dir(ctx, in.dir, "inf.dir");
   DeviceBuffer<float> s1(ctx, n, "inf.s1"), r1(ctx, 3 * n, "inf.r1"), s2(ctx, n, "inf.s2"), r2(ctx, 3 * n, "inf.r2");
   DeviceBuffer<float> s3(ctx, n, "inf.s3"), r3(ctx, 3 * n, "inf.r3");
+  // Bit-exact on one device: both paths make the same Linear::forward calls (same GEMM shapes and leading
+  // dimensions, same kernels) on the same values; only the buffers holding the activations differ.
   train.forward(pos, dir, n, s1, r1);
   train.forward_inference(pos, dir, n, s2, r2);
   infer.forward_inference(pos, dir, n, s3, r3);
@@ -293,6 +323,7 @@ TEST_CASE("MLP parameters download and upload bit-exactly, with a config check",
   c.width = 16;
   c.view_width = 8;
   NerfMlp a(ctx, c, 8, 10), b(ctx, c, 8, 11), same(ctx, c, 8, 10);
+  // Bit-exact: host Philox initialisation and plain buffer copies, no arithmetic.
   const std::vector<float> pa = a.download_parameters();
   CHECK(pa == same.download_parameters());  // initialisation is a function of the seed alone
   CHECK(pa != b.download_parameters());
@@ -322,6 +353,8 @@ TEST_CASE("MLP backward is deterministic and accumulates exactly", "[nn][mlp]") 
   net.forward(pos, dir, n, s, r);
   net.backward(gs, gr, n);
   const std::vector<float> first = net.gradients().download();
+  // Bit-exact on one device: the same kernels in the same fixed order (no atomics) on the same data. Accumulating
+  // repeats each sum bit for bit and adds it to an identical value; x + x = 2x is exact.
   net.forward(pos, dir, n, s, r);
   net.backward(gs, gr, n);
   CHECK(net.gradients().download() == first);

@@ -69,11 +69,12 @@ void gradcheck(const MlpConfig& c, std::uint32_t seed) {
             &gpos[r * c.position_dim], &gdir[r * c.direction_dim]);
   }
 
-  // Central differences. Round-off ~ 1e-16·|L|/h must stay small against the smallest layer's
-  // gradients (~5e-5 in trunk0 of this deep, narrow net), truncation ~ h²·L''' is negligible up to
-  // h = 1e-3 here: h = 1e-4 gives ~3e-8 relative error. A step whose ReLU sign pattern differs from
+  // Central differences, all in double on the host (the same on every device). Round-off ~ 1e-16·|L|/h = 1e-12
+  // must stay small against the smallest layer's gradients (~5e-5 in trunk0 of this deep, narrow net): 2e-8;
+  // truncation h²·L'''/6 is negligible (L is piecewise linear in a weight but for the sigmoid: L''' ~ σ'''·(∂z/∂θ)³).
+  // h = 1e-4 gives ~3e-8 relative error, so 1e-6 keeps 30x. A step whose ReLU sign pattern differs from
   // the unperturbed one crossed a kink, where FD is wrong by construction: such entries take the
-  // analytic value and are counted (a handful at most).
+  // analytic value and are counted (a handful at most; ≤ 1 % is allowed).
   const double h = 1e-4;
   std::vector<char> base_pattern, up_pattern, down_pattern;
   loss(ref, c, p, q, base_pattern);
@@ -112,7 +113,8 @@ void gradcheck(const MlpConfig& c, std::uint32_t seed) {
   INFO("finite differences that crossed a ReLU kink: " << kinks << " of " << p.size() + q.pos.size() + q.dir.size());
   CHECK(kinks <= (p.size() + q.pos.size() + q.dir.size()) / 100);
 
-  // Device gradients vs reference gradients (fp32 vs double, see test_mlp.cpp for the bound).
+  // Device gradients vs reference gradients (fp32 vs double, the bound of test_mlp.cpp; with 3 rows and width 16
+  // the sums are short, so errors are ~1e-7 of each tensor's largest value and 2e-5 keeps a wide margin).
   std::vector<float> pf(p.begin(), p.end());
   net.upload_parameters(pf);
   auto to_float = [](const std::vector<double>& v) { return std::vector<float>(v.begin(), v.end()); };

@@ -150,10 +150,12 @@ TEST_CASE("a small NerfMlp with Adam learns a 2D image", "[nn][train]") {
   // the nn report).
   INFO("directional derivative / |g| at steps 0, 100, 300: " << directional_ratio[0] << ", " << directional_ratio[1]
                                                              << ", " << directional_ratio[2]);
+  // Measured 1.0001 and 0.998 at steps 100 and 300 (PoCL); the y-for-y(1-y) derivative bug gives 0.92 and 0.70.
+  // 2e-2 sits between, 10x above the measured deviation (FD noise: θ rounded to float after the shift, ~1e-4).
   for (double ratio : directional_ratio) CHECK(std::fabs(ratio - 1.0) < 2e-2);
-  CHECK(first.rgb > 0.01);
-  CHECK(last.rgb < 2e-4);
-  CHECK(last.sigma < 2e-4);
-  CHECK(held.rgb < 2e-4);
-  CHECK(held.sigma < 5e-4);
+  CHECK(first.rgb > 0.01);   // ~0.05 at initialisation
+  CHECK(last.rgb < 2e-4);    // PoCL 8.4e-5: 2.4x
+  CHECK(last.sigma < 2e-4);  // PoCL 2.8e-5: 7x
+  CHECK(held.rgb < 2e-4);    // PoCL 8.6e-5: 2.3x
+  CHECK(held.sigma < 5e-4);  // PoCL 9.4e-5: 5x
 }

@@ -23,7 +23,7 @@ DeviceBuffer<cl_uint> poisoned_uints(Context& ctx, std::size_t count, const std:
 
 std::size_t guard_damage(const std::vector<float>& host, std::size_t count) {
   std::size_t bad = 0;
-  for (std::size_t i = count; i < host.size(); ++i) bad += !(host[i] == kPoison);
+  for (std::size_t i = count; i < host.size(); ++i) bad += !(host[i] == kPoison);  // a NaN counts as damage
   return bad + (host.size() < count + kGuard ? 1 : 0);
 }
 
@@ -155,7 +155,9 @@ std::vector<double> sample_pdf(const std::vector<double>& t, const std::vector<d
   for (std::size_t j = 0; j < nc - 2; ++j) cdf[j + 1] = cdf[j] + pdf[j];
   // The kernel's last CDF entry is exactly 1. The seed's cumsum may round to 1 + ulp, and then u = 1
   // with a zero-mass last bin falls back one bin (the guarded step makes the inverse discontinuous
-  // there): both are valid inverses, the test pins the kernel's.
+  // there): both are valid inverses, the test pins the kernel's. The kernel sets its last CDF entry and
+  // its last deterministic u to the literal 1 (not total / total and (nf - 1) / (nf - 1), which are 1 only
+  // under a correctly rounded division; OpenCL 1.2 allows 2.5 ulp), so this holds on every device.
   cdf[nc - 2] = 1.0;
   std::vector<double> out(u.size());
   if (slope) slope->assign(u.size(), 0.0);

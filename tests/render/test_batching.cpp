@@ -1,5 +1,7 @@
 // Results must not depend on batching: each kernel run on all rays at once and on chunks of them
-// (with the chunk's own buffers, layouts rebased) gives bitwise identical outputs.
+// (with the chunk's own buffers, layouts rebased) gives bitwise identical outputs. Guaranteed by design on every
+// device: each work-item runs the same compiled operations on the same inputs, randomness is keyed by ray key and
+// sample index (not by global id), and no kernel here reduces across work-items.
 #include <catch2/catch.hpp>
 #include <random>
 

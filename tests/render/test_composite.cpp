@@ -30,7 +30,10 @@ ForwardRun run_forward(Context& ctx, const ref::PackedRays& p, const ref::Compos
   return run;
 }
 
-// fp32 sums of <= 100 terms in [0, 1] with exp/expm1 at a few ulps: 1e-5 relative, 1e-6 absolute.
+// Kernel vs double reference, n <= 100 samples a ray: the sequential fp32 sums (optical depth, acc, depth, colour)
+// carry <= n u = 6e-6 relative (u = 2^-24, linear worst case), exp/expm1 3 ulp, softplus (exp, log1p) 5 ulp, the fp32
+// Box-Muller noise (log, sqrt 3 ulp, cospi 4 ulp) ~1e-6 of |noise|; FMA contraction only drops roundings. Hence 1e-5
+// relative, plus 1e-6 absolute (~8 ulp of 1; x scale: 10 for depth, t <= 12) for values near 0.
 bool close(double got, double want, double scale = 1.0) {
   return std::fabs(got - want) <= 1e-5 * std::fabs(want) + 1e-6 * scale;
 }
@@ -83,7 +86,7 @@ TEST_CASE("composite_forward matches the reference on random packed rays", "[ren
       }
     }
     for (std::size_t k = 0; k < p.samples; ++k) {
-      if (!owned[k]) REQUIRE(got.weights[k] == kPoison);  // skipped samples are not written
+      if (!owned[k]) REQUIRE(got.weights[k] == kPoison);  // gap samples are never written: exact
     }
   }
 }
@@ -95,7 +98,7 @@ TEST_CASE("compositing closed forms: opaque sample, empty space, uniform medium"
   s.background[1] = 0.5;
   s.background[2] = 1.0;
 
-  SECTION("one opaque sample gives exactly its colour, depth and acc = 1") {
+  SECTION("one opaque sample gives its colour, depth and acc = 1") {
     ref::PackedRays p;
     p.offset = {0, 1};
     p.count = {1, 4};
@@ -106,19 +109,25 @@ TEST_CASE("compositing closed forms: opaque sample, empty space, uniform medium"
     p.t = {3.5, 2, 2.1, 2.2, 2.3};
     p.rgb = {0.125, 0.75, 0.375, 0.9, 0.9, 0.9, 0.8, 0.8, 0.8, 0.3, 0.6, 0.7, 0.1, 0.1, 0.1};
     const ForwardRun got = run_forward(ctx, p, s);
-    CHECK(got.rgb[0] == 0.125f);
-    CHECK(got.rgb[1] == 0.75f);
-    CHECK(got.rgb[2] == 0.375f);
-    CHECK(got.depth[0] == 3.5f);
-    CHECK(got.acc[0] == 1.0f);
-    CHECK(got.rgb[3] == 0.3f);
-    CHECK(got.rgb[4] == 0.6f);
-    CHECK(got.rgb[5] == 0.7f);
-    CHECK(got.depth[1] == 2.2f);
-    CHECK(got.acc[1] == 1.0f);
+    // alpha = -expm1(-tau), tau >= 1000, is 1 only if correctly rounded: expm1's 3 ulp put w within 3 u of 1
+    // (u = 2^-24) and exp(-1000) may be 3 denormal ulps. Colour and acc then move by <= 4 u = 2.4e-7, depth
+    // (3.5 w) by <= 7.5e-7, so 1e-6.
+    const double m = 1e-6;
+    CHECK(got.rgb[0] == Approx(0.125).margin(m));
+    CHECK(got.rgb[1] == Approx(0.75).margin(m));
+    CHECK(got.rgb[2] == Approx(0.375).margin(m));
+    CHECK(got.depth[0] == Approx(3.5).margin(m));
+    CHECK(got.acc[0] == Approx(1.0).margin(m));
+    CHECK(got.rgb[3] == Approx(0.3f).margin(m));
+    CHECK(got.rgb[4] == Approx(0.6f).margin(m));
+    CHECK(got.rgb[5] == Approx(0.7f).margin(m));
+    CHECK(got.depth[1] == Approx(2.2f).margin(m));
+    CHECK(got.acc[1] == Approx(1.0).margin(m));
+    // weights[1] is exact: sigma = 0 gives tau = 0 and w = exp(-0) * -expm1(-0) = 1 * 0, C99 Annex F edge cases
+    // that OpenCL 1.2 (s7.5) requires of every device.
     CHECK(got.weights[1] == 0.0f);
-    CHECK(got.weights[3] == 1.0f);
-    CHECK(got.weights[4] == 0.0f);
+    CHECK(got.weights[3] == Approx(1.0).margin(m));
+    CHECK(got.weights[4] == Approx(0.0).margin(m));
   }
   SECTION("empty space gives the background, zero depth and acc") {
     for (bool softplus : {false, true}) {
@@ -129,10 +138,13 @@ TEST_CASE("compositing closed forms: opaque sample, empty space, uniform medium"
       s.softplus = softplus;
       const ref::PackedRays p = ref::random_packed(spec, 77);
       const ForwardRun got = run_forward(ctx, p, s);
+      // ReLU: tau = 0, so every w is exactly 0 (exp(-0) = 1, expm1(-0) = -0: Annex F edge cases, OpenCL 1.2 s7.5).
+      // Softplus: exp(-150) is 0 only if correctly rounded; its 3-ulp allowance admits denormals (w <= ~1e-44), so
+      // depth and acc get a 1e-30 margin. rgb stays exact either way: 1 - acc = 1 and bg + ~1e-44 rounds to bg.
       for (std::size_t r = 0; r < p.rays(); ++r) {
         for (int c = 0; c < 3; ++c) REQUIRE(got.rgb[3 * r + c] == static_cast<float>(s.background[c]));
-        REQUIRE(got.depth[r] == 0.0f);
-        REQUIRE(got.acc[r] == 0.0f);
+        REQUIRE(got.depth[r] == Approx(0.0).margin(1e-30));
+        REQUIRE(got.acc[r] == Approx(0.0).margin(1e-30));
       }
     }
   }
@@ -154,8 +166,10 @@ TEST_CASE("compositing closed forms: opaque sample, empty space, uniform medium"
         // sigma and delta are rounded to float; the closed form uses the rounded values.
         const double tau = double(float(sigma)) * double(float(length / n)) * n;
         INFO("n " << n << " sigma " << sigma);
-        CHECK(std::fabs(got.acc[0] - (1.0 - std::exp(-tau))) <= 1e-6);
-        CHECK(std::fabs(got.rgb[0] - (0.5 * (1 - std::exp(-tau)) + 0.25 * std::exp(-tau))) <= 1e-6);
+        // fp32 sum of n <= 192 weights: exp and expm1 3 ulp (<= 3.1e-7 each if biased alike), the optical depth's
+        // running sum (identical taus round alike: ~2e-7 at sigma 0.5, n 192) and acc's adds (~2.4e-7 rms): ~1.3e-6.
+        CHECK(std::fabs(got.acc[0] - (1.0 - std::exp(-tau))) <= 2e-6);
+        CHECK(std::fabs(got.rgb[0] - (0.5 * (1 - std::exp(-tau)) + 0.25 * std::exp(-tau))) <= 2e-6);
       }
     }
   }
@@ -171,9 +185,12 @@ TEST_CASE("compositing closed forms: opaque sample, empty space, uniform medium"
     p.rgb.assign(12, 0.5);
     s.termination = 3e-3;  // keeps T = 1 and e^-3 = 0.0498, drops e^-6 = 0.00248 and e^-9
     const ForwardRun got = run_forward(ctx, p, s);
+    // tau = 30 * 0.1f rounds to 3 exactly; w_1 = exp(-3) * -expm1(-3): 3 + 3 + 0.5 ulp <= 7.7e-7 relative.
     CHECK(got.weights[1] == Approx(std::exp(-3.0) * (1 - std::exp(-3.0))).epsilon(1e-5));
+    // Dropped samples get a literal 0 (exact); T = e^-6 = 2.5e-3 is 17% below 3e-3, so no ulp flips the decision.
     CHECK(got.weights[2] == 0.0f);
     CHECK(got.weights[3] == 0.0f);
+    // acc = w_0 + w_1: 3 ulp of w_0 (1.8e-7), w_1's 7.7e-7 relative (3.6e-8) and the add (3e-8): <= 2.5e-7.
     CHECK(got.acc[0] == Approx(1 - std::exp(-6.0)).epsilon(1e-6));
   }
 }
@@ -193,7 +210,7 @@ TEST_CASE("composite rejects bad parameters and flags layouts outside the buffer
   CHECK(std::isfinite(got.rgb[0]));
   CHECK(std::isnan(got.rgb[3]));
   CHECK(std::isnan(got.acc[1]));
-  CHECK(got.weights[3] == kPoison);
+  CHECK(got.weights[3] == kPoison);  // ray 1's invalid layout writes no weights: exact
   DevicePacked d = upload_packed(ctx, p);
   CompositeOutputs out(ctx, 1, 4, "test.small");
   CHECK_THROWS_WITH(

@@ -112,8 +112,9 @@ TEST_CASE("composite_backward matches central finite differences per sample", "[
         if (!c.softplus && std::fabs(x) < 1e-3) continue;  // ReLU kink
         const double fd = raw_sigma_difference(p, s, r, k, u);
         ref::PackedRays q = p;
-        // <= 64-term fp32 sums: ~1e-6 of the magnitude (measured worst 3% of this bound); 3e-5 leaves room
-        // for the noise, drawn in fp32 by the kernel and in double here.
+        // Kernel: fp32 sums of <= 64 terms (S_i, optical depth: n u = 3.8e-6, u = 2^-24) and exp, expm1, softplus'
+        // (<= 3 ulp each): <= ~5e-6 of grad_scale (measured worst 3% of 1e-6); 3e-5 adds room for the noise, fp32
+        // in the kernel, double here. 1e-6 |fd| + 1e-9: the double central difference (h^2 terms ~1e-10, 1e-16 / h).
         REQUIRE(std::fabs(got.grad_raw[k] - fd) <= 3e-5 * mags.grad_scale[k] + 1e-6 * std::fabs(fd) + 1e-9);
         for (int ch = 0; ch < 3; ++ch) {
           q = p;
@@ -123,12 +124,14 @@ TEST_CASE("composite_backward matches central finite differences per sample", "[
           q.rgb[3 * k + ch] = p.rgb[3 * k + ch] - hc;
           const double cd = ref::composite_ray_loss(q, s, r, gc, u.depth[r], u.acc[r]);
           const double fdc = (cu - cd) / (2 * hc);
+          // dL/dc_i = w_i gc: w_i has the forward's error (1e-5 relative, test_composite.cpp); 1e-7 absolute covers
+          // the fp32 noise moving x by ~1e-7, which moves w by delta dx <= 2e-8.
           REQUIRE(std::fabs(got.grad_rgb[3 * k + ch] - fdc) <= 1e-5 * std::fabs(fdc) + 1e-7);
         }
         ++checked;
       }
     }
-    CHECK(checked > (c.rays == 1 ? 30u : 100u));
+    CHECK(checked > (c.rays == 1 ? 30u : 100u));  // sanity floor: ~12 samples x 23 rays (or 64) are expected
   }
 }
 
@@ -169,7 +172,17 @@ TEST_CASE("composite_backward directional derivative at the seed's sizes", "[ren
       for (double& g : u.depth) g *= 1.0 / rays;
       for (double& g : u.acc) g *= 1.0 / rays;
       const BackwardRun got = run_backward(ctx, p, s, u, true);
-      const std::vector<float> v_raw = random_floats(p.samples, -1.0f, 1.0f, 12);
+      std::vector<float> v_raw = random_floats(p.samples, -1.0f, 1.0f, 12);
+      // ReLU: samples whose noisy input x = raw + noise lies within 1e-4 of the kink do not move. The
+      // device's fp32 noise differs from the reference's double noise by ~1e-7, so such a sample may sit
+      // on the other side of the kink there, which changes its term by O(1) and no tolerance covers.
+      if (!softplus)
+        for (std::size_t r = 0; r < rays; ++r)
+          for (std::size_t k = 0; k < n; ++k) {
+            const double x =
+                p.raw_sigma[r * n + k] + s.noise_std * ref::density_noise_unit(s.seed, s.step, p.keys[r], cl_uint(k));
+            if (std::fabs(x) < 1e-4) v_raw[r * n + k] = 0;
+          }
       const std::vector<float> v_rgb = random_floats(3 * p.samples, -1.0f, 1.0f, 13);
       double device = 0, magnitude = 0, fd = 0;
       const double h = 1e-6;
@@ -200,8 +213,9 @@ TEST_CASE("composite_backward directional derivative at the seed's sizes", "[ren
         }
       }
       INFO("device " << device << " finite differences " << fd << " magnitude " << magnitude);
-      // Measured on PoCL: relative error 1e-6 (ReLU + noise, noise drawn in fp32) to 2e-8, and below
-      // 3e-10 of the sum of |terms| (random directions cancel, so both bounds are checked).
+      // Statistical bounds: each term's error (<= (n u + ~10 ulp) of it, 1.2e-5 at n = 192) has a random sign, so
+      // |device - fd| stays ~1e-6 of |fd| (PoCL: 1e-6 with ReLU + fp32 noise, 2e-8 without) and ~1e-6 / sqrt(terms)
+      // of the sum of |terms| (PoCL: < 3e-10; ~1.6e-8 at the simulator's 16 rays x 64 x 4 terms).
       CHECK(std::fabs(device - fd) <= 1e-7 * magnitude);
       CHECK(std::fabs(device - fd) <= 2e-5 * std::fabs(fd));
     }
@@ -253,17 +267,19 @@ TEST_CASE("a per-ray background composites and differentiates as that ray's own 
       ref::CompositeResult want = ref::composite(p, own);
       const double* gc = &u.colour[3 * r];
       ref::composite_ray(p, own, r, want, gc, u.depth[r], u.acc[r]);
-      // <= 24-term fp32 sums in [0, 1] (see test_composite.cpp): 1e-5 relative + 1e-6.
+      // n <= 24, no noise: the budget of close() in test_composite.cpp (sums n u = 1.4e-6, exp/expm1/softplus
+      // ulps): 1e-5 relative + 1e-6.
       for (int c = 0; c < 3; ++c)
         REQUIRE(std::fabs(rgb[3 * r + c] - want.rgb[3 * r + c]) <= 1e-5 * std::fabs(want.rgb[3 * r + c]) + 1e-6);
       for (std::size_t i = 0; i < p.count[r]; ++i) {
         const std::size_t k = p.offset[r] + i;
         if (!softplus && std::fabs(p.raw_sigma[k]) < 1e-3) continue;  // ReLU kink
         const double fd = raw_sigma_difference(p, own, r, k, u);
+        // As in the first test case: <= ~(n u + 10 ulp) of grad_scale, n <= 24.
         REQUIRE(std::fabs(got_raw[k] - fd) <= 3e-5 * want.grad_scale[k] + 1e-6 * std::fabs(fd) + 1e-9);
         ++checked;
       }
     }
-    CHECK(checked > 100u);
+    CHECK(checked > 100u);  // sanity floor: ~12 samples x 37 rays are expected
   }
 }

@@ -68,8 +68,10 @@ TEST_CASE("samples_importance matches the seed's sample_pdf and merges sorted", 
             std::vector<double> wc(w.begin() + r * nc, w.begin() + (r + 1) * nc);
             std::vector<double> slope;
             std::vector<double> fine = ref::sample_pdf(tc, wc, reference_u(nf, deterministic, key, keys[r]), &slope);
-            // Tolerance: the fp32 CDF carries up to ~nc ulps of rounding (a running sum), u one ulp,
-            // each moving the sample by |dt/du| times that; plus a few ulps of t itself.
+            // Tolerance: a cdf entry is a ratio of two fp32 running sums of <= nc - 2 terms (<= 2 nc u, u = 2^-24,
+            // linear worst case) by a 2.5-ulp division, and u = (k + jitter) / nf is off by <= 3 ulp; each moves a
+            // depth by |dt/du| times that: (nc + 2) 2u = (nc + 2) 1.2e-7 of the steepest slope. 4e-6 = 8 ulp of t <= 6
+            // for the midpoints, f's 2.5-ulp division and the final multiply-add.
             double tol = 0;
             for (double s : slope) tol = std::max(tol, s * (nc + 2) * 1.2e-7);
             tol += 4e-6;
@@ -80,9 +82,11 @@ TEST_CASE("samples_importance matches the seed's sample_pdf and merges sorted", 
               INFO("ray " << r << " output " << o);
               const float value = got[r * (nc + nf) + o];
               REQUIRE(std::fabs(value - want[o]) <= tol);
+              // Sorted by construction: u is sorted and the sweep only moves forward (a 2.5-ulp division could swap
+              // two depths only within ulps, for u's that close).
               if (o > 0) REQUIRE(value >= got[r * (nc + nf) + o - 1]);
             }
-            // The coarse depths are copied exactly.
+            // The coarse depths are copied (pure data movement), so they appear bit for bit.
             for (std::size_t j = 0; j < nc; ++j) {
               const float* first = got.data() + r * (nc + nf);
               REQUIRE(std::find(first, first + nc + nf, t[r * nc + j]) != first + nc + nf);
@@ -122,6 +126,7 @@ TEST_CASE("inverse transform sampling reproduces a piecewise-constant pdf (chi-s
     std::size_t o = 0;
     while (o < nc && m[o] == static_cast<float>(o)) ++o;  // the first entry that is not coarse depth o
     const double fine = m[o];
+    // Exact: a depth is b_below + f (b_above - b_below) with f in [0, 1], inside the outer bin edges 0.5 and 8.5.
     REQUIRE(fine >= 0.5);
     REQUIRE(fine <= 8.5);
     const int cell = std::min(15, std::max(0, static_cast<int>(std::floor((fine - 0.5) * 2.0))));
@@ -132,7 +137,8 @@ TEST_CASE("inverse transform sampling reproduces a piecewise-constant pdf (chi-s
     const double expected = rays * (inner[cell / 2] + 1e-5) / total / 2.0;
     chi2 += (observed[cell] - expected) * (observed[cell] - expected) / expected;
   }
-  // Critical value of chi-square with 15 degrees of freedom at alpha = 0.001: 37.697.
+  // Critical value of chi-square with 15 degrees of freedom at alpha = 0.001: 37.697. The seed is fixed, so the
+  // statistic is the same on every device up to a sample within ulps of a cell edge changing cell.
   INFO("chi-square " << chi2);
   CHECK(chi2 < 37.697);
   CHECK(chi2 > 0.0);
@@ -145,6 +151,7 @@ TEST_CASE("inverse transform sampling reproduces a piecewise-constant pdf (chi-s
   std::vector<double> counts(8, 0.0);
   for (std::size_t o = 0; o < nc + nf2; ++o) {
     const double v = got2[o];
+    REQUIRE(std::isfinite(v));  // a NaN would reach a bin through int(floor(NaN)) and could pass the count check
     if (v == std::floor(v) && v >= 0 && v <= 9) continue;  // coarse depth (fine ones at integers are rare here)
     counts[std::min(7, std::max(0, static_cast<int>(std::floor(v - 0.5))))] += 1;
   }
@@ -152,6 +159,8 @@ TEST_CASE("inverse transform sampling reproduces a piecewise-constant pdf (chi-s
   for (int j = 0; j < 8; ++j) {
     const double expected = (nf2 - 1) * (inner[j] + 1e-5) / total;
     INFO("bin " << j << " count " << counts[j] << " expected " << expected);
+    // Bin j holds ceil(160 c_{j+1}) - ceil(160 c_j) of the u = k / 160 (|error| < 1), the last one also u = 1: < 2.
+    // No 160 c_j lies within 0.01 of an integer (nearest 42.985), so fp32 error cannot move a u across a bin edge.
     CHECK(std::fabs(counts[j] - expected) <= 2.0);
     cum += counts[j];
   }

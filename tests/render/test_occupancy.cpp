@@ -107,14 +107,17 @@ ExpectedUpdate reference_update(const OccupancyConfig& cfg, const Aabb& box, std
     const double sigma = activate(bump.raw(p), cfg.activation);
     const double kept = cfg.decay * double(density[c]);
     e.density[c] = std::max(kept, sigma);
-    // fp32: the probe point (|p| <= 2, a few ulps) moves raw by |grad| 5e-7; the stored float by 1e-7 rel.
-    e.tolerance[c] = 5e-7 * bump.gradient_norm(p) + 2e-7 * e.density[c] + 1e-7;
+    // The field sees the kernel's fp32 probe point, off p by <= 6.5e-7 per axis (point check below), 8.7e-7 in the
+    // blender box at R = 16: raw moves by <= sqrt(3) 8.7e-7 |grad| = 1.5e-6 |grad|. 2e-7 density + 1e-7: raw's float
+    // rounding, decay * old, and softplus (exp 3 + log1p 2 ulp) where |grad| is small (centre: sigma ~ x; tail ~ 0.05).
+    e.tolerance[c] = 1.5e-6 * bump.gradient_norm(p) + 2e-7 * e.density[c] + 1e-7;
   }
   e.occupied.assign(n, 1);
   if (!warm) {
     for (std::size_t c = 0; c < n; ++c) {
       const double opacity = -std::expm1(-e.density[c] * step_size);
       const double slope = step_size * std::exp(-e.density[c] * step_size);  // d opacity / d sigma
+      // The density tolerance mapped to opacity, plus 1e-6 of it for sigma_threshold's rounding to float (6e-8).
       const double margin = slope * e.tolerance[c] + 1e-6 * opacity;
       e.occupied[c] = std::fabs(opacity - cfg.opacity_threshold) <= margin ? -1 : opacity > cfg.opacity_threshold;
     }
@@ -170,7 +173,7 @@ TEST_CASE("occupancy grid updates match a host reference: warm-up, decayed max, 
       if (step % cfg.update_interval != 0) {
         CHECK_FALSE(updated);
         CHECK(field.calls == 0);
-        CHECK(grid.density().download() == density_before);
+        CHECK(grid.density().download() == density_before);  // no kernel ran: untouched, exact
         continue;
       }
       REQUIRE(updated);
@@ -179,7 +182,9 @@ TEST_CASE("occupancy grid updates match a host reference: warm-up, decayed max, 
       CHECK_FALSE(field.oversized);
       CHECK(field.calls == (want.probed.size() + cfg.chunk - 1) / cfg.chunk);
       REQUIRE(field.points.size() == want.points.size());
-      for (std::size_t i = 0; i < want.points.size(); ++i) REQUIRE(std::fabs(field.points[i] - want.points[i]) <= 4e-7);
+      // Kernel point lo + (i + U) ((hi - lo) / R): the 2.5-ulp division (3.7e-8, times i + U < 12: 4.5e-7), the
+      // rounding of i + U, the product and the add (~2e-7 together): <= 6.5e-7 per axis.
+      for (std::size_t i = 0; i < want.points.size(); ++i) REQUIRE(std::fabs(field.points[i] - want.points[i]) <= 8e-7);
       const std::vector<float> density = grid.density().download();
       const std::vector<cl_uchar> occupied = grid.occupancy().download();
       std::size_t checked_bits = 0, ambiguous = 0;
@@ -194,10 +199,12 @@ TEST_CASE("occupancy grid updates match a host reference: warm-up, decayed max, 
         REQUIRE(int(occupied[c]) == want.occupied[c]);
         ++checked_bits;
       }
+      // Cells within tolerance of the threshold (a thin shell: expected ~0 of them) are skipped; at most 1%.
       CHECK(ambiguous <= n / 100);
-      CHECK(grid.coarse_occupancy().download() == reference_coarse(occupied, cfg.resolution));
+      CHECK(grid.coarse_occupancy().download() == reference_coarse(occupied, cfg.resolution));  // byte logic: exact
       if (step >= cfg.warmup_steps) {
-        // Past warm-up the grid is neither all full nor all empty, and not everything was probed.
+        // Past warm-up the grid is neither all full nor all empty, and not everything was probed (scenario bounds,
+        // not rounding: the bump's occupied core is a few % of the box).
         const double fraction = grid.occupied_fraction();
         CHECK(fraction > 0.01);
         CHECK(fraction < 0.9);
@@ -242,7 +249,7 @@ TEST_CASE("occupancy grid: update_cells probes everything, set/fill, save/load a
   const std::vector<std::uint8_t> bytes = grid.serialize();
   OccupancyGrid copy(ctx, box, cfg);
   copy.deserialize(bytes);
-  CHECK(copy.density().download() == grid.density().download());
+  CHECK(copy.density().download() == grid.density().download());  // bytes round-tripped: exact
   CHECK(copy.occupancy().download() == expected);
   CHECK(copy.coarse_occupancy().download() == grid.coarse_occupancy().download());
   OccupancyGrid other_resolution(ctx, box, 8);
@@ -270,7 +277,7 @@ TEST_CASE("occupancy grid: update_cells probes everything, set/fill, save/load a
   CHECK(header.height == 4 * 16);
   const Image image = read_image((dir / "slices.png").string());
   std::size_t white = 0;
-  for (float v : image.data) white += v > 0.99f;
+  for (float v : image.data) white += v > 0.99f;  // occupied cells are 1.0 (255), empty ones at most 0.5 grey
   const std::size_t occupied_count = std::count(expected.begin(), expected.end(), 1);
   CHECK(white == occupied_count);
 
@@ -413,7 +420,9 @@ TEST_CASE("samples_compact_visible drops at most the termination threshold of we
               REQUIRE(taken);
             } else {
               const bool keep = transmittance >= eps && alpha >= alpha_min;
-              // fp32 transmittance: exp of a running sum of fp32 terms; 1e-4 relative covers its rounding.
+              // Kernel T = exp(-fp32 running sum of <= 400 taus): random-sign rounding ~sqrt(n/3) u O = 6e-6 relative
+              // at O = ln(1e4) (2.2e-4 only if all roundings align), exp 3 ulp; |T - eps| <= 1e-4 eps is skipped.
+              // alpha: tau and expm1 within ~10 ulp, 2e-8 at 0.02, so 1e-5 is ~500x.
               const bool ambiguous = std::fabs(transmittance - eps) <= 1e-4 * eps ||
                                      (alpha_min > 0 && std::fabs(alpha - alpha_min) <= 1e-5);
               if (!ambiguous) REQUIRE(taken == keep);
@@ -434,11 +443,13 @@ TEST_CASE("samples_compact_visible drops at most the termination threshold of we
             }
           }
           REQUIRE(j == k_count[r]);
-          // Early termination drops sum_{i >= first} w_i = T_first (1 - T_end / T_first) < T_first < eps.
+          // Early termination drops sum_{i >= first} w_i = T_first (1 - T_end / T_first) < T_first < eps (double
+          // reference sums: 1e-5 is slack for ~400 double roundings).
           REQUIRE(dropped_weight <= eps * (1 + 1e-5));
           terminated += any_terminated;
         }
         REQUIRE(next == kept.samples);
+        // Scenario bounds: rays with scale >~ 10 reach O = ln(1e4); that is ~40% of the per-ray scales 10^-2..10^3.
         CHECK(dropped_total > 0);
         CHECK(terminated > rays / 10);
 
@@ -466,6 +477,8 @@ TEST_CASE("samples_compact_visible drops at most the termination threshold of we
           composite_forward(ctx, kept.layout, keys_only, rays, raw_kept_dev, rgb_kept_dev, kept.delta, kept.t, cp,
                             kept_out);
           const std::vector<float> a = full_out.rgb.download(), b = kept_out.rgb.download();
+          // Same kernel over the same kept prefix: identical partial sums, so the difference is the dropped tail
+          // (weight < T_first < eps, |c - bg| <= 1) and its adds' rounding (random-sign, ~1e-6): 1e-5 slack.
           for (std::size_t r = 0; r < rays; ++r) {
             if (r == 1) continue;  // the broken ray
             for (int c = 0; c < 3; ++c) REQUIRE(std::fabs(a[3 * r + c] - b[3 * r + c]) <= eps + 1e-5);
@@ -484,6 +497,7 @@ TEST_CASE("samples_compact_visible drops at most the termination threshold of we
 }
 
 TEST_CASE("scene boxes: the dataset's bounds, else the hull of every camera frustum", "[occupancy][box]") {
+  // Host: sqrt(27) in double, rounded once to float (6e-8 relative).
   CHECK(aabb_diagonal(blender_box()) == Approx(3.0 * std::sqrt(3.0)).epsilon(1e-6));
   Scene scene;
   for (int v = 0; v < 3; ++v) {
@@ -509,6 +523,7 @@ TEST_CASE("scene boxes: the dataset's bounds, else the hull of every camera frus
         for (float col = 0; col <= k.width; col += 0.5f) {
           const double dc[3] = {(col - k.cx) / k.fx, -(row - k.cy) / k.fy, -1.0};
           for (double t : {double(near), 1.7, double(far)}) {
+            // The box's corners are host fp32 centre + t R d_cam, |p| <= ~6: a few ulps of 4.8e-7; 1e-5 ~ 20 ulp.
             for (int a = 0; a < 3; ++a) {
               const float* m = &view.camera_to_world[4 * a];
               const double p = m[3] + t * (m[0] * dc[0] + m[1] * dc[1] + m[2] * dc[2]);
@@ -528,7 +543,7 @@ TEST_CASE("scene boxes: the dataset's bounds, else the hull of every camera frus
   }
   scene.bounds = blender_box();
   const Aabb stated = scene_box(scene, near, far);
-  CHECK(stated.lo == blender_box().lo);
+  CHECK(stated.lo == blender_box().lo);  // the dataset's bounds are returned as they are: exact
   CHECK(stated.hi == blender_box().hi);
   CHECK_THROWS_WITH(frustum_box({}, near, far), Catch::Contains("no views"));
 }
@@ -569,7 +584,10 @@ TEST_CASE("occupancy threshold at the mean: min(sigma threshold, mean density), 
     if (amplitude < 1) CHECK(threshold < grid.sigma_threshold());  // the mean takes over for a faint field
     std::size_t count = 0;
     for (std::size_t c = 0; c < density.size(); ++c) {
-      if (std::fabs(density[c] - threshold) <= 1e-5 * threshold) continue;  // fp32 mean vs double mean
+      REQUIRE(std::isfinite(density[c]));  // a NaN would pass the comparison below as "not occupied"
+      // The kernel's fp32 mean: 8000 / 64 = 125 adds per lane, a 6-level tree, a 2.5-ulp division: <= 131 u + 2.5 ulp
+      // = 8e-6 relative (positive terms, linear worst case for a 64-wide group); cells that close are skipped.
+      if (std::fabs(density[c] - threshold) <= 1e-5 * threshold) continue;
       INFO("cell " << c << " density " << density[c] << " threshold " << threshold);
       REQUIRE(int(occupied[c]) == int(density[c] > threshold));
       count += occupied[c];

@@ -146,14 +146,16 @@ RefClip reference_clip(const float* o, const float* d, const Aabb& box, double n
     const double t0 = (double(box.lo[a]) - o[a]) / d[a], t1 = (double(box.hi[a]) - o[a]) / d[a];
     enter = std::max(enter, std::min(t0, t1));
     leave = std::min(leave, std::max(t0, t1));
-    // fp32: lo - o rounds by an ulp of the larger magnitude, the division by another ulp of t.
+    // fp32 (lo - o) / d: the subtraction errs by <= u (|o| + |lo|) (u = 2^-24), <= u worst after the division, which
+    // adds 2.5 ulp <= 3e-7 |t|; fmin/fmax are exact. 2.4e-7 (worst + |t|) covers both since worst >= |t| on the axis
+    // that sets t; 1e-7 absolute for t near 0.
     worst = std::max(worst,
                      (std::fabs(double(o[a])) + std::max(std::fabs(double(box.lo[a])), std::fabs(double(box.hi[a])))) /
                          std::fabs(double(d[a])));
   }
   c.tolerance = 2.4e-7 * (worst + std::max(std::fabs(enter), std::fabs(leave) < 1e30 ? std::fabs(leave) : 0.0)) + 1e-7;
   c.hit = enter < leave;
-  c.ambiguous = std::fabs(enter - leave) <= 4 * c.tolerance;
+  c.ambiguous = std::fabs(enter - leave) <= 4 * c.tolerance;  // both ends may be off by tol: flips need < 2 tol
   c.t_near = c.hit ? enter : far;
   c.t_far = c.hit ? leave : far;
   return c;
@@ -171,8 +173,9 @@ struct RefGrid {
   }
 };
 
-// Whether p lies in an occupied cell: 1, 0, or -1 when the answer changes within 1e-4 cells of p (the
-// fp32 point is ~1e-6 cells off). Outside the box beyond the marcher's 1e-3-cell slack counts as empty.
+// Whether p lies in an occupied cell: 1, 0, or -1 when the answer changes within 1e-4 cells of p (the kernel's
+// fp32 cell coordinate (o + t d - lo) R / (hi - lo) is <= ~6e-5 cells off: its fp32 t, o + t d cancelling from
+// |o| <= ~10, a 2.5-ulp R / (hi - lo)). Outside the box beyond the marcher's 1e-3-cell slack counts as empty.
 int reference_occupied(const RefGrid& g, const double p[3]) {
   constexpr double kSlack = 1e-3, kTol = 1e-4;
   int options[3][2], n_options[3];
@@ -209,6 +212,7 @@ std::vector<Candidate> reference_candidates(const float* o, const float* d, doub
   std::vector<Candidate> out;
   for (std::size_t k = 0;; ++k) {
     const double t = t_near + (k + u) * dt;
+    // The kernel's fp32 t_near + (k + u) dt rounds three times: <= ~3u |t| = 1.8e-7 |t| (t >= 0), 5x under tol.
     const double tol = 1e-6 * (1 + std::fabs(t));
     if (t >= t_far + tol) break;
     double p[3];
@@ -276,6 +280,8 @@ void check_point_and_direction(const HostPacked& h, const HostRays& rays, std::s
   const double n = norm3(d);
   for (int a = 0; a < 3; ++a) {
     const double p = double(o[a]) + double(h.t[s]) * d[a];
+    // o + t d: product and sum round by <= u |t d| + u |o + t d| (one rounding if contracted): <= 2u (|o| + |t d|),
+    // 2.4e-7 = 4u. d / |d|: squares and adds (3u), sqrt 3 ulp, the 2.5-ulp 1 / |d|, the product: <= 13.5 u = 8e-7.
     REQUIRE(std::fabs(h.points[3 * s + a] - p) <= 2.4e-7 * (std::fabs(o[a]) + std::fabs(h.t[s] * d[a])) + 1e-7);
     REQUIRE(std::fabs(h.dirs[3 * s + a] - (n > 0 ? d[a] / n : 0.0)) <= 1e-6);
   }
@@ -338,6 +344,7 @@ std::size_t check_constant_march(Context& ctx, const HostRays& host, const Aabb&
       REQUIRE(std::fabs(h.t[s] - c[k].t) <= 1e-6 * (1 + std::fabs(c[k].t)));
       REQUIRE(c[k].status != 0);  // never a sample in an empty cell
       must_found += c[k].status == 1;
+      // dt_min |d|: |d| in fp32 (squares, adds, 3-ulp sqrt: <= 7.5 u) times dt_min (u): 8.5 u = 5e-7.
       REQUIRE(std::fabs(h.delta[s] - delta) <= 1e-6 * delta);
       check_point_and_direction(h, host, r, s);
     }
@@ -402,11 +409,11 @@ TEST_CASE("rays_clip_box matches a double slab reference: misses, inside starts,
       REQUIRE((tn[r] < tf[r]) == c.hit);
       REQUIRE(std::fabs(tn[r] - c.t_near) <= c.tolerance);
       REQUIRE(std::fabs(tf[r] - c.t_far) <= c.tolerance);
-      if (!c.hit) REQUIRE(tn[r] == far);
+      if (!c.hit) REQUIRE(tn[r] == far);  // a miss stores the far argument itself: exact
     }
     CHECK(guard_damage(tn, rays) == 0);
     CHECK(guard_damage(tf, rays) == 0);
-    if (n > 100) {
+    if (n > 100) {  // scenario bounds: 5 of the 8 ray kinds aim into the box (~60% hit), kind 5 (1/8) always misses
       CHECK(hits > rays / 2);
       CHECK(misses > rays / 10);
       CHECK(ambiguous < rays / 100 + 1);
@@ -476,11 +483,13 @@ TEST_CASE("ray_march never skips an occupied cell of a sphere grid built by upda
           far2 += (farthest - centre[a]) * (farthest - centre[a]);
         }
         const cl_uchar v = occ[x + 32 * (y + 32 * z)];
+        // Exact unless a cell corner lies within ~1e-6 of the sphere (fp32 probes): sigma is 100 (> the threshold 2)
+        // at every probe of a cell inside, relu(-1) = 0 at every probe of a cell outside.
         if (far2 < radius * radius) REQUIRE(v == 1);
         if (near2 > radius * radius) REQUIRE(v == 0);
         inside += far2 < radius * radius;
       }
-  CHECK(inside > 500);
+  CHECK(inside > 500);  // ~1200 cells lie wholly inside the sphere (by volume)
 
   MarchParams params;
   params.dt_min = march_default_step(box);
@@ -528,9 +537,11 @@ TEST_CASE("ray_march with a cone angle emits a subsequence of its full-grid marc
       const std::size_t s = f.offset[r] + i;
       const double t = f.t[s];
       const double expected = i == 0 ? tn[r] + u * dt_of(tn[r]) : f.t[s - 1] + dt_of(f.t[s - 1]);
-      // One fp32 step: the product, the clamp and the sum round by an ulp of t each.
+      // One fp32 step t + clamp(t cone, ...): the product rounds by <= u dt, the sum by <= u |t|, the clamp is exact
+      // (the first step t_near + u dt alike): <= 2u |t| = 1.2e-7 |t|, 2.5x under 3e-7.
       REQUIRE(std::fabs(t - expected) <= 3e-7 * (1 + std::fabs(t)));
-      REQUIRE(t < tf[r]);
+      REQUIRE(t < tf[r]);  // the kernel's own loop test on this very float: exact
+      // dt |d|: the product t cone (u), |d| (7.5 u), their product (u): <= 9.5 u = 5.7e-7.
       REQUIRE(std::fabs(f.delta[s] - dt_of(t) * n) <= 1e-6 * dt_of(t) * n);
       check_point_and_direction(f, host, r, s);
       const double dt = dt_of(t);
@@ -540,7 +551,8 @@ TEST_CASE("ray_march with a cone angle emits a subsequence of its full-grid marc
     }
     if (count > 0) {
       const double last = f.t[f.offset[r] + count - 1];
-      REQUIRE(last + dt_of(last) >= tf[r] - 1e-6 * (1 + tf[r]));  // the march ran to t_far
+      // The march ran to t_far: the kernel's fp32 next t reached it; the double sum differs by <= 1.2e-7 |t|.
+      REQUIRE(last + dt_of(last) >= tf[r] - 1e-6 * (1 + tf[r]));
     }
   }
   CHECK(at_min > 0);
@@ -564,7 +576,9 @@ TEST_CASE("ray_march with a cone angle emits a subsequence of its full-grid marc
       double p[3];
       for (int a = 0; a < 3; ++a) p[a] = double(host.o[3 * r + a]) + double(f.t[s]) * host.d[3 * r + a];
       const int status = reference_occupied(ref, p);
-      const bool taken = j < h.count[r] && h.t[h.offset[r] + j] == f.t[s];  // bitwise: the same recurrence
+      // Bitwise: both marches run the same kernel and step t + clamp(t cone, ...) through every candidate, occupied
+      // or skipped, with the same IEEE operations (the clamp leaves nothing to contract): same t and delta bits.
+      const bool taken = j < h.count[r] && h.t[h.offset[r] + j] == f.t[s];
       if (status == 1) REQUIRE(taken);
       if (status == 0) REQUIRE_FALSE(taken);
       if (taken) {
@@ -576,7 +590,7 @@ TEST_CASE("ray_march with a cone angle emits a subsequence of its full-grid marc
     emitted += j;
   }
   CHECK(emitted > 0);
-  CHECK(emitted < full.samples / 2);
+  CHECK(emitted < full.samples / 2);  // scenario bound: ~18% of the cells are occupied (0.6 of blocks x 0.3)
 }
 
 TEST_CASE("ray_march on a full grid equals the stratified dense path: same t's, same composite", "[occupancy][march]") {
@@ -647,11 +661,14 @@ TEST_CASE("ray_march on a full grid equals the stratified dense path: same t's, 
     REQUIRE(m.count[r] == cl_uint(n_bins[r]));
     for (int k = 0; k < n_bins[r]; ++k) {
       const std::size_t s = m.offset[r] + k, q = r * max_bins + k;
-      // Both are near + (k + 1/2) dt up to fp32 rounding of t <= 1: (far - near)/n vs dt.
+      // Both are near + (k + 1/2) dt, t <= 0.71: the marcher rounds twice (<= 6e-8), the dense path rounds far and
+      // far - near and divides (k + 1/2) / n with 2.5 ulp (<= 2.3e-7): <= 2.9e-7 apart. Points: that times |d| <= 1.2
+      // plus each path's o + t d roundings (<= 1.3e-7 each): <= 6e-7.
       REQUIRE(std::fabs(m.t[s] - dense_t[q]) <= 1e-6);
       for (int a = 0; a < 3; ++a) REQUIRE(std::fabs(m.points[3 * s + a] - dp[3 * q + a]) <= 2e-6);
-      // The dense delta is a difference of two fp32 depths <= 0.7: 2 ulps = 1.2e-7, 2.4e-5 of dt.
-      if (k + 1 < n_bins[r]) REQUIRE(std::fabs(m.delta[s] - dd[q]) <= 3e-5 * dd[q]);
+      // The dense delta is a difference of two fp32 depths, each off by <= 2.5 ulp(q) L + 0.5 ulp(L q) + 0.5 ulp(t)
+      // = 1.4e-7 (q = (k + 1/2) / n, L = far - near <= 0.51): <= 2.7e-7 = 5.4e-5 of dt, plus L's rounding (<= 9e-6).
+      if (k + 1 < n_bins[r]) REQUIRE(std::fabs(m.delta[s] - dd[q]) <= 1e-4 * dd[q]);
     }
   }
 
@@ -688,8 +705,9 @@ TEST_CASE("ray_march on a full grid equals the stratified dense path: same t's, 
   double opaque = 0;
   for (std::size_t r = 0; r < rays; ++r) {
     INFO("ray " << r);
-    // Deltas differ by fp32 rounding of t differences (<= 3e-5 relative, above): tau = sigma delta moves by
-    // at most 3e-5 tau, so colour, opacity and depth (t <= 0.7) move by <= 3e-5 * the opacity.
+    // Deltas differ by fp32 rounding of t differences (~1e-5 rms, random sign; 6.3e-5 at most, above): tau = sigma
+    // delta moves by as much, so colour, opacity and depth (t <= 0.71) move by ~that rms * the opacity / sqrt(samples),
+    // well inside 3e-5 * the opacity; 2e-6 for the composites' own fp32 rounding and colours at points 6e-7 apart.
     for (int a = 0; a < 3; ++a) REQUIRE(std::fabs(cm[3 * r + a] - cd[3 * r + a]) <= 3e-5 * ad[r] + 2e-6);
     REQUIRE(std::fabs(am[r] - ad[r]) <= 3e-5 * ad[r] + 2e-6);
     REQUIRE(std::fabs(zm[r] - zd[r]) <= 3e-5 * ad[r] + 2e-6);
@@ -732,6 +750,7 @@ TEST_CASE("ray_march truncates past the sample capacity deterministically; empty
     const std::size_t offset = std::min<std::size_t>(f.offset[r], capacity);
     REQUIRE(c.offset[r] == offset);
     REQUIRE(c.count[r] == std::min<std::size_t>(f.count[r], capacity - offset));
+    // Bitwise: the same kernel on the same inputs (the capacity only limits the writes).
     for (cl_uint i = 0; i < c.count[r]; ++i) REQUIRE(c.t[offset + i] == f.t[offset + i]);
     total += c.count[r];
   }

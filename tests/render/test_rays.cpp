@@ -29,7 +29,9 @@ std::vector<nerfcl_camera> random_cameras(std::size_t n, int width, int height, 
   return cameras;
 }
 
-// |device - reference| <= 1e-6 |reference| + 1e-6 per component: fp32 of 3-term dot products of O(1) values.
+// |device - reference| <= 1e-6 |reference| + 1e-6 per component. Origins are copied (exact). d = R d_cam: d_cam's
+// (col + 0.5 - cx) / fx is off by <= 3 ulp (subtraction, 2.5-ulp division) of |x| <= 0.08, and the 3-term dot
+// products with |R row| = 1, |d_cam| <= 1.01 round by <= ~3u (u = 2^-24): <= ~2e-7 absolute, 5x under 1e-6.
 void check_ray(const std::vector<float>& o, const std::vector<float>& d, std::size_t i, const double ro[3],
                const double rd[3]) {
   for (int a = 0; a < 3; ++a) {
@@ -123,8 +125,10 @@ TEST_CASE("the ray through the image centre points down the camera's -z axis", "
   RayBuffers rays = poisoned_rays(ctx, 1);
   rays_generate_range(ctx, cameras_dev, 0, 1 * 5 + 2, 1, rays);
   const std::vector<float> d = rays.directions.download(), o = rays.origins.download();
+  // x = y = 0 exactly (col + 0.5 - cx = 0, 0 / fx = 0), so d = R (0, -0, -1) = -(third column of R) to the bit; the
+  // 1e-7 margin is slack. The origin is copied: exact.
   for (int a = 0; a < 3; ++a) {
-    CHECK(d[a] == Approx(-camera.rotation[3 * a + 2]).margin(1e-7));  // -(third column of R)
+    CHECK(d[a] == Approx(-camera.rotation[3 * a + 2]).margin(1e-7));
     CHECK(o[a] == camera.origin[a]);
   }
   // An identity camera looks down world -z; the pixel left of centre goes to -x, the one above to +y.
@@ -134,6 +138,7 @@ TEST_CASE("the ray through the image centre points down the camera's -z axis", "
   RayBuffers three = poisoned_rays(ctx, 3);
   rays_generate_range(ctx, identity_dev, 0, 1 * 5 + 1, 3, three);  // row 1, columns 1..3
   const std::vector<float> dd = three.directions.download();
+  // Exact: products with 0 and 1 and sums with zeros are exact in any order, FMA or not.
   CHECK(dd[0] < 0.0f);
   CHECK(dd[3 * 1 + 0] == 0.0f);
   CHECK(dd[3 * 1 + 1] == 0.0f);

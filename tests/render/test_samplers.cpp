@@ -72,12 +72,14 @@ TEST_CASE("samples_stratified puts one depth per bin: midpoints, or jittered by 
                                     : 0.5;
             const double want = reference_depth(near, far, k, n, u);
             const float value = got[ray * n + k];
-            // fp32 rounding of near + (far - near) x with |t| <= 6: a few ulps of 6.
+            // fp32 near + (far - near) ((k + u) / n), t <= 6: k + u rounds by <= 7.6e-6 (k < 193; 1.6e-7 in t), the
+            // 2.5-ulp division by 6e-7 in t, the add by 0.5 ulp of 6 (2.4e-7); far - near = 4 and x 4 are exact: 1e-6.
             REQUIRE(std::fabs(value - want) <= 2e-6);
             REQUIRE(value >= near + (far - near) * double(k) / n - 2e-6);
             REQUIRE(value <= near + (far - near) * double(k + 1) / n + 2e-6);
-            REQUIRE(value >= near);
+            REQUIRE(value >= near);  // the kernel clamps to [near, far] by comparison: exact
             REQUIRE(value <= far);
+            // Neighbours lie in adjacent bins; swapping needs u_k and u_{k+1} within ulps of their shared edge.
             if (k > 0) REQUIRE(value >= got[ray * n + k - 1]);
           }
         }
@@ -106,9 +108,11 @@ TEST_CASE("samples_stratified with per-ray bounds", "[render][samplers]") {
     const double lo = near[ray], hi = std::max(far[ray], near[ray]);
     for (std::size_t k = 0; k < n; ++k) {
       INFO("ray " << ray << " k " << k);
+      // As above with far - near <= 6 rounded too (2.4e-7) and a rounded product (2.4e-7): <= 1.6e-6.
       REQUIRE(std::fabs(got[ray * n + k] - reference_depth(lo, hi, k, n, 0.5)) <= 2e-6);
     }
   }
+  // Exact: far - near = 0, so t = near + 0 * q = near (with or without FMA).
   CHECK(got[0] == 1.25f);
   CHECK(got[n] == near[1]);
   CHECK(guard_damage(got, rays * n) == 0);
@@ -156,19 +160,22 @@ TEST_CASE("samples_points gives o + t d, unit view directions and deltas on pack
         INFO("ray " << r << " sample " << i);
         for (int a = 0; a < 3; ++a) {
           const double want = o[3 * r + a] + double(t[s]) * d[3 * r + a];
-          // o + t d: |t d| <= ~20, two roundings.
+          // o + t d, |t d| <= 15: two roundings (one if contracted), <= 2u (|o| + |t d|) = 1.2e-7 (|o| + |t d|).
           REQUIRE(std::fabs(p[3 * s + a] - want) <=
                   1e-6 * (std::fabs(o[3 * r + a]) + std::fabs(t[s] * d[3 * r + a])) + 1e-7);
           const double unit = norm > 0 ? d[3 * r + a] / norm : 0.0;
+          // d * (1 / |d|): sqrt 3 ulp, the 2.5-ulp division, squares, adds and the product: <= 13.5 u = 8e-7.
           REQUIRE(std::fabs(v[3 * s + a] - unit) <= 1e-6);
         }
         const double want_delta = i + 1 < count[r] ? (double(t[s + 1]) - t[s]) * norm : 1e10 * norm;
+        // t[s + 1] - t[s] is exact (Sterbenz: t >= 2, steps <= 0.2), 1e10 is a float; times |d| (<= 7.5 u) and the
+        // product's rounding: <= 8.5 u = 5e-7. 1e-7 absolute for zero steps and |d| = 0.
         REQUIRE(std::fabs(dl[s] - want_delta) <= 1e-6 * want_delta + 1e-7);
       }
     }
     for (std::size_t s = 0; s < total; ++s) {
       if (owned[s]) continue;
-      REQUIRE(dl[s] == kPoison);
+      REQUIRE(dl[s] == kPoison);  // gap samples are never written: exact
       REQUIRE(p[3 * s] == kPoison);
     }
     CHECK(guard_damage(p, 3 * total) == 0);

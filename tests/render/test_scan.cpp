@@ -53,6 +53,7 @@ TEST_CASE("scan_exclusive matches a host prefix sum, out[n] = total", "[occupanc
         scan_exclusive(ctx, in_dev, n, out, workspace);
       }
       const std::vector<cl_uint> got = out.download();
+      // Exact on every device: uint adds, which wrap modulo 2^32 in OpenCL C as in the host reference.
       std::size_t wrong = 0, first_wrong = n + 1;
       for (std::size_t i = 0; i <= n; ++i)
         if (got[i] != want[i]) {

@@ -47,10 +47,14 @@ void check_composite(Context& ctx, const ref::PackedRays& p, const ref::Composit
       t_min = std::min(t_min, p.t[k]);
       t_max = std::max(t_max, p.t[k]);
     }
+    // The weights telescope to 1 - T_end; each fp32 w = exp * -expm1 errs by <= 6.5 ulp (13 u, u = 2^-24), so their
+    // double sum errs by <= 7.7e-7 even if every error is biased alike, plus the optical sum's random-sign rounding.
     REQUIRE(sum <= 1.0 + 1e-6);
     REQUIRE(std::isfinite(acc[r]));
     REQUIRE(acc[r] >= 0.0f);
+    // acc is the kernel's fp32 sum of those weights: its adds round while it grows (later terms are tiny), ~sqrt(n) u.
     REQUIRE(acc[r] <= 1.0f + 1e-6f);
+    // colour = sum w c + (1 - acc) bg with c, bg in [0, 1]: inside [0, 1] up to acc's excess over 1 and rounding.
     for (int c = 0; c < 3; ++c) {
       REQUIRE(std::isfinite(rgb[3 * r + c]));
       REQUIRE(rgb[3 * r + c] >= -1e-6f);
@@ -59,10 +63,13 @@ void check_composite(Context& ctx, const ref::PackedRays& p, const ref::Composit
     REQUIRE(std::isfinite(depth[r]));
     REQUIRE(depth[r] >= 0.0f);
     if (p.count[r] > 0) {
+      // depth = sum w t <= (sum w) t_max: the weights' excess (above) plus the depth sum's rounding.
       REQUIRE(depth[r] <= t_max * (1 + 1e-6));
+      // depth >= acc t_min: two separate fp32 sums of n <= 1024 terms; 1e-5 = 170 u covers their random-sign
+      // rounding (~2 sqrt(n / 3) u; all aligned would be 2 n u = 1.2e-4); 1e-6 absolute for acc near 0.
       REQUIRE(depth[r] >= acc[r] * t_min * (1 - 1e-5) - 1e-6);
     } else {
-      REQUIRE(depth[r] == 0.0f);
+      REQUIRE(depth[r] == 0.0f);  // no samples: the kernel writes its initial 0.0f sums, exact
       REQUIRE(acc[r] == 0.0f);
     }
   }
@@ -151,6 +158,8 @@ void check_importance(Context& ctx, const std::vector<float>& t, const std::vect
     const std::vector<float> m = merged.download();
     for (std::size_t r = 0; r < rays; ++r) {
       const float lo = t[r * nc], hi = t[r * nc + nc - 1];
+      // Exact bounds and order: a fine depth lies between two neighbouring bin midpoints (f in [0, 1]), which lie in
+      // [t_0, t_{nc-1}]; coarse depths are copied.
       for (std::size_t o = 0; o < nc + nf; ++o) {
         INFO("ray " << r << " output " << o << " deterministic " << deterministic);
         const float v = m[r * (nc + nf) + o];
@@ -210,6 +219,8 @@ TEST_CASE("stratified sampling and points at near = far, 1 and 1024 samples", "[
       samples_points(ctx, rr, layout, rays, t, points, dirs, delta);
       const std::vector<float> th = t.download(), p = points.download(), v = dirs.download(), dl = delta.download();
       INFO("n " << n << " far " << far);
+      // Exact: depths are clamped to [near, far] by comparison; far = near gives equal depths, so deltas
+      // (t[s + 1] - t[s]) |d| = 0; |d| = 0 gives sqrt(+0) = +0 and deltas 0.
       for (std::size_t s = 0; s < rays * n; ++s) {
         REQUIRE(th[s] >= 2.0f);
         REQUIRE(th[s] <= far);

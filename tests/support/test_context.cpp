@@ -7,10 +7,20 @@
 
 namespace nerfcl::testing {
 
+namespace {
+std::unique_ptr<Context>& context_slot() {
+  static std::unique_ptr<Context> context;
+  return context;
+}
+}  // namespace
+
 Context& test_context() {
-  static std::unique_ptr<Context> context = Context::open("");
+  std::unique_ptr<Context>& context = context_slot();
+  if (!context) context = Context::open("");
   return *context;
 }
+
+void release_test_context() { context_slot().reset(); }
 
 bool on_simulator() { return test_context().info().platform_name.find("Oclgrind") != std::string::npos; }
 

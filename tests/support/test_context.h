@@ -12,6 +12,9 @@
 namespace nerfcl::testing {
 
 Context& test_context();
+// Releases it before main returns: left to static destruction, it would be released after the OpenCL
+// implementation's own globals may be gone (Oclgrind's preloaded runtime then corrupts the heap at exit).
+void release_test_context();
 
 // True when the tests run on Oclgrind, the strict simulator of the second lane (`ctest -L strict`): it
 // executes kernels ~10^3 times slower, so the kernel tests that need big sizes for coverage shrink them

@@ -46,9 +46,10 @@ TEST_CASE("the default preset learns a thin object instead of sitting at the con
   REQUIRE(!result.evaluations.empty());
   const EvalPoint& last = result.evaluations.back();
   INFO("held-out PSNR " << last.psnr << " dB; the background alone scores " << last.background_psnr << " dB");
-  // Measured: 31.15 dB over 3 views, where the plain background scores 15.99 dB (the fixed-background
-  // run below, stuck at it). A model stuck at "everything transparent" scores the background's PSNR
-  // exactly, so 8 dB above it is far from both.
+  // Measured on PoCL (README): 31.15 dB over 3 views, where the plain background scores 15.99 dB (the
+  // fixed-background run below, stuck at it): 15.2 dB above it. A model stuck at "everything transparent"
+  // scores the background's PSNR exactly, so the 8 dB bar leaves 7.2 dB for another device's rounding (which
+  // changes the whole training trajectory) and 8 dB over the trivial predictor. NaN fails the >.
   CHECK_FALSE(last.constant_image);
   CHECK(last.psnr > last.background_psnr + 8.0);
 }
@@ -62,6 +63,8 @@ TEST_CASE("training over the fixed background is caught sitting at the constant 
   const EvalPoint& last = result.evaluations.back();
   INFO("held-out PSNR " << last.psnr << " dB; the background alone scores " << last.background_psnr << " dB");
   CHECK(last.constant_image);
+  // Stuck means within 1 dB of the background's score (measured 15.99 dB against its 15.99, equal to 2
+  // decimals, so nearly the whole 1 dB is margin; other devices not measured). NaN fails the <.
   CHECK(std::fabs(last.psnr - last.background_psnr) < 1.0);
   CHECK_THAT(result.message, Catch::Contains("constant image"));
 }

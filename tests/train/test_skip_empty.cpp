@@ -21,7 +21,9 @@ using namespace nerfcl::testing::ref;
 namespace fs = std::filesystem;
 
 namespace {
-// Measured: 22.3 dB held-out after 150 steps (seed 5; "skipping trains the lego..."); margin kept.
+// Measured on PoCL (README): 22.3 dB held-out after 150 steps (seed 5; "skipping trains the lego..."). 18 dB
+// leaves 4.3 dB for another device's rounding (it changes the whole trajectory; not measured elsewhere) and
+// sits 8.6 dB over the trivial predictor (the white background alone, 9.4 dB).
 constexpr double kSkipThresholdPsnr = 18.0;
 
 TrainConfig tiny_network() {
@@ -121,6 +123,8 @@ TEST_CASE("skipping with every cell occupied and no termination equals the dense
   REQUIRE(dense_pipeline.forward(rays, false, RandomKey{}) == rays);
   REQUIRE(skip_pipeline.forward(rays, false, RandomKey{}) == rays);
 
+  // Counts are exact on any device: the last candidate t = 5.875 and the next 6.125 sit 0.125 from far = 6,
+  // far beyond the ~1e-6 rounding of t below, and every cell is occupied.
   const MarchPass& march = *skip_pipeline.march_pass();
   REQUIRE(march.kept_samples() == rays * n);
   const PackedSamples& kept = march.kept();
@@ -144,10 +148,19 @@ TEST_CASE("skipping with every cell occupied and no termination equals the dense
     for (std::size_t k = 0; k < n; ++k) {
       const std::size_t s = r * n + k;
       INFO("ray " << r << " sample " << k);
+      // Dense t = 2 + (k + 0.5) / 4 is exact. The march's t_near + (k + 0.5) dt_min carries dt_min's 3 host
+      // roundings (sqrt(3), a divide, the float diagonal: 1.8e-7 relative) and its own 2: <= 1.1e-6 at t >= 2,
+      // 5e-7 relative; 1e-5 leaves 20x.
       CHECK(t_skip[s] == Approx(t_dense[s]).epsilon(1e-5));
+      // Points differ by <= ~2.4e-6 (1.1e-6 |d| plus each path's rounding of |p| <= 12); x8 at the top frequency
+      // (L = 4) and sin/cos <= 4 ulp: |d gamma| <= ~5.4e-5. PyTorch-init layers (spectral norms ~1.2, heads
+      // ~0.6) bound raw sigma's change by ~4e-5 and the colour's (view branch, sigmoid slope <= 1/4) by ~1.5e-5 in
+      // the worst alignment; random directions give 10-100x less. Estimates, not measured maxima.
       CHECK(sigma_skip[s] == Approx(sigma_dense[s]).margin(1e-4));
       for (int c = 0; c < 3; ++c) CHECK(rgb_skip[3 * s + c] == Approx(rgb_dense[3 * s + c]).margin(1e-5));
-      // The march's delta is its step times |d| for every sample (the dense path's last is 1e10 |d|).
+      // The march's delta is its step times |d| for every sample (the dense path's last is 1e10 |d|): dt_min's
+      // 1.8e-7, |d|'s sum of squares (3e-7, halved by the root) and sqrt <= 3 ulp (3.6e-7), the product 6e-8:
+      // <= 7.5e-7 relative; 1e-5 leaves 13x.
       CHECK(delta_skip[s] == Approx((skip.far_plane - skip.near_plane) / double(n) * dnorm).epsilon(1e-5));
       // The reference composites the DENSE field outputs on the marched deltas.
       reference.raw_sigma.push_back(sigma_dense[s]);
@@ -162,6 +175,10 @@ TEST_CASE("skipping with every cell occupied and no termination equals the dense
   const std::vector<float> rgb = skip_pipeline.final_composite().rgb.download(),
                            depth = skip_pipeline.final_composite().depth.download(),
                            acc = skip_pipeline.final_composite().acc.download();
+  // The kernel composites the march's own sigma, colour and delta; the reference the dense ones in double.
+  // Field differences enter as sum w_i dc_i (sum w <= 1) and sum delta_i T_i+1 dsigma_i (sum delta <= 4 |d| <=
+  // 5.2); 16 exp/expm1 at <= 3 ulp add ~1e-6. The worst-case field bounds above would allow ~2e-4, so 1e-4
+  // rests on the real differences being far smaller (margin not measured). Depth sums w_i t_i, t <= 6: 1e-3.
   for (std::size_t r = 0; r < rays; ++r) {
     INFO("ray " << r);
     for (int c = 0; c < 3; ++c) CHECK(rgb[3 * r + c] == Approx(expected.rgb[3 * r + c]).margin(1e-4));
@@ -198,16 +215,18 @@ TEST_CASE("skipping renders rays that overflow the sample budget in later chunks
     const std::size_t done = tight.forward(rays - first, false, RandomKey{});
     REQUIRE(done >= 1);
     const MarchPass& march = *tight.march_pass();
-    CHECK(march.marched_samples() <= rays * 6);
+    CHECK(march.marched_samples() <= rays * 6);  // the capacity: budget 6 x rays (integers, exact)
     const std::vector<cl_uint> offset = march.kept().layout.ray_offset.download(),
                                count = march.kept().layout.ray_count.download();
     CHECK(offset[done - 1] + count[done - 1] == march.marched_samples());  // nothing past the prefix
     tight.final_composite().rgb.download(rgb.data() + first * 3, done * 3);
     first += done;
-    REQUIRE(++chunks < 100);
+    REQUIRE(++chunks < 100);  // a loop guard: each chunk renders >= 1 of the 40 rays
   }
-  CHECK(chunks > 1);
-  // The same network (same seed), the same samples: the chunked render equals the one-pass render.
+  CHECK(chunks > 1);  // a ray crosses far more than 6 steps of the full grid, so 6 x 40 samples cannot hold all
+  // The same network (same seed), the same samples: the chunked render equals the one-pass render. Same device,
+  // same per-ray march and composite; only the field's GEMM row counts differ, which may switch CLBlast's kernel
+  // and its k-summation order: a few ulp per layer, ~1e-6 at the colour; 1e-5 leaves ~10x.
   for (std::size_t i = 0; i < rays * 3; ++i) CHECK(rgb[i] == Approx(expected[i]).margin(1e-5));
 }
 
@@ -240,7 +259,9 @@ TEST_CASE("skipping trains the lego past a measured PSNR with few samples per ra
   INFO("background alone " << result.evaluations.back().background_psnr << " dB");
   CHECK(kSkipThresholdPsnr > result.evaluations.back().background_psnr + 4.0);
   // The box diagonal holds 128 marching steps and a ray crosses ~70 of them; the grid skips more than
-  // half of those (measured: 31.4 marched and kept per ray, 28% of the cells occupied at step 150).
+  // half of those (measured: 31.4 marched and kept per ray, 28% of the cells occupied at step 150). 40 leaves
+  // 8.6 samples (27%) for another device's trajectory; > 0.5 only says the grid did not empty itself; kept <=
+  // marched holds by construction. Not measured on other devices; NaN fails all three.
   CHECK(result.kept_per_ray > 0.5);
   CHECK(result.kept_per_ray <= result.marched_per_ray);
   CHECK(result.marched_per_ray < 40.0);
@@ -253,6 +274,8 @@ TEST_CASE("skipping trains the lego past a measured PSNR with few samples per ra
   scene.test.resize(2);
   DeviceSplit split(ctx, scene.test, "test", false, scene.background);
   const double psnr = mean_psnr(evaluate_views(ctx, *model.pipeline, scene.test, split, 2, false, nullptr));
+  // Same device, same evaluate_views, weights and grid restored bit for bit: expected equal. 1e-3 dB is slack
+  // for a GEMM summation-order change (~1e-6 per pixel moves ~22 dB by ~1e-4 dB); margin not measured.
   CHECK(psnr == Approx(result.test_psnr).margin(1e-3));
 
   // A checkpoint without its grid is refused with a clear message.
@@ -286,6 +309,9 @@ TEST_CASE("a skipping run resumed after an interruption ends bit-exact, occupanc
   REQUIRE(train(ctx, read_model_config(resumed.string()), options).status == TrainStatus::Finished);
   const Checkpoint a = load_checkpoint((straight / kCheckpointFile).string());
   const Checkpoint b = load_checkpoint((resumed / kCheckpointFile).string());
+  // Bit-exact, because it is one deterministic run compared with itself on one device: no float atomics, grid
+  // updates keyed by step, Philox randomness keyed by (seed, step, ray), and the resume starts from the
+  // checkpoint's exact bits (grid included). Not a cross-device guarantee.
   for (const auto& [name, values] : a.arrays) {
     INFO(name);
     CHECK(values == b.array(name));

@@ -15,8 +15,10 @@ using namespace nerfcl;
 namespace fs = std::filesystem;
 
 namespace {
-// Measured: 21.6 dB held-out after 100 steps (seed 3, "a small coarse + fine model learns ..."), where
-// the white background alone scores 9.4 dB on the first view; the threshold keeps margins to both.
+// Measured on PoCL (README): 21.6 dB held-out after 100 steps (seed 3, "a small coarse + fine model learns
+// ..."), where the white background alone scores 9.4 dB on the first view. 16 dB leaves 5.6 dB for another
+// device's rounding (it changes the whole trajectory; not measured elsewhere) and sits 6.6 dB over the trivial
+// predictor; the run without the fine network's backward stays at ~7 dB and fails.
 constexpr double kE2eThresholdPsnr = 16.0;
 
 fs::path fresh_dir(const std::string& name) {
@@ -95,7 +97,8 @@ TEST_CASE("a small coarse + fine model learns the lego past a measured PSNR", "[
   INFO("held-out PSNR " << result.test_psnr << ", train PSNR " << result.final_train_psnr);
   CHECK(result.test_psnr > kE2eThresholdPsnr);
   // The trivial predictor (the white background alone) must score at least 4 dB under the threshold on
-  // the first view (computed here, not assumed), so a model that learned nothing cannot pass.
+  // the first view (computed here, not assumed: 9.4 dB measured, 6.6 under), so a model that learned nothing
+  // cannot pass. NaN fails both comparisons.
   CHECK(kE2eThresholdPsnr > result.evaluations.back().background_psnr + 4.0);
   CHECK(fs::exists(dir / "metrics.csv"));
   CHECK(fs::exists(dir / "config.json"));
@@ -130,6 +133,9 @@ TEST_CASE("resume after an interruption ends with the same weights as an uninter
   const Checkpoint b = load_checkpoint((resumed / kCheckpointFile).string());
   CHECK(b.meta.at("step") == 12);
   REQUIRE(a.arrays.size() == b.arrays.size());
+  // Bit-exact, because it is one deterministic run compared with itself on one device: fixed-order reductions
+  // and no float atomics, Philox randomness keyed by (seed, step, ray), and the resume starts from the
+  // checkpoint's exact bits. Not a cross-device guarantee: another device's FMA or exp gives other weights.
   for (const auto& [name, values] : a.arrays) {
     INFO(name);
     CHECK(values == b.array(name));  // bit-exact

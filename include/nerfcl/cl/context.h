@@ -28,6 +28,10 @@ class Context {
   // Opens the device chosen by select_device(selector).
   static std::unique_ptr<Context> open(const std::string& selector = "");
 
+  // Releases the GEMM state held for this context (cl/gemm.h) before the context itself: left to the
+  // process's static destruction, CLBlast's caches and the GEMM workspace would release their OpenCL
+  // objects after the implementation may have torn down its own (Oclgrind then corrupts the heap at exit).
+  ~Context();
   Context(const Context&) = delete;
   Context& operator=(const Context&) = delete;
 

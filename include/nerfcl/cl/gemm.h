@@ -45,6 +45,9 @@ std::size_t gemm_workspace_bytes(const Context& ctx);
 // Frees the temporary storage held for ctx (call before destroying a context you will not reuse,
 // otherwise it stays allocated until the process exits).
 void gemm_release_workspace(const Context& ctx);
+// What a context's destructor calls: its workspace and CLBlast's caches of compiled programs (CLBlast
+// keeps one cache for all contexts; another context rebuilds its entries on its next GEMM). Never throws.
+void gemm_release_context(const Context& ctx) noexcept;
 
 // While a GemmShapeRecorder is alive, every gemm() call appends its shape (first occurrence only, in
 // call order). One recorder at a time per process; for tests and the tuner.
