@@ -53,6 +53,7 @@ DevToolsBrowser::DevToolsBrowser(const std::string& executable, int width, int h
                                          "--remote-debugging-pipe",
                                          "--no-sandbox",  // the test may run as root (CI containers)
                                          "--disable-gpu",
+                                         "--disable-dev-shm-usage",  // containers' /dev/shm is often 64 MiB
                                          "--no-first-run",
                                          "--user-data-dir=" + profile_,
                                          "--window-size=" + std::to_string(width) + "," + std::to_string(height),

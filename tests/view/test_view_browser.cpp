@@ -1,5 +1,6 @@
 // The viewer's page in a real headless browser (Debian's chromium-headless-shell, over the DevTools
-// pipe): the page loads, a frame appears, a mouse drag orbits the camera and a new frame replaces it.
+// pipe): the page loads, a frame appears, a mouse drag orbits the camera and a new frame replaces it;
+// the wheel, touch orbit and pinch move the camera; depth mode and a preset's exact pixels.
 // NERFCL_VIEW_MODEL=DIR views that model instead of the test's own; NERFCL_VIEW_SCREENSHOT_DIR=DIR
 // keeps the screenshots (the README's picture comes from there).
 #include <unistd.h>
@@ -10,6 +11,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <thread>
+#include <vector>
 
 #include "nerfcl/data/image_io.h"
 #include "view/devtools_pipe.h"
@@ -110,6 +112,33 @@ TEST_CASE("in a headless browser the page shows a frame and a drag orbits to a n
                      120));
   CHECK(browser.evaluate("window.nerfclViewer.radius").get<double>() < radius);  // closer
   CHECK(browser.evaluate(kCanvasDigest).get<std::string>() != after);
+
+  // Touch: one finger orbits, two fingers spreading apart zoom in (the page reads pointer events, which
+  // the browser makes from these touch points).
+  browser.call("Emulation.setTouchEmulationEnabled", {{"enabled", true}, {"maxTouchPoints", 2}});
+  const auto touch = [&](const std::string& type, const std::vector<std::pair<int, int>>& points) {
+    nlohmann::json list = nlohmann::json::array();
+    for (std::size_t i = 0; i < points.size(); ++i)
+      list.push_back({{"x", points[i].first}, {"y", points[i].second}, {"id", int(i)}});
+    browser.call("Input.dispatchTouchEvent", {{"type", type}, {"touchPoints", list}});
+  };
+  const double azimuth = browser.evaluate("window.nerfclViewer.azimuth").get<double>();
+  touch("touchStart", {{300, 320}});
+  for (int i = 1; i <= 8; ++i) touch("touchMove", {{300 + 12 * i, 320}});
+  touch("touchEnd", {});
+  CHECK(browser.evaluate("window.nerfclViewer.azimuth").get<double>() != azimuth);
+  const double before_pinch = browser.evaluate("window.nerfclViewer.radius").get<double>();
+  touch("touchStart", {{280, 320}, {320, 320}});
+  for (int i = 1; i <= 8; ++i) touch("touchMove", {{280 - 10 * i, 320}, {320 + 10 * i, 320}});
+  touch("touchEnd", {});
+  CHECK(browser.evaluate("window.nerfclViewer.radius").get<double>() < before_pinch);
+  const int frames_touched = browser.evaluate("window.nerfclViewer.frames").get<int>();
+  REQUIRE(wait_until(browser,
+                     "window.nerfclViewer.frames > " + std::to_string(frames_touched) +
+                         " || (!window.nerfclViewer.lastFrame.coarse && !window.nerfclViewer.inFlight &&"
+                         " !window.nerfclViewer.interacting)",
+                     120));
+  browser.call("Emulation.setTouchEmulationEnabled", {{"enabled", false}});
 
   // Depth mode: a click on the radio button renders the depth picture.
   const std::string zoomed = browser.evaluate(kCanvasDigest).get<std::string>();

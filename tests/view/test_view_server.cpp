@@ -174,8 +174,10 @@ TEST_CASE("one frame renders at a time; a client's stale request is dropped, not
     const httplib::Result result = client.Get(path);
     return result ? result->status : -1;
   };
-  // A long frame (1024^2 pixels, seconds on a CPU) keeps the device busy while the rest arrive.
-  auto slow = std::async(std::launch::async, get, sized_query(view, 1024, "&client=a&seq=1"));
+  // A long frame keeps the device busy while the rest arrive (~1.3 s later): 1024^2 pixels take ~8 s on
+  // this CPU; a GPU gets the largest frame the viewer takes, 2048^2 (4M rays).
+  const int slow_side = testing::test_context().info().is_cpu() ? 1024 : 2048;
+  auto slow = std::async(std::launch::async, get, sized_query(view, slow_side, "&client=a&seq=1"));
   std::this_thread::sleep_for(std::chrono::milliseconds(700));
   // Client a moves twice: request 2 waits for the device, request 3 supersedes it.
   auto stale = std::async(std::launch::async, get, sized_query(view, 64, "&client=a&seq=2"));
