@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <cxxopts.hpp>
 #include <filesystem>
@@ -78,7 +79,17 @@ int run_bench_view(int argc, char** argv) {
   nerfcl::WebServerOptions server_options;
   server_options.port = 0;
   nerfcl::WebServer server(service, server_options);
+  std::signal(SIGPIPE, SIG_IGN);  // as `nerfcl view`: a dropped connection is an EPIPE, not a SIGPIPE
   std::thread serving([&] { server.run(); });
+  // Stops and joins the server however this function ends (a joinable thread's destructor terminates).
+  struct Joiner {
+    nerfcl::WebServer& server;
+    std::thread& thread;
+    ~Joiner() {
+      server.stop();
+      if (thread.joinable()) thread.join();
+    }
+  } joiner{server, serving};
   while (!httplib::Client("127.0.0.1", server.port()).Get("/api/stats"))
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
 
@@ -126,8 +137,6 @@ int run_bench_view(int argc, char** argv) {
                     {"median_render_ms", median_ms},
                     {"mean_png_bytes", double(bytes) / frames}});
   }
-  server.stop();
-  serving.join();
 
   nlohmann::json result = nerfcl::app::bench_metadata(ctx->info()).to_json();
   result["benchmark"] = "view";

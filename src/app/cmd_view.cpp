@@ -1,6 +1,7 @@
 // nerfcl view: serves the browser viewer for a model folder (a finished model, or a run in progress).
 #include <atomic>
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <cxxopts.hpp>
 #include <filesystem>
@@ -53,6 +54,9 @@ int run_view(int argc, char** argv) {
   server_options.port = port;
   server_options.threads = parsed["threads"].as<int>();
   nerfcl::WebServer server(service, server_options);
+  // A browser that drops a connection mid-frame must cost that send an EPIPE, not the process a SIGPIPE
+  // (Debian's cpp-httplib sends without MSG_NOSIGNAL).
+  std::signal(SIGPIPE, SIG_IGN);
 
   const nerfcl::StopSignals signals;  // Ctrl-C / SIGTERM: stop serving, exit 130 / 143
   std::atomic<bool> served{false};

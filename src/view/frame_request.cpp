@@ -67,6 +67,11 @@ std::array<float, 16> parse_pose(const std::string& text) {
       if (std::fabs(sum - (a == b ? 1.0 : 0.0)) > 1e-3)
         throw BadRequest("parameter 'pose': its 3x3 block is not a rotation (columns not orthonormal)");
     }
+  // A rotation, not a reflection: det R = +1 (the columns are orthonormal, so det is +-1).
+  const double det = double(pose[0]) * (double(pose[5]) * pose[10] - double(pose[6]) * pose[9]) -
+                     double(pose[1]) * (double(pose[4]) * pose[10] - double(pose[6]) * pose[8]) +
+                     double(pose[2]) * (double(pose[4]) * pose[9] - double(pose[5]) * pose[8]);
+  if (det < 0) throw BadRequest("parameter 'pose': its 3x3 block is a reflection (determinant -1), not a rotation");
   if (std::fabs(pose[3]) > 1e6f || std::fabs(pose[7]) > 1e6f || std::fabs(pose[11]) > 1e6f)
     throw BadRequest("parameter 'pose': the camera is more than 1e6 units from the origin");
   return pose;
@@ -102,7 +107,8 @@ FrameRequest parse_frame_request(const std::map<std::string, std::string>& param
   k.fx = parse_number(required(parameters, "fx"), "fx");
   k.fy = parameters.count("fy") ? parse_number(parameters.at("fy"), "fy") : k.fx;
   for (const auto& [value, name] : {std::pair{k.fx, "fx"}, std::pair{k.fy, "fy"}})
-    if (!(value > 0 && value <= 1e6f)) throw BadRequest(std::string("parameter '") + name + "' must be in (0, 1e6]");
+    if (!(value >= 1e-3f && value <= 1e6f))
+      throw BadRequest(std::string("parameter '") + name + "' must be in [0.001, 1e6] pixels");
   k.cx = parameters.count("cx") ? parse_number(parameters.at("cx"), "cx") : 0.5f * float(k.width);
   k.cy = parameters.count("cy") ? parse_number(parameters.at("cy"), "cy") : 0.5f * float(k.height);
   if (std::fabs(k.cx) > 10.0f * float(k.width) || std::fabs(k.cy) > 10.0f * float(k.height))

@@ -35,7 +35,7 @@ struct CountGuard {
 
 FrameService::FrameService(LiveModel& model, std::string device_name, int max_waiting)
     : model_(model), device_name_(std::move(device_name)), max_waiting_(max_waiting) {
-  require(max_waiting >= 0, "FrameService: max_waiting must be >= 0");
+  require(max_waiting >= 1, "FrameService: max_waiting must be >= 1");
   std::lock_guard<std::mutex> lock(render_mutex_);
   refresh_model();
 }
@@ -114,16 +114,18 @@ Reply FrameService::frame(const std::map<std::string, std::string>& parameters) 
     return text_reply(400, error.what());
   }
   const bool tracked = !request.client.empty();
-  if (tracked && !note_sequence(request.client, request.sequence)) {
-    std::lock_guard<std::mutex> lock(counters_mutex_);
-    ++stats_.superseded;
-    return text_reply(409, "superseded: this client has asked for a newer frame");
-  }
+  // Busy first: a refused request must not supersede its client's older one that is waiting.
   if (waiting_.fetch_add(1) >= max_waiting_) {
     --waiting_;
     std::lock_guard<std::mutex> lock(counters_mutex_);
     ++stats_.busy;
     return text_reply(503, "busy: " + std::to_string(max_waiting_) + " requests already wait for the device");
+  }
+  if (tracked && !note_sequence(request.client, request.sequence)) {
+    --waiting_;
+    std::lock_guard<std::mutex> lock(counters_mutex_);
+    ++stats_.superseded;
+    return text_reply(409, "superseded: this client has asked for a newer frame");
   }
   std::unique_lock<std::mutex> device(render_mutex_);
   --waiting_;

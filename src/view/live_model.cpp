@@ -42,25 +42,20 @@ std::optional<LiveModel::FileIdentity> LiveModel::identify(const std::string& pa
   return identity;
 }
 
-void LiveModel::load_cameras(const TrainConfig& config) {
-  if ((cameras_ = read_model_cameras(model_dir_))) {
-    camera_source_ = CameraSource::ModelFolder;
-    return;
-  }
+std::pair<ModelCameras, CameraSource> LiveModel::find_cameras(const TrainConfig& config) const {
+  if (std::optional<ModelCameras> cameras = read_model_cameras(model_dir_))
+    return {std::move(*cameras), CameraSource::ModelFolder};
   // A model folder from before cameras.json: the training dataset's cameras, when it is still there.
   if (!config.data.empty() && fs::exists(config.data)) {
     const Scene scene = load_scene(config.data, scene_load_options(config, {"train", "test"}));
-    cameras_ = model_cameras_from_scene(scene, config.near_plane, config.far_plane);
-    camera_source_ = CameraSource::Dataset;
-    return;
+    return {model_cameras_from_scene(scene, config.near_plane, config.far_plane), CameraSource::Dataset};
   }
   // Neither: the Tiny NeRF orbit (radius 4 about the origin, z up) over the config's background.
   ModelCameras cameras;
   cameras.background = config.background == "black" ? std::array<float, 3>{0, 0, 0} : std::array<float, 3>{1, 1, 1};
   cameras.near_plane = config.near_plane;
   cameras.far_plane = config.far_plane;
-  cameras_ = cameras;
-  camera_source_ = CameraSource::Default;
+  return {cameras, CameraSource::Default};
 }
 
 void LiveModel::refresh() {
@@ -78,27 +73,31 @@ void LiveModel::refresh() {
     if (!ready()) status_ = "waiting for the first checkpoint";
     return;
   }
-  if (ready() && checkpoint == loaded_checkpoint_ && config == loaded_config_) return;
+  // Each pair of files is tried once: a checkpoint that failed to load fails again until the folder changes.
+  if (checkpoint == loaded_checkpoint_ && config == loaded_config_) return;
+  const bool new_checkpoint = !(checkpoint == loaded_checkpoint_);
+  loaded_checkpoint_ = checkpoint;
+  loaded_config_ = config;
   try {
-    // A resumed run rewrites config.json, with another length but the same model (result_differences
-    // empty): the pipeline stays, only the weights are reloaded.
-    const bool same_config = ready() && (config == loaded_config_ ||
-                                         read_model_config(model_dir_).result_differences(model_->config).empty());
-    if (ready() && same_config && checkpoint == loaded_checkpoint_) {
-      loaded_config_ = config;
-      return;
-    }
-    if (!same_config) {
-      load_cameras(read_model_config(model_dir_));
-      model_ = std::make_unique<LoadedModel>(load_model(ctx_, model_dir_, cameras_->background, chunk_rays_));
-    } else {
+    const TrainConfig on_disk = read_model_config(model_dir_);
+    // The same model (a resumed run rewrites config.json with another length: result_differences is
+    // empty): the pipeline stays and only a new checkpoint's weights are loaded into it.
+    if (ready() && on_disk.result_differences(model_->config).empty()) {
+      if (!new_checkpoint) return;
       const Checkpoint latest = read_model_checkpoint(model_dir_);
       try {
         model_->progress = restore_checkpoint(latest, *model_->pipeline, false);
       } catch (const Error&) {
-        // Another model in the same folder (a new run): rebuild the pipeline from its config.
-        model_ = std::make_unique<LoadedModel>(load_model(ctx_, model_dir_, cameras_->background, chunk_rays_));
+        model_.reset();  // the weights may be partly overwritten: show nothing rather than a mix
+        throw;
       }
+    } else {
+      // Another model (or the first): cameras and pipeline from its config, kept only once both load.
+      auto [cameras, source] = find_cameras(on_disk);
+      auto fresh = std::make_unique<LoadedModel>(load_model(ctx_, model_dir_, cameras.background, chunk_rays_));
+      model_ = std::move(fresh);
+      cameras_ = std::move(cameras);
+      camera_source_ = source;
     }
     ++reloads_;
     status_ = "step " + std::to_string(model_->progress.step);
@@ -106,9 +105,6 @@ void LiveModel::refresh() {
     status_ = std::string(ready() ? "kept step " + std::to_string(step()) : "no model") +
               ": the checkpoint did not load (" + error.what() + ")";
   }
-  // Not retried until the folder holds another file (a checkpoint that failed once fails again).
-  loaded_checkpoint_ = checkpoint;
-  loaded_config_ = config;
 }
 
 RenderedView LiveModel::render(const FrameRequest& request) {

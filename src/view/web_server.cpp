@@ -92,9 +92,13 @@ WebServer::WebServer(FrameService& service, const WebServerOptions& options) : i
   server.set_write_timeout(10);
   server.set_default_headers({{"X-Content-Type-Options", "nosniff"}});
 
-  for (const char* path : {"/", "/index.html", "/viewer.js"}) {
-    server.Get(path, [](const httplib::Request& request, httplib::Response& response) {
-      const WebAsset* asset = find_web_asset(request.path);
+  // cpp-httplib's route patterns are regular expressions: the dots are escaped, and the asset is looked
+  // up by the route (never by the request's path), so no other path reaches these handlers.
+  for (const auto& [pattern, path] :
+       {std::pair{"/", "/"}, std::pair{"/index\\.html", "/index.html"}, std::pair{"/viewer\\.js", "/viewer.js"}}) {
+    const WebAsset* asset = find_web_asset(path);
+    require(asset != nullptr, std::string("the page has no ") + path);
+    server.Get(pattern, [asset](const httplib::Request&, httplib::Response& response) {
       response.set_content(asset->text, asset->content_type);
     });
   }
@@ -115,7 +119,7 @@ WebServer::WebServer(FrameService& service, const WebServerOptions& options) : i
     response.set_header("Allow", "GET");
     response.set_content("only GET is served\n", "text/plain; charset=utf-8");
   };
-  for (const char* path : {"/", "/index.html", "/viewer.js", "/api/frame", "/api/info", "/api/stats"}) {
+  for (const char* path : {"/", "/index\\.html", "/viewer\\.js", "/api/frame", "/api/info", "/api/stats"}) {
     server.Post(path, refuse);
     server.Put(path, refuse);
     server.Delete(path, refuse);
@@ -141,6 +145,21 @@ WebServer::WebServer(FrameService& service, const WebServerOptions& options) : i
     response.set_content(text + "\n", "text/plain; charset=utf-8");
   });
 
+  // On loopback, only requests that name this machine: a web page elsewhere cannot reach the viewer
+  // through DNS rebinding (its Host header names its own domain) or embed its frames cross-site.
+  if (options.host == "127.0.0.1" || options.host == "localhost") {
+    server.set_pre_routing_handler([this](const httplib::Request& request, httplib::Response& response) {
+      const std::string host = request.get_header_value("Host");
+      const std::string port = ":" + std::to_string(impl_->port);
+      const bool local = host == "127.0.0.1" + port || host == "localhost" + port || host == "[::1]" + port;
+      if (local && request.get_header_value("Sec-Fetch-Site") != "cross-site")
+        return httplib::Server::HandlerResponse::Unhandled;
+      response.status = 403;
+      response.set_content("refused: the viewer answers requests for 127.0.0.1 or localhost from its own page\n",
+                           "text/plain; charset=utf-8");
+      return httplib::Server::HandlerResponse::Handled;
+    });
+  }
   if (options.port == 0) {
     impl_->port = server.bind_to_any_port(options.host);
   } else {

@@ -79,9 +79,11 @@ TEST_CASE("malformed frame requests are refused naming the parameter", "[view][r
   check_refused(with("width", "100000"), "'width' must be a whole number of pixels in [1, 2048]");
   check_refused(with("height", "12.5"), "'height' must be a whole number");
   check_refused(with("height", "-1"), "'height' must be a whole number");
-  check_refused(with("fx", "0"), "'fx' must be in (0, 1e6]");
-  check_refused(with("fx", "-5"), "'fx' must be in (0, 1e6]");
-  check_refused(with("fy", "1e7"), "'fy' must be in (0, 1e6]");
+  check_refused(with("fx", "0"), "'fx' must be in [0.001, 1e6]");
+  check_refused(with("fx", "-5"), "'fx' must be in [0.001, 1e6]");
+  check_refused(with("fx", "1e-40"), "'fx' must be in [0.001, 1e6]");  // a denormal: infinite ray directions
+  check_refused(with("fy", "1e7"), "'fy' must be in [0.001, 1e6]");
+  check_refused(with("pose", "-1,0,0,0,0,1,0,0,0,0,1,0"), "reflection");
   check_refused(with("cx", "100000"), "10 frame sizes");
   check_refused(with("mode", "normals"), "'mode' must be color, depth or opacity");
   check_refused(with("format", "exr"), "'format' must be png or jpg");

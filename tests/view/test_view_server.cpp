@@ -2,7 +2,11 @@
 // `nerfcl render`'s pixels for the same pose, bad requests get 4xx and leave the server answering, one
 // frame renders at a time with the newest request of a client winning, and a run in progress is followed
 // checkpoint by checkpoint without ever loading a torn one.
+#include <arpa/inet.h>
 #include <httplib.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
 #include <catch2/catch.hpp>
 #include <chrono>
@@ -143,6 +147,43 @@ TEST_CASE("bad requests get a 4xx with a message and the viewer keeps answering"
     CHECK_FALSE(result->body.empty());  // every refusal says why
     CHECK(client.Get("/api/info")->status == 200);
   }
+  // Route patterns are regular expressions in cpp-httplib: paths that match "/index.html" or
+  // "/viewer.js" only through an unescaped dot must not reach the page's handlers.
+  for (const char* path : {"/indexXhtml", "/viewer_js", "/index.htm", "/viewer.jsx"}) {
+    INFO("GET " << path);
+    const httplib::Result result = client.Get(path);
+    REQUIRE(result);
+    CHECK(result->status == 404);
+  }
+  // A request naming another host (DNS rebinding: a web page's own domain resolved to 127.0.0.1) or
+  // sent cross-site is refused.
+  const httplib::Result rebound = client.Get("/api/info", httplib::Headers{{"Host", "attacker.example"}});
+  REQUIRE(rebound);
+  CHECK(rebound->status == 403);
+  const httplib::Result cross = client.Get("/api/info", httplib::Headers{{"Sec-Fetch-Site", "cross-site"}});
+  REQUIRE(cross);
+  CHECK(cross->status == 403);
+  // A client that hangs up while its frame renders (a tab closed mid-request): the server's writes to it
+  // fail and it must go on serving. (`nerfcl view` also ignores SIGPIPE, which Debian's cpp-httplib does
+  // not suppress; this sequence did not raise one here, so the test checks survival, not that line.)
+  {
+    const int socket_fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    REQUIRE(socket_fd >= 0);
+    sockaddr_in address{};
+    address.sin_family = AF_INET;
+    address.sin_port = htons(static_cast<std::uint16_t>(viewer.port()));
+    address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    REQUIRE(::connect(socket_fd, reinterpret_cast<sockaddr*>(&address), sizeof(address)) == 0);
+    const std::string request = "GET " + sized_query(view, 512, "") +
+                                " HTTP/1.1\r\nHost: 127.0.0.1:" + std::to_string(viewer.port()) + "\r\n\r\n";
+    REQUIRE(::send(socket_fd, request.data(), request.size(), 0) == ssize_t(request.size()));
+    ::close(socket_fd);
+  }
+  // A frame waits for the device, so the 512^2 frame has rendered by then; its write follows the handler.
+  CHECK(client.Get(good)->status == 200);
+  std::this_thread::sleep_for(std::chrono::milliseconds(1000));
+  CHECK(viewer.running());
+  CHECK(client.Get("/api/info")->status == 200);
   // Methods other than GET, and a body where none is taken.
   const httplib::Result post = client.Post("/api/frame", "x=1", "application/x-www-form-urlencoded");
   REQUIRE(post);
@@ -156,7 +197,7 @@ TEST_CASE("bad requests get a 4xx with a message and the viewer keeps answering"
   }
   const nlohmann::json stats = get_json(client, "/api/stats");
   CHECK(stats.at("bad").get<int>() >= 9);
-  CHECK(stats.at("frames") == 0);  // none of them reached the device
+  CHECK(stats.at("frames") == 2);  // only the hung-up client's frame and one good frame reached the device
   const httplib::Result frame = client.Get(good);
   REQUIRE(frame);
   CHECK(frame->status == 200);
@@ -184,14 +225,13 @@ TEST_CASE("one frame renders at a time; a client's stale request is dropped, not
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
   auto newest = std::async(std::launch::async, get, sized_query(view, 64, "&client=a&seq=3"));
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  // An older request of a client that already asked for a newer one is refused at once.
+  CHECK(get(sized_query(view, 64, "&client=a&seq=1")) == 409);
   // Three other clients at once: two more may wait (4 waiters at most), the third is refused busy.
   std::vector<std::future<int>> others;
   for (const char* client : {"b", "c", "d"})
     others.push_back(
         std::async(std::launch::async, get, sized_query(view, 64, std::string("&client=") + client + "&seq=1")));
-  std::this_thread::sleep_for(std::chrono::milliseconds(200));
-  // An older request of a client that already asked for a newer one is refused at once.
-  CHECK(get(sized_query(view, 64, "&client=a&seq=1")) == 409);
   CHECK(slow.get() == 200);
   CHECK(stale.get() == 409);
   CHECK(newest.get() == 200);

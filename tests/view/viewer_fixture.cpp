@@ -55,7 +55,17 @@ ViewerProcess::ViewerProcess(const fs::path& model_dir, const std::string& extra
       std::string("exec ") + NERFCL_BINARY + " view --model '" + model_dir.string() + "' --port 0 " + extra_args;
   std::vector<char*> argv = {const_cast<char*>("/bin/sh"), const_cast<char*>("-c"), const_cast<char*>(command.c_str()),
                              nullptr};
-  REQUIRE(posix_spawn(&pid_, "/bin/sh", &actions, nullptr, argv.data(), environ) == 0);
+  // Default signal actions in the child (the test process may ignore SIGPIPE): the viewer must survive
+  // hung-up clients on its own.
+  posix_spawnattr_t attributes;
+  posix_spawnattr_init(&attributes);
+  sigset_t defaults;
+  sigemptyset(&defaults);
+  sigaddset(&defaults, SIGPIPE);
+  posix_spawnattr_setsigdefault(&attributes, &defaults);
+  posix_spawnattr_setflags(&attributes, POSIX_SPAWN_SETSIGDEF);
+  REQUIRE(posix_spawn(&pid_, "/bin/sh", &actions, &attributes, argv.data(), environ) == 0);
+  posix_spawnattr_destroy(&attributes);
   posix_spawn_file_actions_destroy(&actions);
   ::close(out[1]);
   // The first stdout line names the URL: "... at http://127.0.0.1:PORT/".

@@ -37,12 +37,14 @@ struct FrameRequest {
 // Parameters (all but the first four optional):
 //   pose   12 or 16 comma-separated numbers, the camera-to-world rows (a missing 4th row is 0 0 0 1);
 //   width, height  in [1, kMaxFrameSide];
-//   fx     focal length in pixels, (0, 1e6]; fy defaults to fx; cx, cy default to width/2, height/2 and
+//   fx     focal length in pixels, [0.001, 1e6] (a smaller one gives infinite ray directions); fy defaults to fx; cx,
+//   cy default to width/2, height/2 and
 //          must lie within 10 frame sizes of the frame;
 //   mode   color | depth | opacity (default color); format png | jpg (default png);
 //   client, seq  as FrameRequest.
 // Throws BadRequest naming the parameter for a missing, unknown, malformed or out-of-range value: a
-// non-finite number, a rotation block that is not orthonormal within 1e-3 (a pose a camera cannot have).
+// non-finite number, a rotation block that is not orthonormal within 1e-3 or is a reflection (a pose a
+// camera cannot have).
 FrameRequest parse_frame_request(const std::map<std::string, std::string>& parameters);
 
 }  // namespace nerfcl

@@ -31,7 +31,7 @@ struct FrameServiceStats {
 
 class FrameService {
  public:
-  // max_waiting: requests that may wait for the device while one renders; more get 503.
+  // max_waiting (>= 1): requests that may wait for the device while one renders; more get 503.
   explicit FrameService(LiveModel& model, std::string device_name, int max_waiting = 4);
 
   // GET /api/frame: 200 image/png or image/jpeg (headers X-Nerfcl-Step, X-Nerfcl-Render-Ms); 400 for

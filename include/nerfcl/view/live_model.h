@@ -8,6 +8,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 
 #include "nerfcl/data/image_io.h"
 #include "nerfcl/train/evaluate.h"
@@ -62,7 +63,8 @@ class LiveModel {
     }
   };
   static std::optional<FileIdentity> identify(const std::string& path);
-  void load_cameras(const TrainConfig& config);
+  // The cameras of a model with this config: cameras.json, else its dataset's, else a default orbit.
+  std::pair<ModelCameras, CameraSource> find_cameras(const TrainConfig& config) const;
 
   Context& ctx_;
   std::string model_dir_;

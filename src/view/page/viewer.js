@@ -156,7 +156,10 @@
           else state.shownKey = wanted.key;  // a 4xx would repeat: wait for the camera to change
         }
       })
-      .catch((error) => { messageLine.textContent = "no answer from the server: " + error; })
+      .catch(async (error) => {  // the server is gone or the frame did not decode: retry in a second
+        messageLine.textContent = "no answer from the server: " + error;
+        await new Promise((r) => setTimeout(r, 1000));
+      })
       .finally(() => { state.inFlight = false; updateStatus(); pump(); });
   }
 
