@@ -142,7 +142,7 @@ ModelCameras model_cameras_from_scene(const Scene& scene, float near_plane, floa
   return cameras;
 }
 
-void write_model_cameras(const std::string& model_dir, const ModelCameras& cameras) {
+nlohmann::json model_cameras_json(const ModelCameras& cameras) {
   nlohmann::json json;
   json["background"] = floats(cameras.background.data(), 3);
   json["near"] = cameras.near_plane;
@@ -162,7 +162,12 @@ void write_model_cameras(const std::string& model_dir, const ModelCameras& camer
                              {"cx", k.cx},
                              {"cy", k.cy}});
   }
-  write_file_atomic((std::filesystem::path(model_dir) / kCamerasFile).string(), json.dump(1) + "\n");
+  return json;
+}
+
+void write_model_cameras(const std::string& model_dir, const ModelCameras& cameras) {
+  write_file_atomic((std::filesystem::path(model_dir) / kCamerasFile).string(),
+                    model_cameras_json(cameras).dump(1) + "\n");
 }
 
 std::optional<ModelCameras> read_model_cameras(const std::string& model_dir) {

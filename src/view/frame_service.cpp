@@ -20,12 +20,6 @@ Reply text_reply(int status, const std::string& text) {
   return reply;
 }
 
-nlohmann::json vector_json(const float* values, int count) {
-  nlohmann::json out = nlohmann::json::array();
-  for (int i = 0; i < count; ++i) out.push_back(values[i]);
-  return out;
-}
-
 // Decrements a counter when a scope ends, however it ends.
 struct CountGuard {
   std::atomic<int>& count;
@@ -78,27 +72,8 @@ void FrameService::refresh_model() {
                    {"elapsed_seconds", model_.elapsed_seconds()}};
   json["limits"] = {{"max_side", kMaxFrameSide}};
   if (const auto& cameras = model_.cameras()) {
-    nlohmann::json views = nlohmann::json::array();
-    for (const ModelCamera& view : cameras->views) {
-      const Intrinsics& k = view.intrinsics;
-      views.push_back({{"name", view.name},
-                       {"pose", vector_json(view.camera_to_world.data(), 16)},
-                       {"width", k.width},
-                       {"height", k.height},
-                       {"fx", k.fx},
-                       {"fy", k.fy},
-                       {"cx", k.cx},
-                       {"cy", k.cy}});
-    }
-    json["cameras"] = {{"source", camera_source_name(model_.camera_source())},
-                       {"background", vector_json(cameras->background.data(), 3)},
-                       {"near", cameras->near_plane},
-                       {"far", cameras->far_plane},
-                       {"orbit",
-                        {{"target", vector_json(cameras->orbit.target.data(), 3)},
-                         {"up", vector_json(cameras->orbit.up.data(), 3)},
-                         {"radius", cameras->orbit.radius}}},
-                       {"views", views}};
+    json["cameras"] = model_cameras_json(*cameras);
+    json["cameras"]["source"] = camera_source_name(model_.camera_source());
   }
   std::lock_guard<std::mutex> lock(counters_mutex_);
   info_json_ = json.dump();

@@ -133,3 +133,30 @@ TEST_CASE("cameras.json round-trips exactly and malformed files are named", "[tr
   CHECK_THROWS_WITH(read_model_cameras(dir.string()), Catch::Contains("invalid intrinsics"));
   fs::remove_all(dir);
 }
+
+TEST_CASE("orbit frames of scenes the rule was not fitted on: chair (object) and fern (forward-facing)",
+          "[train][cameras]") {
+  LoadOptions options;
+  options.splits = {"train", "test"};
+  options.downscale = 4;
+  // The chair's cameras look at the origin like the lego's: the axes meet there, up is +z.
+  const Scene chair = load_scene(std::string(NERFCL_SOURCE_DIR) + "/data/chair_100", options);
+  const ModelCameras a = model_cameras_from_scene(chair, 2.0f, 6.0f);
+  for (int i = 0; i < 3; ++i) CHECK(std::fabs(a.orbit.target[i]) < 0.05f);
+  CHECK(a.orbit.up == std::array<float, 3>{0, 0, 1});
+  // Fern: near-parallel axes, so the fallback: the target lies in front of every camera, about mid-depth.
+  LoadOptions llff;
+  llff.splits = {"train", "test"};
+  const Scene fern = load_scene(std::string(NERFCL_SOURCE_DIR) + "/data/fern", llff);
+  const ModelCameras b = model_cameras_from_scene(fern, fern.near_plane, fern.far_plane);
+  INFO("fern target " << b.orbit.target[0] << " " << b.orbit.target[1] << " " << b.orbit.target[2] << " radius "
+                      << b.orbit.radius << " near " << fern.near_plane << " far " << fern.far_plane);
+  for (const ModelCamera& view : b.views) {
+    const auto& m = view.camera_to_world;
+    const double depth =
+        -(m[2] * (b.orbit.target[0] - m[3]) + m[6] * (b.orbit.target[1] - m[7]) + m[10] * (b.orbit.target[2] - m[11]));
+    CHECK(depth > fern.near_plane);
+  }
+  CHECK(b.orbit.radius > fern.near_plane);
+  CHECK(b.orbit.radius < fern.far_plane);
+}

@@ -33,7 +33,7 @@ nlohmann::json get_json(httplib::Client& client, const std::string& path) {
 // The frame query for a view of /api/info (its exact pose and intrinsics).
 std::string frame_query(const nlohmann::json& view, const std::string& extra = "") {
   std::array<float, 16> pose{};
-  for (int i = 0; i < 16; ++i) pose[i] = view.at("pose")[i].get<float>();
+  for (int i = 0; i < 16; ++i) pose[i] = view.at("camera_to_world")[i].get<float>();
   const float k[4] = {view.at("fx").get<float>(), view.at("fy").get<float>(), view.at("cx").get<float>(),
                       view.at("cy").get<float>()};
   return "/api/frame?pose=" + number_list(pose.data(), 12) + "&width=" + std::to_string(view.at("width").get<int>()) +

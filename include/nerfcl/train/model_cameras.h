@@ -3,6 +3,7 @@
 #pragma once
 
 #include <array>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
@@ -49,6 +50,9 @@ OrbitFrame orbit_frame(const std::vector<std::array<float, 16>>& camera_to_world
 // The cameras of a loaded scene's train and test splits.
 ModelCameras model_cameras_from_scene(const Scene& scene, float near_plane, float far_plane);
 
+// The JSON form of cameras (what cameras.json holds and what the viewer's /api/info serves): background,
+// near, far, orbit {target, up, radius}, views [{name, camera_to_world, width, height, fx, fy, cx, cy}].
+nlohmann::json model_cameras_json(const ModelCameras& cameras);
 // Written durably (write_file_atomic) to DIR/cameras.json; read back exactly (floats round-trip).
 void write_model_cameras(const std::string& model_dir, const ModelCameras& cameras);
 // nullopt when DIR/cameras.json does not exist; Error naming the file and field when it is malformed.

@@ -37,8 +37,8 @@ class FrameService {
   // GET /api/frame: 200 image/png or image/jpeg (headers X-Nerfcl-Step, X-Nerfcl-Render-Ms); 400 for
   // a malformed request (parse_frame_request), 409 when superseded, 503 when busy or no model is loaded.
   Reply frame(const std::map<std::string, std::string>& parameters);
-  // GET /api/info: JSON with the model (type, step, status), its cameras (background, near/far, orbit
-  // frame, presets) and the frame limits. Refreshes the model unless a frame is rendering.
+  // GET /api/info: JSON with the model (type, step, status), its cameras (model_cameras_json plus their
+  // source) and the frame limits. Refreshes the model unless a frame is rendering.
   Reply info();
   // GET /api/stats: FrameServiceStats as JSON.
   Reply stats();

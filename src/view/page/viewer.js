@@ -276,7 +276,7 @@
     const views = state.info.cameras.views;
     const index = presetSelect.value === "" ? -1 : Number(presetSelect.value);
     if (index >= 0 && index < views.length) {
-      state.presetPose = views[index].pose.slice();
+      state.presetPose = views[index].camera_to_world.slice();
       state.presetIntrinsics = views[index];
     } else {
       state.presetPose = null;
@@ -299,7 +299,7 @@
     const views = cameras.views;
     const first = views.find((v) => v.name.startsWith("test/")) || views[0];
     if (first) {
-      adoptPose(first.pose);
+      adoptPose(first.camera_to_world);
       state.baseIntrinsics = first;
     } else {
       state.azimuth = 0;
