@@ -1,6 +1,17 @@
 # Embeds the listed kernel sources into a generated registry (name -> text), pure CMake.
 # Each file gets a custom command that depends on it, so editing a .cl rebuilds only its include;
 # the registry .cpp is written at configure time from the explicit list (no GLOB).
+# The custom command that turns one source file (path relative to the source tree) into a raw-string
+# include at out; it reruns when the file changes.
+function(nerfcl_embed_file rel out)
+  add_custom_command(
+    OUTPUT "${out}"
+    COMMAND ${CMAKE_COMMAND} -DIN=${CMAKE_SOURCE_DIR}/${rel} -DOUT=${out}
+            -P ${CMAKE_SOURCE_DIR}/cmake/embed_kernel.cmake
+    DEPENDS "${CMAKE_SOURCE_DIR}/${rel}" "${CMAKE_SOURCE_DIR}/cmake/embed_kernel.cmake"
+    COMMENT "Embedding ${rel}" VERBATIM)
+endfunction()
+
 function(nerfcl_embed_kernels target)
   set(gen_dir "${CMAKE_CURRENT_BINARY_DIR}/generated/kernels")
   set(includes "")
@@ -12,12 +23,7 @@ function(nerfcl_embed_kernels target)
     string(REGEX REPLACE "^include/nerfcl/" "" name "${name}")
     string(MAKE_C_IDENTIFIER "${name}" ident)
     set(out "${gen_dir}/${ident}.inc")
-    add_custom_command(
-      OUTPUT "${out}"
-      COMMAND ${CMAKE_COMMAND} -DIN=${CMAKE_SOURCE_DIR}/${rel} -DOUT=${out}
-              -P ${CMAKE_SOURCE_DIR}/cmake/embed_kernel.cmake
-      DEPENDS "${CMAKE_SOURCE_DIR}/${rel}" "${CMAKE_SOURCE_DIR}/cmake/embed_kernel.cmake"
-      COMMENT "Embedding ${rel}" VERBATIM)
+    nerfcl_embed_file("${rel}" "${out}")
     list(APPEND outputs "${out}")
     string(APPEND includes "static const char ${ident}[] =\n#include \"${ident}.inc\"\n;\n")
     string(APPEND entries "      {\"${name}\", ${ident}},\n")
@@ -40,12 +46,7 @@ function(nerfcl_embed_text target consumer)
     get_filename_component(file_name "${rel}" NAME)
     string(MAKE_C_IDENTIFIER "${file_name}" ident)
     set(out "${gen_dir}/${ident}.inc")
-    add_custom_command(
-      OUTPUT "${out}"
-      COMMAND ${CMAKE_COMMAND} -DIN=${CMAKE_SOURCE_DIR}/${rel} -DOUT=${out}
-              -P ${CMAKE_SOURCE_DIR}/cmake/embed_kernel.cmake
-      DEPENDS "${CMAKE_SOURCE_DIR}/${rel}" "${CMAKE_SOURCE_DIR}/cmake/embed_kernel.cmake"
-      COMMENT "Embedding ${rel}" VERBATIM)
+    nerfcl_embed_file("${rel}" "${out}")
     list(APPEND outputs "${out}")
   endforeach()
   target_sources(${target} PRIVATE ${outputs})
