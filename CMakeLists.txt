@@ -36,7 +36,7 @@ set(NERFCL_APP_SOURCES "")
 # (the browser viewer).
 set(NERFCL_FRAGMENTS src/cl/files.cmake src/data/files.cmake src/render/files.cmake src/nn/files.cmake
     src/nn/files_io.cmake src/cl/files_tune.cmake src/train/files.cmake src/render/files_occupancy.cmake
-    src/nn/files_hash.cmake src/app/files_bench.cmake src/view/files.cmake)
+    src/nn/files_hash.cmake src/app/files_bench.cmake src/view/files.cmake src/distributed/files.cmake)
 foreach(fragment IN LISTS NERFCL_FRAGMENTS)
   if(EXISTS "${CMAKE_SOURCE_DIR}/${fragment}")
     include("${CMAKE_SOURCE_DIR}/${fragment}")
@@ -56,9 +56,27 @@ nerfcl_embed_kernels(nerfcl_core ${NERFCL_KERNELS})
 nerfcl_embed_text(nerfcl_core src/view/web_assets.cpp ${NERFCL_WEB_PAGE_FILES})
 target_link_libraries(nerfcl_core PUBLIC PkgConfig::HTTPLIB)
 
+# MPI (Open MPI from Debian) for data-parallel runs, in its own small library: only the executable and
+# the MPI tests link it. Without it nerfcl still builds, and refuses to run under mpirun.
+# (The CXX component is MPI's C API from C++; its deprecated C++ bindings are skipped.)
+set(MPI_CXX_SKIP_MPICXX ON)
+find_package(MPI COMPONENTS CXX)
+add_library(nerfcl_mpi STATIC ${NERFCL_MPI_SOURCES})
+target_link_libraries(nerfcl_mpi PUBLIC nerfcl_core)
+if(MPI_CXX_FOUND)
+  target_link_libraries(nerfcl_mpi PRIVATE MPI::MPI_CXX)
+  target_compile_definitions(nerfcl_mpi PRIVATE NERFCL_WITH_MPI OMPI_SKIP_MPICXX MPICH_SKIP_MPICXX)
+  find_program(NERFCL_MPIRUN NAMES mpirun mpiexec)
+else()
+  message(WARNING "MPI not found (apt-get install libopenmpi-dev openmpi-bin): nerfcl builds without data-parallel runs")
+endif()
+
 add_executable(nerfcl src/app/main.cpp ${NERFCL_APP_SOURCES})
-target_link_libraries(nerfcl PRIVATE nerfcl_core cxxopts::cxxopts)
+target_link_libraries(nerfcl PRIVATE nerfcl_core nerfcl_mpi cxxopts::cxxopts)
 target_compile_definitions(nerfcl PRIVATE NERFCL_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+if(NERFCL_MPIRUN)
+  target_compile_definitions(nerfcl PRIVATE NERFCL_MPIRUN="${NERFCL_MPIRUN}")
+endif()
 
 if(NERFCL_BUILD_TESTS)
   enable_testing()

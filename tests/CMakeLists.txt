@@ -16,9 +16,36 @@ foreach(area IN LISTS NERFCL_TEST_AREAS)
   add_test(NAME ${area} COMMAND nerfcl_tests "[${area}]" --durations yes)
   set_tests_properties(${area} PROPERTIES TIMEOUT 1800)
 endforeach()
+# A fresh build has no ctest timing history: start the long areas first (seconds measured here), so
+# `ctest -j2` does not end with one of them running alone.
+foreach(entry IN ITEMS "train=245" "distributed=243" "skip=206" "view=153")
+  string(REGEX REPLACE "=.*" "" name "${entry}")
+  string(REGEX REPLACE "^[^=]*=" "" cost "${entry}")
+  if(TEST ${name})
+    set_tests_properties(${name} PROPERTIES COST ${cost})
+  endif()
+endforeach()
 # Tests of the executable itself (CLI errors, end-to-end runs) use the binary's path.
 target_compile_definitions(nerfcl_tests PRIVATE NERFCL_BINARY="$<TARGET_FILE:nerfcl>")
 add_dependencies(nerfcl_tests nerfcl)
+
+# Data-parallel runs under a real mpirun (oversubscribed on a small machine; root allowed, as CI runs as
+# root): the collectives and gradient sums in their own MPI test binary on 3 ranks, and the end-to-end
+# two-rank runs ([mpi_e2e], in the main binary) through the nerfcl executable.
+set(NERFCL_MPI_LAUNCH "")
+if(MPI_CXX_FOUND AND NERFCL_MPIRUN)
+  set(NERFCL_MPI_LAUNCH "env OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 ${NERFCL_MPIRUN} --oversubscribe --bind-to none")
+  add_executable(nerfcl_mpi_tests "${CMAKE_SOURCE_DIR}/tests/distributed/test_mpi_collectives.cpp" support/test_context.cpp)
+  target_include_directories(nerfcl_mpi_tests PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
+  target_link_libraries(nerfcl_mpi_tests PRIVATE nerfcl_mpi nerfcl_core Catch2::Catch2)
+  target_compile_definitions(nerfcl_mpi_tests PRIVATE NERFCL_SOURCE_DIR="${CMAKE_SOURCE_DIR}" NERFCL_BINARY="$<TARGET_FILE:nerfcl>")
+  add_test(NAME mpi_collectives COMMAND ${NERFCL_MPIRUN} --oversubscribe --bind-to none -np 3
+                                        $<TARGET_FILE:nerfcl_mpi_tests>)
+  set_tests_properties(mpi_collectives PROPERTIES TIMEOUT 600
+                       ENVIRONMENT "OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1")
+endif()
+# Empty without MPI: the [mpi_e2e] tests then fail, saying so (install-deps installs Open MPI).
+target_compile_definitions(nerfcl_tests PRIVATE NERFCL_MPI_LAUNCH="${NERFCL_MPI_LAUNCH}")
 
 # The strict-device lane: kernel-level areas and a few training steps on Oclgrind (when installed),
 # labelled "strict" so `ctest -LE strict` is the PoCL suite and `ctest -L strict` the lane.

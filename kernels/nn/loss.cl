@@ -14,7 +14,8 @@ __kernel void gather_pixels(__global const float* images, const ulong n_pixels, 
 }
 
 // gather_pixels_random_background: the pixel over a random colour b_r instead of the one it was stored over.
-//   b_r = U[0, 1)^3 from Philox (seed, NERFCL_STREAM_BACKGROUND, step, r, 0, 0)
+//   b_r = U[0, 1)^3 from Philox (seed, NERFCL_STREAM_BACKGROUND, step, first_ray + r, 0, 0): keyed by the
+//   ray's index in the step's global batch (first_ray = this rank's first ray in a data-parallel run)
 //   target[3r + c] = images[3p + c] + (1 - alpha[p]) (b_r,c - bg_c),  p = pixel_ids[r]
 // Exact because a stored pixel is premultiplied colour + (1 - alpha) bg (compositing is linear, and the
 // box downscale averages both alike). background[3r + c] = b_r,c feeds the composite of ray r, so a
@@ -22,13 +23,13 @@ __kernel void gather_pixels(__global const float* images, const ulong n_pixels, 
 // Shapes: images [n_pixels*3], alpha [n_pixels], pixel_ids [rays], target and background [rays*3].
 __kernel void gather_pixels_random_background(__global const float* images, __global const float* alpha,
                                               const ulong n_pixels, __global const uint* pixel_ids, const uint rays,
-                                              const uint seed, const uint step_index, const float bg_r, const float bg_g,
+                                              const uint first_ray, const uint seed, const uint step_index, const float bg_r, const float bg_g,
                                               const float bg_b, __global float* target, __global float* background) {
   const uint r = get_global_id(0);
   if (r >= rays) return;
   const uint p = pixel_ids[r];
   const int valid = (ulong)p < n_pixels;
-  const nerfcl_u32x4 bits = nerfcl_random4(seed, NERFCL_STREAM_BACKGROUND, step_index, r, 0u, 0u);
+  const nerfcl_u32x4 bits = nerfcl_random4(seed, NERFCL_STREAM_BACKGROUND, step_index, first_ray + r, 0u, 0u);
   const float b[3] = {nerfcl_uniform01(bits.x), nerfcl_uniform01(bits.y), nerfcl_uniform01(bits.z)};
   const float stored_bg[3] = {bg_r, bg_g, bg_b};
   const float transparency = valid ? 1.0f - alpha[p] : NAN;

@@ -84,8 +84,11 @@ int run_bench_quality(int argc, char** argv) {
 
   const std::string device =
       parsed.count("device") ? parsed["device"].as<std::string>() : study.entries.front().config.device;
-  auto ctx = nerfcl::app::open_device(device);
+  nerfcl::Communicator& ranks = nerfcl::app::process_ranks();  // under mpirun: every run data-parallel
+  study.comm = &ranks;
+  auto ctx = nerfcl::app::open_rank_device(device, ranks);
   const nerfcl::app::QualityResult result = nerfcl::app::run_quality_study(*ctx, study);
+  if (!ranks.writer()) return result.status == nerfcl::TrainStatus::Finished ? 0 : 1;
   std::cout << "device: " << result.meta.device << " (driver " << result.meta.driver << ", CLBlast "
             << result.meta.clblast << ")\n"
             << nerfcl::app::format_quality_table(result.rows);

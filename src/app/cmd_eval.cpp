@@ -1,7 +1,9 @@
 // nerfcl eval: renders every view of a split with a trained model and reports PSNR, SSIM and speed.
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cxxopts.hpp>
+#include <functional>
 #include <iostream>
 
 #include "command.h"
@@ -45,34 +47,53 @@ int run_eval(int argc, char** argv) {
   const std::vector<nerfcl::View>& views = scene.split(split);
   if (views.empty()) throw nerfcl::Error("split '" + split + "' of '" + data + "' has no views");
 
-  auto ctx = nerfcl::app::open_device(parsed.count("device") ? parsed["device"].as<std::string>() : config.device);
+  // Under mpirun the views are shared: rank r scores views r, r + N, ...; rank 0 prints and writes.
+  nerfcl::Communicator& ranks = nerfcl::app::process_ranks();
+  const bool alone = ranks.size() == 1;
+  auto ctx =
+      nerfcl::app::open_rank_device(parsed.count("device") ? parsed["device"].as<std::string>() : config.device, ranks);
   nerfcl::LoadedModel model = nerfcl::load_model(*ctx, model_dir, scene.background);
-  if (model.chunk_reduced)
+  if (model.chunk_reduced && ranks.writer())
     std::cerr << "nerfcl: rendering in chunks of " << model.pipeline->capacity_rays()
               << " rays (the training batch's buffers exceed this device's memory limits)\n";
   nerfcl::DeviceSplit device_split(*ctx, views, split, false, scene.background);
   // Ctrl-C / SIGTERM: finish the current view, then exit 130 / 143 without writing the JSON.
   const nerfcl::StopSignals signals;
-  std::printf("%-6s %-24s %9s %7s %9s\n", "index", "view", "PSNR(dB)", "SSIM", "seconds");
+  auto print_score = [](const nerfcl::ViewScore& s) {
+    std::printf("%-6d %-24s %9.3f %7.4f %9.3f\n", s.index, s.name.c_str(), s.psnr, s.ssim, s.seconds);
+    std::fflush(stdout);
+  };
+  if (ranks.writer()) std::printf("%-6s %-24s %9s %7s %9s\n", "index", "view", "PSNR(dB)", "SSIM", "seconds");
   std::fflush(stdout);
-  double psnr_sum = 0, ssim_sum = 0, seconds = 0;
-  const auto scores = nerfcl::evaluate_views(
-      *ctx, *model.pipeline, views, device_split, 0, true, nullptr, [&](const nerfcl::ViewScore& s) {
-        std::printf("%-6d %-24s %9.3f %7.4f %9.3f\n", s.index, s.name.c_str(), s.psnr, s.ssim, s.seconds);
-        std::fflush(stdout);
-        psnr_sum += s.psnr;
-        ssim_sum += s.ssim;
-        seconds += s.seconds;
-      });
-  if (const int signal = nerfcl::StopSignals::requested()) {
-    std::cerr << "interrupted: " << scores.size() << " of " << views.size() << " views scored; no summary"
-              << (parsed.count("json") ? " and no JSON" : "") << " written\n";
+  const auto start = std::chrono::steady_clock::now();
+  // One process prints each view as it is scored; several print them all, in order, once gathered.
+  const nerfcl::SharedScores shared =
+      nerfcl::evaluate_views_across(ranks, *ctx, *model.pipeline, views, device_split, 0, true, nullptr,
+                                    alone ? std::function<void(const nerfcl::ViewScore&)>(print_score) : nullptr);
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const std::vector<nerfcl::ViewScore>& scores = shared.scores;
+  if (const int signal = shared.stop_signal) {
+    if (ranks.writer())
+      std::cerr << "interrupted: " << scores.size() << " of " << views.size() << " views scored; no summary"
+                << (parsed.count("json") ? " and no JSON" : "") << " written\n";
     return 128 + signal;
+  }
+  if (!ranks.writer()) return 0;
+  double psnr_sum = 0, ssim_sum = 0, seconds = 0;
+  for (const nerfcl::ViewScore& s : scores) {
+    if (!alone) print_score(s);
+    psnr_sum += s.psnr;
+    ssim_sum += s.ssim;
+    seconds += s.seconds;
   }
   const double n = static_cast<double>(scores.size());
   const double pixels = double(device_split.pixels_per_image()) * n;
-  std::printf("mean   %-24s %9.3f %7.4f %9.3f  (%.0f rays/s, model step %lld)\n", split.c_str(), psnr_sum / n,
-              ssim_sum / n, seconds / n, pixels / seconds, static_cast<long long>(model.progress.step));
+  // Rays per second of the whole evaluation: one device's render time, or the ranks' wall time together.
+  const double rays_per_second = alone ? pixels / seconds : pixels / wall;
+  std::printf("mean   %-24s %9.3f %7.4f %9.3f  (%.0f rays/s%s, model step %lld)\n", split.c_str(), psnr_sum / n,
+              ssim_sum / n, seconds / n, rays_per_second,
+              alone ? "" : (" over " + std::to_string(ranks.size()) + " ranks").c_str(),
+              static_cast<long long>(model.progress.step));
   if (parsed.count("json")) {
     nlohmann::json json;
     json["psnr_mean"] = json_psnr(psnr_sum / n);
@@ -81,7 +102,8 @@ int run_eval(int argc, char** argv) {
     for (const auto& s : scores)
       json["views"].push_back({{"index", s.index}, {"name", s.name}, {"psnr", json_psnr(s.psnr)}, {"ssim", s.ssim}});
     json["seconds_per_image"] = seconds / n;
-    json["rays_per_second"] = pixels / seconds;
+    json["rays_per_second"] = rays_per_second;
+    json["ranks"] = ranks.size();
     json["device"] = ctx->info().device_name;
     json["split"] = split;
     json["data"] = data;

@@ -1,6 +1,8 @@
 // nerfcl render: colour, depth and opacity images of a split's views, or a 360° orbit as GIF / MP4.
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <cxxopts.hpp>
 #include <filesystem>
 #include <iostream>
@@ -13,6 +15,7 @@
 #include "nerfcl/train/evaluate.h"
 #include "nerfcl/train/model_io.h"
 #include "nerfcl/train/orbit.h"
+#include "nerfcl/train/rank_sync.h"
 #include "nerfcl/util/stop_signals.h"
 #include "session.h"
 #include "train_options.h"
@@ -40,6 +43,42 @@ void write_view_outputs(const fs::path& dir, const std::string& stem, const nerf
                                  view.width, view.height, 3));
   nerfcl::write_image((dir / (stem + "_depth.exr")).string(), make_image(view.depth, view.width, view.height, 1));
   nerfcl::write_image((dir / (stem + "_acc.png")).string(), make_image(view.acc, view.width, view.height, 1));
+}
+
+// A rendered view as bytes for the gather to rank 0: width, height, seconds, then rgb, depth and acc.
+std::vector<std::uint8_t> render_bytes(const nerfcl::RenderedView& view) {
+  const double head[3] = {double(view.width), double(view.height), view.seconds};
+  std::vector<std::uint8_t> bytes(sizeof(head) + (view.rgb.size() + view.depth.size() + view.acc.size()) * 4);
+  std::uint8_t* at = bytes.data();
+  auto put = [&at](const void* data, std::size_t n) {
+    std::memcpy(at, data, n);
+    at += n;
+  };
+  put(head, sizeof(head));
+  put(view.rgb.data(), view.rgb.size() * 4);
+  put(view.depth.data(), view.depth.size() * 4);
+  put(view.acc.data(), view.acc.size() * 4);
+  return bytes;
+}
+
+nerfcl::RenderedView render_from_bytes(const std::vector<std::uint8_t>& bytes) {
+  double head[3];
+  nerfcl::require(bytes.size() >= sizeof(head), "render: a rank sent a malformed view");
+  std::memcpy(head, bytes.data(), sizeof(head));
+  nerfcl::RenderedView view;
+  view.width = static_cast<int>(head[0]);
+  view.height = static_cast<int>(head[1]);
+  view.seconds = head[2];
+  const std::size_t pixels = static_cast<std::size_t>(view.width) * static_cast<std::size_t>(view.height);
+  nerfcl::require(bytes.size() == sizeof(head) + pixels * 5 * 4, "render: a rank sent a malformed view");
+  const std::uint8_t* at = bytes.data() + sizeof(head);
+  view.rgb.resize(pixels * 3);
+  view.depth.resize(pixels);
+  view.acc.resize(pixels);
+  std::memcpy(view.rgb.data(), at, pixels * 12);
+  std::memcpy(view.depth.data(), at + pixels * 12, pixels * 4);
+  std::memcpy(view.acc.data(), at + pixels * 16, pixels * 4);
+  return view;
 }
 
 bool have_ffmpeg() { return std::system("command -v ffmpeg >/dev/null 2>&1") == 0; }
@@ -106,32 +145,61 @@ int run_render(int argc, char** argv) {
     }
   }
 
+  // Under mpirun the views are shared round by round (rank r renders view k N + r of round k), and rank 0
+  // alone writes every file, in view order.
+  nerfcl::Communicator& ranks = nerfcl::app::process_ranks();
+  const bool writer = ranks.writer();
+  const std::size_t n_ranks = static_cast<std::size_t>(ranks.size()), rank = static_cast<std::size_t>(ranks.rank());
   const fs::path out_dir(parsed["out"].as<std::string>());
-  fs::create_directories(out_dir);
-  auto ctx = nerfcl::app::open_device(parsed.count("device") ? parsed["device"].as<std::string>() : config.device);
+  if (writer) fs::create_directories(out_dir);
+  auto ctx =
+      nerfcl::app::open_rank_device(parsed.count("device") ? parsed["device"].as<std::string>() : config.device, ranks);
   nerfcl::LoadedModel model = nerfcl::load_model(*ctx, model_dir, scene.background);
-  if (model.chunk_reduced)
+  if (model.chunk_reduced && writer)
     std::cerr << "nerfcl: rendering in chunks of " << model.pipeline->capacity_rays()
               << " rays (the training batch's buffers exceed this device's memory limits)\n";
   nerfcl::DeviceSplit cameras(*ctx, views, orbit ? "orbit" : split, false, scene.background);
   std::vector<nerfcl::Image> gif_frames;
   double seconds = 0;
   const nerfcl::StopSignals signals;  // Ctrl-C: finish the current view, write no GIF/MP4 of a partial orbit
-  for (std::size_t i = 0; i < views.size(); ++i) {
-    if (const int signal = nerfcl::StopSignals::requested()) {
-      std::cerr << "\ninterrupted: " << i << " of " << views.size() << " views written to " << out_dir.string() << "\n";
+  const auto start = std::chrono::steady_clock::now();
+  for (std::size_t round = 0; round < views.size(); round += n_ranks) {
+    if (const int signal = nerfcl::agree_max(ranks, nerfcl::StopSignals::requested())) {
+      if (writer)
+        std::cerr << "\ninterrupted: " << round << " of " << views.size() << " views written to " << out_dir.string()
+                  << "\n";
       return 128 + signal;
     }
-    const nerfcl::RenderedView view = nerfcl::render_view(*ctx, *model.pipeline, cameras.cameras,
-                                                          static_cast<cl_uint>(i), cameras.width, cameras.height);
-    seconds += view.seconds;
-    write_view_outputs(out_dir, frame_stem(views[i].name), view, config);
-    if (orbit) gif_frames.push_back(make_image(view.rgb, view.width, view.height, 3));
-    std::cerr << "\rrendered " << (i + 1) << "/" << views.size() << std::flush;
+    const std::size_t mine = round + rank;
+    nerfcl::RenderedView view;
+    if (mine < views.size())
+      view = nerfcl::render_view(*ctx, *model.pipeline, cameras.cameras, static_cast<cl_uint>(mine), cameras.width,
+                                 cameras.height);
+    std::vector<nerfcl::RenderedView> rendered;
+    if (n_ranks == 1) {
+      rendered.push_back(std::move(view));
+    } else {
+      const auto parts =
+          ranks.gather_to_root(mine < views.size() ? render_bytes(view) : std::vector<std::uint8_t>{}, 0);
+      for (const auto& part : parts)
+        if (!part.empty()) rendered.push_back(render_from_bytes(part));
+    }
+    if (!writer) continue;
+    for (std::size_t k = 0; k < rendered.size(); ++k) {
+      const std::size_t i = round + k;
+      seconds += rendered[k].seconds;
+      write_view_outputs(out_dir, frame_stem(views[i].name), rendered[k], config);
+      if (orbit) gif_frames.push_back(make_image(rendered[k].rgb, rendered[k].width, rendered[k].height, 3));
+      std::cerr << "\rrendered " << (i + 1) << "/" << views.size() << std::flush;
+    }
   }
+  if (!writer) return 0;
   std::cerr << "\n";
+  // Images per second: one device's render time, or the ranks' wall time together.
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const double images_per_second = double(views.size()) / (n_ranks == 1 ? seconds : wall);
   std::printf("rendered %zu view(s) of %dx%d into %s: %.3f s per image, %.2f images/s\n", views.size(), cameras.width,
-              cameras.height, out_dir.string().c_str(), seconds / double(views.size()), double(views.size()) / seconds);
+              cameras.height, out_dir.string().c_str(), seconds / double(views.size()), images_per_second);
   if (parsed.count("gif")) {
     nerfcl::write_animated_gif(parsed["gif"].as<std::string>(), gif_frames, fps);
     std::printf("wrote %s\n", parsed["gif"].as<std::string>().c_str());

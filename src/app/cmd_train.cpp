@@ -1,13 +1,17 @@
 // nerfcl train: trains a model on a scene (default: the bundled lego with the CPU preset).
 #include <chrono>
+#include <cmath>
 #include <csignal>
+#include <cstdlib>
 #include <ctime>
 #include <cxxopts.hpp>
 #include <filesystem>
 #include <iostream>
+#include <sstream>
 
 #include "command.h"
 #include "command_line.h"
+#include "nerfcl/train/checkpoint.h"
 #include "nerfcl/train/model_io.h"
 #include "nerfcl/train/trainer.h"
 #include "session.h"
@@ -16,6 +20,22 @@
 namespace {
 
 std::string fresh_run_folder() { return nerfcl::app::fresh_stamped_folder("runs/"); }
+
+// What `bench scale` reads back: the run's pace and what its ranks spent keeping in step.
+nlohmann::json run_stats_json(const nerfcl::TrainResult& result, const nerfcl::TrainConfig& config) {
+  return {{"steps", result.steps},
+          {"seconds", result.elapsed_seconds},
+          {"steps_per_second", result.elapsed_seconds > 0 ? double(result.steps) / result.elapsed_seconds : 0.0},
+          {"ranks", result.ranks},
+          {"batch_rays", config.batch_rays},
+          {"sync_seconds", result.sync_seconds},
+          {"wait_seconds", result.wait_seconds},
+          {"sync_share", result.elapsed_seconds > 0 ? result.sync_seconds / result.elapsed_seconds : 0.0},
+          {"gradient_bytes_per_step", result.gradient_bytes_per_step},
+          {"batch_weights", result.batch_weights},
+          {"replica_repairs", result.replica_repairs},
+          {"test_psnr", std::isfinite(result.test_psnr) ? result.test_psnr : -1.0}};
+}
 
 int run_train(int argc, char** argv) {
   // The default preset is the fastest measured way to a good model on a CPU (README: "Measured").
@@ -31,8 +51,16 @@ int run_train(int argc, char** argv) {
       "continue the model in --out from its last checkpoint: the same run (with --steps/--time-budget it is "
       "extended; for a step-counted run the final weights equal an uninterrupted run's)")(
       "resume-override", "with --resume: accept options that change the result (learning rate, batch, model ...)")(
-      "device", "OpenCL device: index or name substring (see `nerfcl devices`)", cxxopts::value<std::string>())(
-      "no-progress", "plain log lines even on a terminal");
+      "device",
+      "OpenCL device: index or name substring (see `nerfcl devices`); under mpirun a comma-separated list, one "
+      "per rank",
+      cxxopts::value<std::string>())("no-progress", "plain log lines even on a terminal")(
+      "balance-speed",
+      "under mpirun: split each batch by the ranks' measured speed (devices of different speed), not equally")(
+      "replica-check-every", "under mpirun: compare the ranks' weights every N steps too (debug; 0 = at checkpoints)",
+      cxxopts::value<long long>()->default_value("0"))(
+      "run-stats", "write this run's steps, times and data-parallel costs as JSON to FILE (benchmarks)",
+      cxxopts::value<std::string>());
   nerfcl::app::add_train_config_options(options);
   const auto parsed_or_help = nerfcl::app::parse_command_line(options, argc, argv);
   if (!parsed_or_help) return 0;
@@ -60,20 +88,33 @@ int run_train(int argc, char** argv) {
   config.data = nerfcl::app::resolve_project_path(config.data);
   config.validate();
 
-  auto ctx = nerfcl::app::open_device(config.device);
-  std::cerr << "training '" << config.data << "' into " << train_options.out_dir << " (" << config.model << ", ";
+  nerfcl::Communicator& ranks = nerfcl::app::process_ranks();
+  train_options.comm = &ranks;
+  train_options.balance_by_speed = parsed.count("balance-speed") > 0;
+  train_options.replica_check_every = parsed["replica-check-every"].as<long long>();
+  // Test hook (tests/distributed): a replica made to drift before this step.
+  if (const char* drift = std::getenv("NERFCL_TEST_DRIFT_AT")) train_options.inject_drift_at = std::atoll(drift);
+  if (train_options.replica_check_every < 0) throw nerfcl::Error("--replica-check-every must be >= 0");
+  auto ctx = nerfcl::app::open_rank_device(config.device, ranks);
+  // Rank 0 alone speaks for the run (every rank returns the same exit code).
+  std::ostringstream head;
+  std::ostream& say = ranks.writer() ? std::cerr : head;
+  if (ranks.size() > 1) say << "data-parallel: " << ranks.size() << " ranks (" << ranks.describe() << ")\n";
+  say << "training '" << config.data << "' into " << train_options.out_dir << " (" << config.model << ", ";
   if (config.skip_empty)
-    std::cerr << "empty-space skipping: " << config.occupancy_resolution << "^3 grid, step = box diagonal / "
-              << config.march_samples << ", budget " << config.march_budget << " samples/ray, ";
+    say << "empty-space skipping: " << config.occupancy_resolution << "^3 grid, step = box diagonal / "
+        << config.march_samples << ", budget " << config.march_budget << " samples/ray, ";
   else
-    std::cerr << (config.hierarchical ? "coarse + fine, " : "coarse only, ") << config.coarse_samples
-              << (config.hierarchical ? "+" + std::to_string(config.fine_samples) : std::string()) << " samples/ray, ";
-  std::cerr << config.batch_rays << " rays/step)\n";
+    say << (config.hierarchical ? "coarse + fine, " : "coarse only, ") << config.coarse_samples
+        << (config.hierarchical ? "+" + std::to_string(config.fine_samples) : std::string()) << " samples/ray, ";
+  say << config.batch_rays << " rays/step)\n";
   const nerfcl::TrainResult result = nerfcl::train(*ctx, config, train_options);
-  std::cerr << result.message << "\n";
+  say << result.message << "\n";
+  if (parsed.count("run-stats") && ranks.writer())
+    nerfcl::write_file_atomic(parsed["run-stats"].as<std::string>(), run_stats_json(result, config).dump(2) + "\n");
   switch (result.status) {
     case nerfcl::TrainStatus::Finished:
-      std::cout << "model: " << train_options.out_dir << "\n";
+      if (ranks.writer()) std::cout << "model: " << train_options.out_dir << "\n";
       return 0;
     case nerfcl::TrainStatus::Interrupted:
       return 128 + (result.stop_signal > 0 ? result.stop_signal : SIGINT);  // 130 SIGINT, 143 SIGTERM

@@ -5,6 +5,7 @@
 #include <iostream>
 
 #include "command.h"
+#include "session.h"
 
 namespace nerfcl::app {
 std::map<std::string, Command>& command_table() {
@@ -57,9 +58,11 @@ int main(int argc, char** argv) {
     return it->second.run(argc - 1, argv + 1);
   } catch (const cxxopts::exceptions::exception& error) {
     std::cerr << program << ": invalid options: " << error.what() << "\n(see `" << program << " --help`)\n";
+    nerfcl::app::end_ranks_on_error(1);
     return 1;
   } catch (const std::exception& error) {
     std::cerr << program << ": error: " << error.what() << "\n";
+    nerfcl::app::end_ranks_on_error(1);  // under mpirun: the other ranks would wait in a collective
     return 1;
   }
 }

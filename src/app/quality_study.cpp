@@ -244,19 +244,21 @@ QualityResult run_quality_study(Context& ctx, const QualityStudy& study) {
 
   QualityResult result;
   result.meta = bench_metadata(ctx.info());
+  const bool writer = study.comm == nullptr || study.comm->writer();
+  std::ostream* log = writer ? study.log : nullptr;
   for (std::size_t i = 0; i < study.entries.size(); ++i) {
     const QualityEntry& entry = study.entries[i];
     TrainOptions options;
     options.out_dir = (fs::path(study.out_dir) / entry.label).string();
     options.progress_bar = false;
     options.eval_at_seconds = budgets;
+    options.comm = study.comm;
     const TrainConfig config = quality_train_config(entry.config, budgets.back());
-    if (study.log)
-      *study.log << "[" << i + 1 << "/" << study.entries.size() << "] " << entry.label << ": " << config.model << ", "
-                 << config.coarse_samples
-                 << (config.hierarchical ? "+" + std::to_string(config.fine_samples) : std::string())
-                 << " samples/ray, " << config.batch_rays << " rays/step, " << budgets.back() << " s into "
-                 << options.out_dir << std::endl;
+    if (log)
+      *log << "[" << i + 1 << "/" << study.entries.size() << "] " << entry.label << ": " << config.model << ", "
+           << config.coarse_samples << (config.hierarchical ? "+" + std::to_string(config.fine_samples) : std::string())
+           << " samples/ray, " << config.batch_rays << " rays/step, " << budgets.back() << " s into " << options.out_dir
+           << std::endl;
     const TrainResult run = train(ctx, config, options);
     for (const EvalPoint& e : run.evaluations)
       if (!std::isfinite(e.psnr))
@@ -266,10 +268,9 @@ QualityResult run_quality_study(Context& ctx, const QualityStudy& study) {
     for (QualityRow& row : rows) row.evals_per_ray = evaluations_per_ray(config, run);
     result.rows.insert(result.rows.end(), rows.begin(), rows.end());
     result.status = run.status;
-    write_quality_outputs(study.out_dir, result, budgets);
-    if (study.log)
-      *study.log << "[" << i + 1 << "/" << study.entries.size() << "] " << entry.label << ": " << run.message
-                 << std::endl;
+    if (writer) write_quality_outputs(study.out_dir, result, budgets);
+    if (log)
+      *log << "[" << i + 1 << "/" << study.entries.size() << "] " << entry.label << ": " << run.message << std::endl;
     if (run.status != TrainStatus::Finished) {
       result.message = "stopped at configuration '" + entry.label + "': " + run.message;
       break;

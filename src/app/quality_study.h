@@ -12,6 +12,7 @@
 
 #include "bench_metadata.h"
 #include "nerfcl/cl/context.h"
+#include "nerfcl/distributed/communicator.h"
 #include "nerfcl/train/config.h"
 #include "nerfcl/train/trainer.h"
 
@@ -86,6 +87,9 @@ struct QualityStudy {
   std::vector<double> budgets;  // ascending, positive (parse_budgets)
   std::string out_dir;          // OUT/<label>/ per configuration, OUT/quality.{csv,json,svg}
   std::ostream* log = nullptr;  // one line per configuration started and finished
+  // Under mpirun: every run trains data-parallel and shares its evaluations over these ranks; rank 0
+  // alone logs and writes the result files (nullptr: this process alone).
+  Communicator* comm = nullptr;
 };
 
 struct QualityResult {

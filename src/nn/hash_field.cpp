@@ -319,6 +319,16 @@ void HashField::density(const DeviceBuffer<float>& points, std::size_t n, Device
   write_raw_sigma(n, *inference_, raw_sigma);
 }
 
+GradientArrays HashField::gradient_arrays() {
+  GradientArrays arrays;
+  arrays.floats.push_back({&grads_, table_parameter_count(), mlp_parameter_count()});
+  arrays.fixed.push_back(&grid_->accumulator());
+  arrays.flags.push_back(&grid_->non_finite_flag());
+  return arrays;
+}
+
+void HashField::gradients_summed() { grid_->convert_accumulated(grads_, 0); }
+
 void HashField::optimizer_step(std::uint64_t step) { adam_->step(params_, grads_, config_.schedule.at(step)); }
 
 std::string HashField::non_finite_parameters() const {

@@ -177,8 +177,7 @@ void HashGrid::backward(const DeviceBuffer<float>& points, std::size_t n, const 
               " floats from offset " + std::to_string(grad_offset));
   check_window(routine, grad_features, n, ld, col, encoding_.output_dim());
   require(n * levels <= std::numeric_limits<cl_uint>::max(), routine + ": n * levels exceeds 32-bit indexing");
-  if (accumulator_.size() != count) accumulator_ = DeviceBuffer<cl_long>(ctx_, count, "hash.accumulator");
-  accumulator_.fill(cl_long(0));
+  accumulator().fill(cl_long(0));
   nonfinite_.fill(cl_uint(0));
   const float scale = std::ldexp(1.0f, encoding_.gradient_fraction_bits);
   if (n > 0) {
@@ -186,8 +185,26 @@ void HashGrid::backward(const DeviceBuffer<float>& points, std::size_t n, const 
              static_cast<cl_uint>(n), static_cast<cl_uint>(levels), levels_, grad_features, static_cast<cl_uint>(ld),
              static_cast<cl_uint>(col), scale, accumulator_, nonfinite_);
   }
+  convert_accumulated(grad_table, grad_offset);
+}
+
+DeviceBuffer<cl_long>& HashGrid::accumulator() {
+  const std::size_t count = encoding_.parameter_count();
+  if (accumulator_.size() != count) {
+    accumulator_ = DeviceBuffer<cl_long>(ctx_, count, "hash.accumulator");
+    accumulator_.fill(cl_long(0));
+  }
+  return accumulator_;
+}
+
+void HashGrid::convert_accumulated(DeviceBuffer<float>& grad_table, std::size_t grad_offset) {
+  const std::size_t count = encoding_.parameter_count();
+  require(grad_table.size() >= grad_offset + count, "hash_grid_from_fixed: gradient buffer '" + grad_table.name() +
+                                                        "' needs " + std::to_string(count) + " floats from offset " +
+                                                        std::to_string(grad_offset));
+  const float scale = std::ldexp(1.0f, encoding_.gradient_fraction_bits);
   ctx_.run(ctx_.kernel(kKernelFile, "hash_grid_from_fixed", defines()), {count, ctx_.default_local_size()},
-           accumulator_, static_cast<cl_uint>(count), nonfinite_, 1.0f / scale, grad_table,
+           accumulator(), static_cast<cl_uint>(count), nonfinite_, 1.0f / scale, grad_table,
            static_cast<cl_uint>(grad_offset));
 }
 

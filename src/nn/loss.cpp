@@ -32,7 +32,8 @@ void gather_pixels(Context& context, const DeviceBuffer<float>& images, const De
 void gather_pixels_random_background(Context& context, const DeviceBuffer<float>& images,
                                      const DeviceBuffer<float>& alpha, const DeviceBuffer<cl_uint>& pixel_ids,
                                      std::size_t rays, const std::array<float, 3>& stored_background, cl_uint seed,
-                                     cl_uint step, DeviceBuffer<float>& target, DeviceBuffer<float>& background) {
+                                     cl_uint step, DeviceBuffer<float>& target, DeviceBuffer<float>& background,
+                                     cl_uint first_ray) {
   const char* routine = "gather_pixels_random_background";
   require(rays <= UINT32_MAX / 3, std::string(routine) + ": too many rays");
   require(alpha.size() * 3 == images.size(), std::string(routine) + ": alpha '" + alpha.name() +
@@ -42,8 +43,8 @@ void gather_pixels_random_background(Context& context, const DeviceBuffer<float>
   require_size(routine, background, rays * 3);
   const cl_ulong n_pixels = alpha.size();
   context.run(context.kernel("nn/loss.cl", "gather_pixels_random_background"), {rays, context.default_local_size()},
-              images, alpha, n_pixels, pixel_ids, static_cast<cl_uint>(rays), seed, step, stored_background[0],
-              stored_background[1], stored_background[2], target, background);
+              images, alpha, n_pixels, pixel_ids, static_cast<cl_uint>(rays), first_ray, seed, step,
+              stored_background[0], stored_background[1], stored_background[2], target, background);
 }
 
 LossWorkspace::LossWorkspace(Context& context)

@@ -53,6 +53,12 @@ void VanillaField::density(const DeviceBuffer<float>& points, std::size_t n, Dev
   mlp_->forward_inference(position_encoding_, direction_encoding_, n, raw_sigma, scratch_rgb_);
 }
 
+GradientArrays VanillaField::gradient_arrays() {
+  GradientArrays arrays;
+  arrays.floats.push_back({&mlp_->gradients(), 0, mlp_->parameter_count()});
+  return arrays;
+}
+
 void VanillaField::optimizer_step(std::uint64_t step) {
   adam_.step(mlp_->parameters(), mlp_->gradients(), config_.schedule.at(step));
 }

@@ -115,7 +115,8 @@ void OccupancyGrid::update_cells(std::uint64_t step, const DensityFn& fn, bool a
   // cell_list_ must be a valid buffer argument even when unused (identity).
   if (cell_list_.empty()) cell_list_ = DeviceBuffer<cl_uint>(ctx, 1, "occupancy.cell_list");
   const Aabb& b = box_;
-  for (std::size_t first = 0; first < probed; first += chunk) {
+  if (split_.range) probe_shared(fn, identity, probed, chunk, step32);
+  for (std::size_t first = 0; !split_.range && first < probed; first += chunk) {
     const std::size_t count = std::min(chunk, probed - first);
     ctx.run(ctx.kernel("render/occupancy.cl", "occupancy_probe_points"), {count, local}, cell_list_, cl_int(identity),
             static_cast<cl_uint>(first), static_cast<cl_uint>(count), static_cast<cl_uint>(config_.resolution), b.lo[0],
@@ -138,6 +139,36 @@ void OccupancyGrid::update_cells(std::uint64_t step, const DensityFn& fn, bool a
             all_occupied, occupancy_);
   }
   rebuild_coarse();
+}
+
+// This rank's slice of the probes in chunks, every rank's values by split_.share, then one accumulation
+// over all of them (the same inputs on every rank, so the same grid).
+void OccupancyGrid::probe_shared(const DensityFn& fn, bool identity, std::size_t probed, std::size_t chunk,
+                                 cl_uint step32) {
+  Context& ctx = *context_;
+  const std::size_t local = ctx.default_local_size();
+  const Aabb& b = box_;
+  const auto [own_first, own_count] = split_.range(probed);
+  std::vector<float> own(own_count);
+  for (std::size_t done = 0; done < own_count; done += chunk) {
+    const std::size_t count = std::min(chunk, own_count - done);
+    ctx.run(ctx.kernel("render/occupancy.cl", "occupancy_probe_points"), {count, local}, cell_list_, cl_int(identity),
+            static_cast<cl_uint>(own_first + done), static_cast<cl_uint>(count),
+            static_cast<cl_uint>(config_.resolution), b.lo[0], b.lo[1], b.lo[2], b.hi[0], b.hi[1], b.hi[2],
+            cl_uint(config_.seed), step32, points_);
+    fn(points_, count, raw_sigma_);
+    raw_sigma_.download(own.data() + done, count);
+  }
+  last_probed_ = own_count;  // what this process evaluated
+  const std::vector<float> all = split_.share(own);
+  require(all.size() == probed, "occupancy update: the ranks shared " + std::to_string(all.size()) +
+                                    " probe values for " + std::to_string(probed) + " probed cells");
+  if (probed == 0) return;
+  if (shared_raw_.size() < probed) shared_raw_ = DeviceBuffer<float>(ctx, cells(), "occupancy.shared_raw");
+  shared_raw_.upload(all.data(), probed);
+  ctx.run(ctx.kernel("render/occupancy.cl", "occupancy_accumulate"), {probed, local}, cell_list_, cl_int(identity),
+          cl_uint(0), static_cast<cl_uint>(probed), shared_raw_, activation_code(config_.activation), config_.decay,
+          density_);
 }
 
 void OccupancyGrid::rebuild_coarse() {

@@ -57,6 +57,41 @@ std::vector<ViewScore> evaluate_views(Context& ctx, NerfPipeline& pipeline, cons
   return scores;
 }
 
+SharedScores evaluate_views_across(Communicator& comm, Context& ctx, NerfPipeline& pipeline,
+                                   const std::vector<View>& views, const DeviceSplit& split, int count, bool with_ssim,
+                                   std::vector<RenderedView>* renders,
+                                   const std::function<void(const ViewScore&)>& on_view) {
+  const std::size_t n = count <= 0 ? views.size() : std::min(views.size(), static_cast<std::size_t>(count));
+  const std::size_t ranks = static_cast<std::size_t>(comm.size()), rank = static_cast<std::size_t>(comm.rank());
+  // Per view: [scored, psnr, ssim, seconds], filled by its rank and zero elsewhere, so a rank-ordered
+  // sum gathers them exactly (x + 0 = x).
+  std::vector<double> table(n * 4, 0.0);
+  for (std::size_t i = rank; i < n; i += ranks) {
+    if (StopSignals::requested() != 0) break;
+    RenderedView render = render_view(ctx, pipeline, split.cameras, static_cast<cl_uint>(i), split.width, split.height);
+    ViewScore score{static_cast<int>(i), views[i].name,
+                    psnr_from_mse_value(mean_squared_error(render.rgb, views[i].rgb)),
+                    with_ssim ? ssim(render.rgb, views[i].rgb, split.width, split.height, 3) : 0.0, render.seconds};
+    table[4 * i] = 1.0;
+    table[4 * i + 1] = score.psnr;
+    table[4 * i + 2] = score.ssim;
+    table[4 * i + 3] = score.seconds;
+    if (renders) renders->push_back(std::move(render));
+    if (on_view) on_view(score);
+  }
+  const double signal = double(StopSignals::requested());
+  comm.sum_in_rank_order(table);
+  std::vector<double> stop{signal};
+  comm.max(stop);
+  SharedScores shared;
+  shared.stop_signal = static_cast<int>(stop[0]);
+  for (std::size_t i = 0; i < n; ++i)
+    if (table[4 * i] != 0.0)
+      shared.scores.push_back(
+          {static_cast<int>(i), views[i].name, table[4 * i + 1], table[4 * i + 2], table[4 * i + 3]});
+  return shared;
+}
+
 double mean_psnr(const std::vector<ViewScore>& scores) {
   if (scores.empty()) return std::nan("");
   double sum = 0.0;

@@ -4,7 +4,7 @@ list(APPEND NERFCL_SOURCES src/train/config.cpp src/train/checkpoint.cpp src/tra
      src/train/orbit.cpp src/train/pipeline.cpp src/train/scene_device.cpp src/train/model_io.cpp
      src/train/evaluate.cpp src/train/metrics_log.cpp src/train/progress.cpp src/train/trainer.cpp
      src/train/depth_colormap.cpp src/train/field_factory.cpp src/train/step_profiler.cpp src/train/train_step.cpp src/nn/vanilla_field.cpp
-     src/train/march_pass.cpp src/train/run_lock.cpp src/train/model_cameras.cpp
+     src/train/march_pass.cpp src/train/run_lock.cpp src/train/rank_sync.cpp src/train/model_cameras.cpp
      src/util/stop_signals.cpp)
 list(APPEND NERFCL_APP_SOURCES src/app/train_options.cpp src/app/session.cpp src/app/cmd_train.cpp
      src/app/cmd_eval.cpp src/app/cmd_render.cpp src/app/cmd_grid.cpp

@@ -112,19 +112,28 @@ std::size_t NerfPipeline::forward(std::size_t n, bool training, RandomKey key) {
   return n;
 }
 
+void NerfPipeline::set_data_parallel(DataParallel* parallel) {
+  parallel_ = parallel && !parallel->alone() ? parallel : nullptr;
+  if (march_) march_->grid().set_probe_split(parallel_ ? parallel_->probe_split() : ProbeSplit{});
+}
+
 void NerfPipeline::loss(std::size_t n, const DeviceBuffer<float>& target) {
   n = std::min(n, last_rays_);
+  // The step's loss is the mean over all ranks' rays: this rank's mean weighs local / total.
+  float scale = loss_gradient_scale_;
+  if (parallel_) {
+    const std::size_t total = parallel_->total_rays(n);
+    scale *= total > 0 ? static_cast<float>(double(n) / double(total)) : 0.0f;
+  }
   if (march_) {
-    mse_loss(ctx_, march_->composite().rgb, target, n, loss_gradient_scale_, march_->grad_ray_rgb(), march_->loss(), 0,
+    mse_loss(ctx_, march_->composite().rgb, target, n, scale, march_->grad_ray_rgb(), march_->loss(), 0,
              loss_workspace_);
     mark("loss");
     return;
   }
-  mse_loss(ctx_, coarse_.composite.rgb, target, n, loss_gradient_scale_, coarse_.grad_ray_rgb, coarse_.loss, 0,
-           loss_workspace_);
+  mse_loss(ctx_, coarse_.composite.rgb, target, n, scale, coarse_.grad_ray_rgb, coarse_.loss, 0, loss_workspace_);
   if (fine_)
-    mse_loss(ctx_, fine_->composite.rgb, target, n, loss_gradient_scale_, fine_->grad_ray_rgb, fine_->loss, 0,
-             loss_workspace_);
+    mse_loss(ctx_, fine_->composite.rgb, target, n, scale, fine_->grad_ray_rgb, fine_->loss, 0, loss_workspace_);
   mark("loss");
 }
 
@@ -141,16 +150,25 @@ void NerfPipeline::backward_and_step(std::size_t n, std::uint64_t step) {
   require(last_training_, "backward needs a training forward");
   if (march_) {
     // No samples (every ray missed or the grid is empty): nothing to learn from this batch.
-    if (march_->backward(ctx_, rays_, *coarse_field_, params_for(last_key_))) coarse_field_->optimizer_step(step);
+    sum_and_step(*coarse_field_, march_->backward(ctx_, rays_, *coarse_field_, params_for(last_key_)), step);
     mark("optimizer");
     return;
   }
   n = std::min(n, last_rays_);
   if (fine_) backward_pass(*fine_, *fine_field_, n);
   backward_pass(coarse_, *coarse_field_, n);
-  coarse_field_->optimizer_step(step);
-  if (fine_field_) fine_field_->optimizer_step(step);
+  sum_and_step(*coarse_field_, true, step);
+  if (fine_field_) sum_and_step(*fine_field_, true, step);
   mark("optimizer");
+}
+
+void NerfPipeline::sum_and_step(RadianceField& field, bool has_gradient, std::uint64_t step) {
+  if (parallel_) {
+    ctx_.finish();  // the backward's device work is done: what follows is the sum alone
+    has_gradient = parallel_->sum_gradients(field, has_gradient);
+    mark("gradient allreduce");
+  }
+  if (has_gradient) field.optimizer_step(step);
 }
 
 std::pair<double, double> NerfPipeline::read_loss() {

@@ -22,11 +22,12 @@ std::string format_duration(double seconds) {
   return text;
 }
 
-ProgressDisplay::ProgressDisplay(std::int64_t total_steps, double time_budget, bool allow_bar)
-    : total_(total_steps), budget_(time_budget), bar_(allow_bar && isatty(STDERR_FILENO)) {}
+ProgressDisplay::ProgressDisplay(std::int64_t total_steps, double time_budget, bool allow_bar, bool silent)
+    : total_(total_steps), budget_(time_budget), bar_(allow_bar && isatty(STDERR_FILENO) && !silent), silent_(silent) {}
 
 void ProgressDisplay::update(std::int64_t step, double elapsed, double rays_per_second, double loss, double psnr,
                              std::int64_t log_every) {
+  if (silent_) return;
   double fraction = total_ > 0 ? double(step) / double(total_) : 0.0;
   if (budget_ > 0) fraction = std::max(fraction, elapsed / budget_);
   fraction = std::min(fraction, 1.0);
@@ -50,6 +51,7 @@ void ProgressDisplay::update(std::int64_t step, double elapsed, double rays_per_
 }
 
 void ProgressDisplay::message(const std::string& text) {
+  if (silent_) return;
   if (bar_ && drawn_) std::fprintf(stderr, "\r\033[K");
   std::fprintf(stderr, "%s\n", text.c_str());
   drawn_ = false;

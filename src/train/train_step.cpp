@@ -17,9 +17,10 @@ std::vector<std::uint32_t> epoch_permutation(std::size_t count, std::uint32_t se
   return order;
 }
 
-BatchSource::BatchSource(Context& ctx, const DeviceSplit& split, const TrainConfig& config)
+BatchSource::BatchSource(Context& ctx, const DeviceSplit& split, const TrainConfig& config, Slice share)
     : split_(split),
       batch_(static_cast<std::size_t>(config.batch_rays)),
+      share_(share.count == 0 && share.first == 0 ? Slice{0, batch_} : share),
       seed_(config.seed),
       per_image_(config.batching == "image"),
       batches_per_epoch_(0),
@@ -29,6 +30,14 @@ BatchSource::BatchSource(Context& ctx, const DeviceSplit& split, const TrainConf
     throw Error("batch_rays = " + std::to_string(batch_) + " exceeds the " + std::to_string(pool) +
                 " pixels a batch is drawn from");
   batches_per_epoch_ = split.total_pixels() / batch_;
+  set_share(share_);
+}
+
+void BatchSource::set_share(Slice share) {
+  require(share.first + share.count <= batch_, "batch share [" + std::to_string(share.first) + ", " +
+                                                   std::to_string(share.first + share.count) +
+                                                   ") exceeds the global batch of " + std::to_string(batch_) + " rays");
+  share_ = share;
 }
 
 void BatchSource::draw(std::int64_t step, DeviceBuffer<cl_uint>& pixel_ids) {
@@ -39,18 +48,19 @@ void BatchSource::draw(std::int64_t step, DeviceBuffer<cl_uint>& pixel_ids) {
       loaded_epoch_ = epoch;
     }
     const std::size_t slice = static_cast<std::size_t>(step % static_cast<std::int64_t>(batches_per_epoch_)) * batch_;
-    pixel_ids.copy_from(permutation_, batch_, slice, 0);
+    if (share_.count > 0) pixel_ids.copy_from(permutation_, share_.count, slice + share_.first, 0);
     return;
   }
   const nerfcl_uint s = static_cast<nerfcl_uint>(step);
   const std::size_t image = nerfcl_random4(seed_, NERFCL_STREAM_RAY_SHUFFLE, s, 0xffffffffu, 0, 1).x % split_.views;
   const std::size_t pixels = split_.pixels_per_image();
-  std::vector<cl_uint> ids(batch_);
-  for (std::size_t r = 0; r < batch_; ++r) {
-    const nerfcl_uint bits = nerfcl_random4(seed_, NERFCL_STREAM_RAY_SHUFFLE, s, static_cast<nerfcl_uint>(r), 1, 1).x;
-    ids[r] = static_cast<cl_uint>(image * pixels + bits % pixels);
+  std::vector<cl_uint> ids(share_.count);
+  for (std::size_t i = 0; i < share_.count; ++i) {
+    const nerfcl_uint r = static_cast<nerfcl_uint>(share_.first + i);  // the ray's index in the global batch
+    const nerfcl_uint bits = nerfcl_random4(seed_, NERFCL_STREAM_RAY_SHUFFLE, s, r, 1, 1).x;
+    ids[i] = static_cast<cl_uint>(image * pixels + bits % pixels);
   }
-  pixel_ids.upload(ids);
+  if (!ids.empty()) pixel_ids.upload(ids);
 }
 
 void enqueue_train_step(Context& ctx, NerfPipeline& pipeline, const DeviceSplit& split, BatchSource& batches,
@@ -62,7 +72,8 @@ void enqueue_train_step(Context& ctx, NerfPipeline& pipeline, const DeviceSplit&
   const bool random_background = pipeline.config().train_background == "random" && split.has_alpha();
   if (random_background)
     gather_pixels_random_background(ctx, split.images, split.alpha, buffers.pixel_ids, batch, split.background, seed,
-                                    static_cast<cl_uint>(step), buffers.target, pipeline.ray_background());
+                                    static_cast<cl_uint>(step), buffers.target, pipeline.ray_background(),
+                                    static_cast<cl_uint>(batches.first_ray()));
   else
     gather_pixels(ctx, split.images, buffers.pixel_ids, batch, buffers.target);
   pipeline.set_random_background(random_background);

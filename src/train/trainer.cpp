@@ -19,6 +19,7 @@
 #include "nerfcl/train/model_cameras.h"
 #include "nerfcl/train/model_io.h"
 #include "nerfcl/train/progress.h"
+#include "nerfcl/train/rank_sync.h"
 #include "nerfcl/train/run_lock.h"
 #include "nerfcl/train/train_step.h"
 #include "nerfcl/util/stop_signals.h"
@@ -59,6 +60,35 @@ void inject_nan_moments(RadianceField& field) {
   field.load_state(arrays, field.optimizer_steps(), true);
 }
 
+// Speed balancing: every rank's measured rays per second become the batch weights (kept equal if a
+// share would come out empty).
+void rebalance(Communicator& comm, DataParallel& parallel, BatchSource& batches, double rays_per_second) {
+  std::vector<double> rates(static_cast<std::size_t>(comm.size()), 0.0);
+  rates[static_cast<std::size_t>(comm.rank())] = rays_per_second;
+  comm.sum_in_rank_order(rates);
+  for (int r = 0; r < comm.size(); ++r)
+    if (split_by_rank(batches.global_batch(), r, comm.size(), rates).count == 0) return;
+  parallel.set_weights(rates);
+  batches.set_share(parallel.batch_share(batches.global_batch()));
+}
+
+std::string weights_text(const std::vector<double>& weights) {
+  double sum = 0;
+  for (double w : weights) sum += w;
+  std::ostringstream text;
+  text.precision(3);
+  for (std::size_t r = 0; r < weights.size(); ++r)
+    text << (r ? ", " : "") << "rank " << r << " " << 100.0 * weights[r] / sum << "%";
+  return weights.empty() ? std::string("equal") : text.str();
+}
+
+// Test hook: a replica that drifted (its first weight moved by 1e-3).
+void inject_drift(RadianceField& field) {
+  auto arrays = field.state(false);
+  arrays.begin()->second.front() += 1e-3f;
+  field.load_state(arrays, {}, false);
+}
+
 // The first array of a checkpoint holding a NaN or inf, or "" when every value is finite.
 std::string first_non_finite_array(const Checkpoint& checkpoint) {
   for (const auto& [name, values] : checkpoint.arrays)
@@ -71,6 +101,9 @@ std::string first_non_finite_array(const Checkpoint& checkpoint) {
 
 TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options) {
   require(!options.out_dir.empty(), "train needs an output folder");
+  std::unique_ptr<Communicator> single;
+  Communicator& comm = options.comm ? *options.comm : *(single = make_single_process());
+  const bool writer = comm.writer();  // rank 0: the folder, the log and the messages are its alone
   namespace fs = std::filesystem;
   const fs::path out(options.out_dir);
   const fs::path checkpoint_path = out / kCheckpointFile;
@@ -89,12 +122,17 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   if (config.far_plane < 0) config.far_plane = scene.far_plane;
   if (config.scene_box.empty()) config.scene_box = resolve_scene_box(scene, config.near_plane, config.far_plane);
   config.validate();
+  require(config.batch_rays >= comm.size(), "batch_rays = " + std::to_string(config.batch_rays) +
+                                                " gives some of the " + std::to_string(comm.size()) + " ranks no rays");
 
-  fs::create_directories(out);
-  const RunLock lock(out.string());  // held until the run returns: no second trainer in this folder
-  if (const int stale = lock.remove_stale_temporaries(); stale > 0)
-    std::cerr << "nerfcl: removed " << stale << " unfinished temporary file(s) a killed run left in " << out.string()
-              << "\n";
+  std::unique_ptr<RunLock> lock;  // held until the run returns: no second trainer in this folder
+  if (writer) {
+    fs::create_directories(out);
+    lock = std::make_unique<RunLock>(out.string());
+    if (const int stale = lock->remove_stale_temporaries(); stale > 0)
+      std::cerr << "nerfcl: removed " << stale << " unfinished temporary file(s) a killed run left in " << out.string()
+                << "\n";
+  }
   // A resume is the same run: checked before anything in the folder is rewritten.
   std::optional<Checkpoint> resumed;
   if (options.resume) {
@@ -113,8 +151,11 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   DeviceSplit train_split(ctx, scene.train, "train", true, scene.background);
   std::unique_ptr<DeviceSplit> test_split;
   if (!scene.test.empty()) test_split = std::make_unique<DeviceSplit>(ctx, scene.test, "test", false, scene.background);
-  const std::size_t batch = static_cast<std::size_t>(config.batch_rays);
-  BatchSource batches(ctx, train_split, config);
+  // This rank's share of each global batch; with speed balancing its share may grow up to the batch.
+  DataParallel parallel(comm);
+  BatchSource batches(ctx, train_split, config, parallel.batch_share(static_cast<std::size_t>(config.batch_rays)));
+  const bool balance = options.balance_by_speed && comm.size() > 1;
+  const std::size_t batch = balance ? batches.global_batch() : batches.batch();  // buffers' capacity in rays
   const std::int64_t total_steps =
       config.steps > 0    ? config.steps
       : config.epochs > 0 ? static_cast<std::int64_t>(std::ceil(config.epochs * double(batches.batches_per_epoch())))
@@ -122,13 +163,17 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
 
   const std::unique_ptr<NerfPipeline> owned_pipeline = make_training_pipeline(ctx, config, batch, scene.background);
   NerfPipeline& pipeline = *owned_pipeline;
+  pipeline.set_data_parallel(&parallel);
   // Written once the device holds everything a step needs: a batch too big leaves no config behind.
   // The cameras first: a viewer that sees config.json finds the cameras beside it (train/model_cameras.h).
-  write_model_cameras(out.string(), model_cameras_from_scene(scene, config.near_plane, config.far_plane));
-  write_file_atomic((out / kConfigFile).string(), config.to_json().dump(2) + "\n");
-  fs::create_directories(out / "renders");
+  if (writer) {
+    write_model_cameras(out.string(), model_cameras_from_scene(scene, config.near_plane, config.far_plane));
+    write_file_atomic((out / kConfigFile).string(), config.to_json().dump(2) + "\n");
+    fs::create_directories(out / "renders");
+  }
 
   TrainingProgress progress;
+  int stop_signal = 0;  // a stop signal every rank has seen: the loop stops on it
   MetricsLog metrics((out / kMetricsFile).string());
   if (resumed) {
     progress = restore_checkpoint(*resumed, pipeline, true);
@@ -141,14 +186,19 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   auto evaluate = [&](std::int64_t step, bool save_render) -> EvalPoint {
     EvalPoint point{step, progress.elapsed_seconds, std::nan("")};
     if (!test_split || config.eval_views == 0) return point;
-    std::vector<RenderedView> renders;
-    const auto scores = evaluate_views(ctx, pipeline, scene.test, *test_split, config.eval_views, false, &renders);
-    if (StopSignals::requested() != 0) return point;  // interrupted mid-evaluation: no score; the loop stops
-    if (save_render && !renders.empty())
+    std::vector<RenderedView> renders;  // this rank's views: rank 0 holds the first
+    const SharedScores shared =
+        evaluate_views_across(comm, ctx, pipeline, scene.test, *test_split, config.eval_views, false, &renders);
+    if (shared.stop_signal != 0) {  // interrupted mid-evaluation: no score; the loop stops
+      stop_signal = shared.stop_signal;
+      return point;
+    }
+    const std::vector<ViewScore>& scores = shared.scores;
+    if (writer && save_render && !renders.empty())
       write_image((out / "renders" / (step_name(step) + ".png")).string(),
                   to_image(renders.front().rgb, renders.front().width, renders.front().height));
     point.psnr = mean_psnr(scores);
-    if (!renders.empty()) {
+    if (writer && !renders.empty()) {
       point.constant_image = is_constant_render(renders.front().rgb, scene.test.front().rgb);
       point.background_psnr = constant_image_psnr(scene.test.front().rgb, scene.background);
     }
@@ -163,18 +213,33 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
       text << " - still a constant image (the background alone scores " << point.background_psnr << " dB)";
     return text.str();
   };
+  TrainResult result;
   // Writes a checkpoint unless it holds a non-finite value; returns the array that does ("" = saved).
+  // With several ranks, every rank first checks that its replica's state equals the others' (repairing
+  // a drift from rank 0's), and rank 0 alone writes.
+  auto repair_drift = [&](Checkpoint& state) {
+    if (comm.size() == 1 || replicas_agree(comm, checkpoint_digest(state))) return;
+    adopt_writer_state(comm, state);
+    restore_checkpoint(state, pipeline, true);
+    ++result.replica_repairs;
+    if (writer)
+      std::cerr << "nerfcl: the ranks' weights drifted apart by step " << progress.step
+                << "; every rank now continues from rank 0's\n";
+  };
   auto save = [&]() -> std::string {
-    const Checkpoint checkpoint = make_checkpoint(pipeline, config, progress, true);
-    const std::string bad = first_non_finite_array(checkpoint);
-    if (bad.empty()) save_checkpoint(checkpoint_path.string(), checkpoint);
+    Checkpoint checkpoint = make_checkpoint(pipeline, config, progress, true);
+    repair_drift(checkpoint);
+    const std::string bad = first_non_finite_array(checkpoint);  // the same on every rank now
+    if (writer && bad.empty()) save_checkpoint(checkpoint_path.string(), checkpoint);
     return bad;
+  };
+  auto write_metrics = [&]() {
+    if (writer) metrics.write();
   };
 
   StopSignals signals;
   ProgressDisplay display(config.steps > 0 || config.epochs > 0 ? total_steps : 0, config.time_budget,
-                          options.progress_bar);
-  TrainResult result;
+                          options.progress_bar, /*silent=*/!writer);
   double last_loss = 0, last_psnr = 0, last_eval_time = progress.elapsed_seconds;
   std::int64_t last_checkpoint_step = progress.step;
   // A checkpoint that would hold a non-finite value is not written: the run stops, naming the array.
@@ -201,10 +266,14 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   auto window_start = Clock::now();
   double window_rays = 0;  // rays rendered since window_start (skipping may render a prefix of a batch)
 
+  const std::int64_t first_step = progress.step;  // of this process (a resumed run starts later)
+  // A signal to any rank stops every rank at the same step: each step's totals carry it.
+  stop_signal = agree_max(comm, StopSignals::requested());
+  double balance_rays = 0, balance_seconds = 0;  // this rank's work and compute time for balance_by_speed
   while (progress.step < total_steps) {
-    if (StopSignals::requested() != 0 || (options.interrupt_after >= 0 && progress.step >= options.interrupt_after)) {
+    if (stop_signal != 0 || (options.interrupt_after >= 0 && progress.step >= options.interrupt_after)) {
       result.status = TrainStatus::Interrupted;
-      result.stop_signal = StopSignals::requested();
+      result.stop_signal = stop_signal;
       break;
     }
     if (config.time_budget > 0 && progress.elapsed_seconds >= config.time_budget) break;
@@ -213,12 +282,28 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
 
     if (step == options.inject_nan_at) inject_nan(pipeline.coarse_field());
     if (step == options.inject_nan_moments_at) inject_nan_moments(pipeline.coarse_field());
+    if (step == options.inject_drift_at && comm.rank() == 1) inject_drift(pipeline.coarse_field());
     pipeline.set_loss_gradient_scale(step == options.inject_gradient_overflow_at ? 1e30f : 1.0f);
+    const double sync_before = parallel.sync_seconds();
     enqueue_train_step(ctx, pipeline, train_split, batches, step_buffers, step, config.seed);
-    const auto [loss, mse] = pipeline.read_loss();  // the step's one host sync
+    const auto [local_loss, local_mse] = pipeline.read_loss();  // the step's one host sync
     // The loss belongs to the parameters before this step's update; the optimiser's flags say whether
     // the gradients and the updated parameters are finite.
-    const std::string non_finite = std::isfinite(loss) ? pipeline.non_finite_parameters() : std::string();
+    const std::string non_finite = std::isfinite(local_loss) ? pipeline.non_finite_parameters() : std::string();
+    const std::size_t rendered = pipeline.march_pass() ? pipeline.march_pass()->rays_done() : batches.batch();
+    // Every rank's step in one: the loss over the global batch, the slowest clock, any signal or flag.
+    const StepLocal total = reduce_step(comm, {local_loss, local_mse, rendered, seconds_since(step_start),
+                                               StopSignals::requested(), !non_finite.empty()});
+    const double loss = total.loss, mse = total.mse;
+    stop_signal = total.stop_signal;
+    if (balance && step >= 1 && step <= kBalanceSteps) {  // step 0 builds the kernels: not timed
+      balance_rays += double(rendered);
+      balance_seconds += seconds_since(step_start) - (parallel.sync_seconds() - sync_before);
+      if (step == kBalanceSteps) {
+        rebalance(comm, parallel, batches, balance_rays / std::max(balance_seconds, 1e-9));
+        if (writer) std::cerr << "nerfcl: batch split by measured speed: " << weights_text(parallel.weights()) << "\n";
+      }
+    }
     if (const MarchPass* march = pipeline.march_pass()) {
       skip_rays += double(march->rays_done());
       skip_marched += double(march->marched_samples());
@@ -232,18 +317,19 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
                        std::to_string(last_checkpoint_step) + ") is kept in " + checkpoint_path.string();
       break;
     }
-    if (!non_finite.empty()) {
+    if (total.non_finite) {
       result.status = TrainStatus::NonFinite;
-      result.message = non_finite + " at step " + std::to_string(step) + " (the loss was still finite); stopped. " +
+      result.message = (non_finite.empty() ? "another rank's optimiser found a non-finite value" : non_finite) +
+                       " at step " + std::to_string(step) + " (the loss was still finite); stopped. " +
                        "The last good checkpoint (step " + std::to_string(last_checkpoint_step) + ") is kept in " +
                        checkpoint_path.string();
       break;
     }
     progress.step = step + 1;
-    progress.elapsed_seconds += seconds_since(step_start);
+    progress.elapsed_seconds += total.seconds;  // the same on every rank, so every rank decides alike
     last_loss = loss;
     last_psnr = psnr_from_mse(mse);
-    window_rays += pipeline.march_pass() ? double(pipeline.march_pass()->rays_done()) : double(batch);
+    window_rays += double(total.rays);
     const double window_seconds = seconds_since(window_start);
     const double rays_per_second = window_seconds > 0 ? window_rays / window_seconds : 0;
     if (window_seconds > 5.0) {
@@ -272,7 +358,12 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
         if (!std::isfinite(row.test_psnr)) row.test_psnr = -1.0;
       }
       metrics.upsert(row);
-      metrics.write();
+      write_metrics();
+    }
+    if (comm.size() > 1 && options.replica_check_every > 0 && progress.step % options.replica_check_every == 0 &&
+        progress.step % config.checkpoint_every != 0) {  // (a checkpoint checks anyway)
+      Checkpoint state = make_checkpoint(pipeline, config, progress, true);
+      repair_drift(state);
     }
     if (progress.step % config.checkpoint_every == 0) {
       if (const std::string bad = save(); !bad.empty()) {
@@ -291,9 +382,15 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   }
   result.steps = progress.step;
   result.elapsed_seconds = progress.elapsed_seconds;
+  result.ranks = comm.size();
+  result.sync_seconds = parallel.sync_seconds();
+  result.wait_seconds = parallel.wait_seconds();
+  result.gradient_bytes_per_step =
+      parallel.gradient_bytes_sent() / double(std::max<std::int64_t>(1, progress.step - first_step));
+  result.batch_weights = parallel.weights();
   result.final_train_psnr = last_psnr;
   if (result.status == TrainStatus::NonFinite) {
-    metrics.write();
+    write_metrics();
     return result;
   }
   // The final checkpoint, unless the loop just wrote this very step's (which would only push the older
@@ -301,32 +398,32 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   const std::string bad = last_checkpoint_step == progress.step ? std::string() : save();
   if (!bad.empty()) {
     refuse_non_finite(bad, progress.step - 1);
-    metrics.write();
+    write_metrics();
     return result;
   }
   if (result.status == TrainStatus::Interrupted) {
     result.test_psnr = std::nan("");
     result.message = "interrupted at step " + std::to_string(progress.step) + "; checkpoint saved to " +
                      checkpoint_path.string() + " (continue with --resume)";
-    metrics.write();
+    write_metrics();
     return result;
   }
   const EvalPoint final_point = evaluate(progress.step, true);
-  if (const int signal = StopSignals::requested()) {
+  if (const int signal = stop_signal) {
     result.status = TrainStatus::Interrupted;
     result.stop_signal = signal;
     result.test_psnr = std::nan("");
     result.message = "interrupted during the final evaluation; the trained model (step " +
                      std::to_string(progress.step) + ") is saved in " + checkpoint_path.string() +
                      " (score it with nerfcl eval)";
-    metrics.write();
+    write_metrics();
     return result;
   }
   result.test_psnr = final_point.psnr;
   result.evaluations.push_back(final_point);
   metrics.upsert(MetricsRow{progress.step, progress.elapsed_seconds, last_loss, last_psnr,
                             std::isfinite(result.test_psnr) ? result.test_psnr : -1.0});
-  metrics.write();
+  write_metrics();
   std::ostringstream text;
   text.precision(4);
   text << "trained " << progress.step << " steps in " << format_duration(progress.elapsed_seconds) << "; held-out PSNR "

@@ -80,6 +80,18 @@ TEST_CASE("gather_pixels_random_background re-composites each pixel over its ray
   }
   mean_bg /= 3.0 * rays;
   CHECK(std::fabs(mean_bg - 0.5) < 0.03);  // host-side, fixed: a mean of 1500 U[0, 1) draws, sigma 7.5e-3: 4 sigma
+  // A data-parallel rank's share: rays [200, 500) gathered alone with first_ray = 200 get exactly the
+  // targets and colours those rays have in the whole batch (the key is the global ray index).
+  const std::size_t first = 200, share = rays - first;
+  DeviceBuffer<cl_uint> share_ids(ctx, std::vector<cl_uint>(ids.begin() + first, ids.end()), "test.share_ids");
+  DeviceBuffer<float> share_target(ctx, 3 * share, "test.share_target"), share_bg(ctx, 3 * share, "test.share_bg");
+  share_target.fill(kPoison);
+  share_bg.fill(kPoison);
+  gather_pixels_random_background(ctx, stack_dev, alpha_dev, share_ids, share, stored_bg, seed, step, share_target,
+                                  share_bg, static_cast<cl_uint>(first));
+  const std::vector<float> got_share = share_target.download(), got_share_bg = share_bg.download();
+  for (std::size_t i = 0; i < 3 * share; ++i)
+    REQUIRE((got_share[i] == got[3 * first + i] && got_share_bg[i] == got_bg[3 * first + i]));
   DeviceBuffer<float> short_alpha(ctx, pixels - 1, "test.short_alpha");
   CHECK_THROWS_WITH(gather_pixels_random_background(ctx, stack_dev, short_alpha, ids_dev, rays, stored_bg, seed, step,
                                                     target, background),

@@ -22,6 +22,19 @@ struct FieldWork {
   double bytes = 0.0;
 };
 
+// What a backward wrote that the ranks of a data-parallel run add up before the optimiser step
+// (distributed/data_parallel.h): float ranges (summed in rank order), 64-bit fixed-point sums (added
+// exactly) and flags (set on any rank -> set on all). Then gradients_summed() finishes the gradient.
+struct GradientArrays {
+  struct Floats {
+    DeviceBuffer<float>* buffer = nullptr;
+    std::size_t offset = 0, count = 0;
+  };
+  std::vector<Floats> floats;
+  std::vector<DeviceBuffer<cl_long>*> fixed;
+  std::vector<DeviceBuffer<cl_uint>*> flags;
+};
+
 class RadianceField {
  public:
   virtual ~RadianceField() = default;
@@ -47,6 +60,11 @@ class RadianceField {
   virtual FieldWork forward_work() const = 0;
   virtual FieldWork backward_work() const = 0;
   virtual FieldWork density_work() const = 0;
+
+  // The arrays of the last backward that data-parallel ranks sum (see GradientArrays), and what turns
+  // their sums into the gradient optimizer_step reads (the hash table converts its fixed point).
+  virtual GradientArrays gradient_arrays() = 0;
+  virtual void gradients_summed() {}
 
   // One optimiser step with the gradients of the last backward; the learning rate(s) are a pure
   // function of step.

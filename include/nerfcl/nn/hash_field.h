@@ -74,6 +74,10 @@ class HashField : public RadianceField {
   FieldWork forward_work() const override;
   FieldWork backward_work() const override;
   FieldWork density_work() const override;
+  // The MLP part of the arena as floats; the table as the grid's fixed-point sums and flag, converted
+  // to floats again by gradients_summed().
+  GradientArrays gradient_arrays() override;
+  void gradients_summed() override;
   void optimizer_step(std::uint64_t step) override;
   // Adam groups: "hash table", "density MLP layer k weights|biases", "colour MLP layer k weights|biases".
   std::string non_finite_parameters() const override;

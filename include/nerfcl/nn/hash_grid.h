@@ -84,6 +84,13 @@ class HashGrid {
   void backward(const DeviceBuffer<float>& points, std::size_t n, const DeviceBuffer<float>& grad_features,
                 std::size_t ld, std::size_t col, DeviceBuffer<float>& grad_table, std::size_t grad_offset);
 
+  // Data-parallel training: the fixed-point sums of the last backward (allocated and zeroed on first
+  // use) and its non-finite flag, which ranks add up exactly; then convert_accumulated writes the
+  // float gradient from them as backward does (so N ranks give the bits of one device).
+  DeviceBuffer<cl_long>& accumulator();
+  DeviceBuffer<cl_uint>& non_finite_flag() { return nonfinite_; }
+  void convert_accumulated(DeviceBuffer<float>& grad_table, std::size_t grad_offset);
+
   // Instant-NGP's initialisation: every table value ~ U[-1e-4, 1e-4) from Philox (seed,
   // NERFCL_STREAM_INIT; counter (stream_layer, i / 4, 0, 0), lane i % 4) for i < parameter_count(),
   // written to host[offset ...].

@@ -13,13 +13,15 @@ namespace nerfcl {
 void gather_pixels(Context& context, const DeviceBuffer<float>& images, const DeviceBuffer<cl_uint>& pixel_ids,
                    std::size_t rays, DeviceBuffer<float>& target);
 
-// The same pixels over a random colour per ray (see loss.cl): b_r ~ U[0,1)^3 keyed by (seed, step, r),
+// The same pixels over a random colour per ray (see loss.cl): b_r ~ U[0,1)^3 keyed by (seed, step,
+// first_ray + r), first_ray being the index of ray 0 in the step's global batch (data-parallel ranks),
 // target = images[p] + (1 - alpha[p]) (b_r - stored_background), background[r*3 + c] = b_r,c.
 // alpha is [N*H*W]; stored_background is the colour the images were composited over at load.
 void gather_pixels_random_background(Context& context, const DeviceBuffer<float>& images,
                                      const DeviceBuffer<float>& alpha, const DeviceBuffer<cl_uint>& pixel_ids,
                                      std::size_t rays, const std::array<float, 3>& stored_background, cl_uint seed,
-                                     cl_uint step, DeviceBuffer<float>& target, DeviceBuffer<float>& background);
+                                     cl_uint step, DeviceBuffer<float>& target, DeviceBuffer<float>& background,
+                                     cl_uint first_ray = 0);
 
 // Work-group size of the loss reduction: this, or the largest power of two below it that the device
 // allows (Context::group_size_for); fixed per device, so the summation order is too.

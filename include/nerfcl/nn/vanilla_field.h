@@ -33,6 +33,7 @@ class VanillaField : public RadianceField {
   FieldWork forward_work() const override;
   FieldWork backward_work() const override;
   FieldWork density_work() const override;
+  GradientArrays gradient_arrays() override;  // the MLP's gradient arena
   void optimizer_step(std::uint64_t step) override;
   // One Adam group covers the arena (one launch per step); a flagged step is traced to its layer on
   // the host by finding the first non-finite gradient or parameter.

@@ -43,6 +43,14 @@ struct OccupancyConfig {
   void validate() const;  // throws Error naming the bad field
 };
 
+// A data-parallel run's split of each update's probes: range(probed) is this rank's slice
+// [first, first + count) of the probed cells (in list order), share(values of that slice) returns every
+// rank's values in list order. Every rank then accumulates all of them, so the grids stay identical.
+struct ProbeSplit {
+  std::function<std::pair<std::size_t, std::size_t>(std::size_t probed)> range;
+  std::function<std::vector<float>(const std::vector<float>& mine)> share;
+};
+
 class OccupancyGrid {
  public:
   // A grid over box with the default config at the given resolution, or with a full config. Every
@@ -71,7 +79,10 @@ class OccupancyGrid {
   bool update(std::uint64_t step, const DensityFn& fn);
   // The same without the schedule; all_cells probes every cell (e.g. to rebuild a grid for rendering).
   void update_cells(std::uint64_t step, const DensityFn& fn, bool all_cells);
-  // Cells probed by the last update (for logs and tests).
+  // Splits the density probes of later updates over data-parallel ranks (empty range: one process).
+  void set_probe_split(ProbeSplit split) { split_ = std::move(split); }
+
+  // Cells probed by the last update (for logs and tests); with a probe split, this rank's share.
   std::size_t last_probed() const { return last_probed_; }
 
   // Fraction of occupied cells: downloads the grid (for logs only).
@@ -113,8 +124,11 @@ class OccupancyGrid {
   DeviceBuffer<float> mean_;                           // [1] mean cell density (threshold_at_mean)
   ScanWorkspace scan_;
   std::size_t last_probed_ = 0;
+  ProbeSplit split_;
+  DeviceBuffer<float> shared_raw_;  // [cells] every rank's probe values (split_ only)
 
   void rebuild_coarse();
+  void probe_shared(const DensityFn& fn, bool identity, std::size_t probed, std::size_t chunk, cl_uint step32);
 };
 
 }  // namespace nerfcl

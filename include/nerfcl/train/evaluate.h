@@ -4,6 +4,7 @@
 #include <functional>
 #include <vector>
 
+#include "nerfcl/distributed/communicator.h"
 #include "nerfcl/train/pipeline.h"
 #include "nerfcl/train/scene_device.h"
 
@@ -34,6 +35,19 @@ std::vector<ViewScore> evaluate_views(Context& ctx, NerfPipeline& pipeline, cons
                                       const DeviceSplit& split, int count, bool with_ssim,
                                       std::vector<RenderedView>* renders = nullptr,
                                       const std::function<void(const ViewScore&)>& on_view = {});
+
+// evaluate_views shared by the ranks of comm: rank r renders views r, r + N, r + 2N, ... of the first
+// count, and every rank returns every scored view's score, in view order. renders gets this rank's own
+// renders (rank 0 holds view 0's); on_view is called for this rank's views. stop_signal is any rank's
+// stop signal (views a stopped rank did not reach are missing from scores); one process: evaluate_views.
+struct SharedScores {
+  std::vector<ViewScore> scores;
+  int stop_signal = 0;
+};
+SharedScores evaluate_views_across(Communicator& comm, Context& ctx, NerfPipeline& pipeline,
+                                   const std::vector<View>& views, const DeviceSplit& split, int count, bool with_ssim,
+                                   std::vector<RenderedView>* renders = nullptr,
+                                   const std::function<void(const ViewScore&)>& on_view = {});
 
 // Mean PSNR of scores (identical images count as +inf only if all are).
 double mean_psnr(const std::vector<ViewScore>& scores);

@@ -7,6 +7,7 @@
 #include <memory>
 #include <string>
 
+#include "nerfcl/distributed/data_parallel.h"
 #include "nerfcl/nn/field.h"
 #include "nerfcl/nn/loss.h"
 #include "nerfcl/render/composite.h"
@@ -85,6 +86,9 @@ class NerfPipeline {
   // Multiplies the loss gradient (not the reported loss) by scale: loss scaling, 1 by default. Tests use
   // a huge scale to overflow the gradients the way a diverging run does.
   void set_loss_gradient_scale(float scale) { loss_gradient_scale_ = scale; }
+  // Data-parallel training (nullptr: one process): the loss becomes the mean over every rank's rays and
+  // the gradients are summed over ranks before each optimiser step; the occupancy probes are split.
+  void set_data_parallel(DataParallel* parallel);
   // Times each phase of forward/loss/backward (synchronising the queue); nullptr turns it off.
   void set_profiler(StepProfiler* profiler) {
     profiler_ = profiler;
@@ -113,10 +117,13 @@ class NerfPipeline {
   RandomKey last_key_{};
   bool last_training_ = false;
   StepProfiler* profiler_ = nullptr;
+  DataParallel* parallel_ = nullptr;
 
   CompositeParams params_for(RandomKey key) const;
   void run_pass(PassBuffers& pass, RadianceField& field, std::size_t n, RandomKey key, const char* name);
   void backward_pass(PassBuffers& pass, RadianceField& field, std::size_t n);
+  // Sums field's gradients over the ranks (data-parallel), then steps it if any rank had a gradient.
+  void sum_and_step(RadianceField& field, bool has_gradient, std::uint64_t step);
 };
 
 // The training pipeline for batches of batch_rays rays; a batch the device cannot hold is an Error naming

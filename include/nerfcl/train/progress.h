@@ -9,7 +9,8 @@ namespace nerfcl {
 class ProgressDisplay {
  public:
   // total_steps may be 0 when only a time budget bounds the run (ETA then comes from the budget).
-  ProgressDisplay(std::int64_t total_steps, double time_budget, bool allow_bar);
+  // silent: prints nothing at all (the ranks of a data-parallel run other than rank 0).
+  ProgressDisplay(std::int64_t total_steps, double time_budget, bool allow_bar, bool silent = false);
   // Called every step; redraws at most ~5 times a second on a terminal, prints a line every
   // log_every steps otherwise.
   void update(std::int64_t step, double elapsed_seconds, double rays_per_second, double loss, double psnr,
@@ -22,6 +23,7 @@ class ProgressDisplay {
   std::int64_t total_;
   double budget_;
   bool bar_;
+  bool silent_;
   double last_draw_ = -1.0;
   bool drawn_ = false;
 };

@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "nerfcl/distributed/communicator.h"
 #include "nerfcl/train/pipeline.h"
 #include "nerfcl/train/scene_device.h"
 
@@ -17,18 +18,26 @@ std::vector<std::uint32_t> epoch_permutation(std::size_t count, std::uint32_t se
 // Pixel ids of each step's batch. "all": consecutive slices of a per-epoch permutation of every
 // training pixel (the seed's shuffled batches; the tail that does not fill a batch is skipped).
 // "image": batch random pixels of one random image per step (Tiny NeRF). Both depend only on
-// (seed, step), so a resumed run draws the same batches.
+// (seed, step), so a resumed run draws the same batches. A data-parallel rank draws its share, rays
+// [share.first, share.first + share.count) of each global batch of config.batch_rays rays; the
+// default share is the whole batch.
 class BatchSource {
  public:
-  BatchSource(Context& ctx, const DeviceSplit& split, const TrainConfig& config);
-  // Writes the batch of `step` into pixel_ids (device copy of a permutation slice, or an upload).
+  BatchSource(Context& ctx, const DeviceSplit& split, const TrainConfig& config, Slice share = {});
+  // Writes this rank's rays of the batch of `step` into pixel_ids (a device copy of a permutation
+  // slice, or an upload).
   void draw(std::int64_t step, DeviceBuffer<cl_uint>& pixel_ids);
-  std::size_t batch() const { return batch_; }
+  std::size_t batch() const { return share_.count; }      // rays this rank draws per step
+  std::size_t first_ray() const { return share_.first; }  // index of its first ray in the global batch
+  std::size_t global_batch() const { return batch_; }
+  // A new share of the same global batch (speed balancing); count <= the capacity the caller allocated.
+  void set_share(Slice share);
   std::size_t batches_per_epoch() const { return batches_per_epoch_; }
 
  private:
   const DeviceSplit& split_;
   std::size_t batch_;
+  Slice share_;
   std::uint32_t seed_;
   bool per_image_;
   std::size_t batches_per_epoch_;

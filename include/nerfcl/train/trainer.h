@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "nerfcl/cl/context.h"
+#include "nerfcl/distributed/communicator.h"
 #include "nerfcl/train/config.h"
 
 namespace nerfcl {
@@ -26,10 +27,25 @@ struct TrainOptions {
   // tests: scale this step's loss gradient by 1e30, so the backward pass overflows (the hash grid's
   // fixed-point accumulator raises its flag) while the step's loss is finite (-1: never)
   std::int64_t inject_gradient_overflow_at = -1;
+  // tests: before this step, rank 1 of a data-parallel run nudges its first weight by 1e-3, as a replica
+  // that drifted would (the next replica check must repair it) (-1: never)
+  std::int64_t inject_drift_at = -1;
   // Extra held-out evaluations once training time first reaches each of these seconds (bench quality's
   // budgets: one run gives the whole PSNR-against-time curve). Evaluation time is never counted.
   std::vector<double> eval_at_seconds;
+  // Data-parallel training (distributed/data_parallel.h): this process is one rank of comm; nullptr (or
+  // one rank) trains alone. Every rank gets the same config; rank 0 alone writes files and prints.
+  Communicator* comm = nullptr;
+  // With several ranks: after kBalanceSteps steps, split each batch in proportion to each rank's
+  // measured speed (devices of different speed) instead of equally. The same global batch either way.
+  bool balance_by_speed = false;
+  // With several ranks: also compare the replicas' weights every this many steps (0: only at
+  // checkpoints and at the end); a drift is repaired by adopting rank 0's state, and said.
+  std::int64_t replica_check_every = 0;
 };
+
+// Steps timed before balance_by_speed re-splits the batch.
+constexpr std::int64_t kBalanceSteps = 10;
 
 // One held-out evaluation during a run.
 struct EvalPoint {
@@ -58,6 +74,14 @@ struct TrainResult {
   double marched_per_ray = 0.0;
   double kept_per_ray = 0.0;
   double probes_per_ray = 0.0;  // occupancy-grid density queries per rendered ray, amortised
+  // Data-parallel runs: ranks, seconds this rank spent in collectives (gradient sums, ray totals, probe
+  // sharing) and their host staging, gradient bytes it sent per step, and the batch weights used.
+  int ranks = 1;
+  double sync_seconds = 0.0;
+  double wait_seconds = 0.0;  // the part of sync_seconds spent waiting for slower ranks
+  double gradient_bytes_per_step = 0.0;
+  std::vector<double> batch_weights;
+  int replica_repairs = 0;  // times a replica check found drifted weights and adopted rank 0's
 };
 
 // Runs (or resumes) training as configured. Throws Error on bad input; returns NonFinite (and keeps
