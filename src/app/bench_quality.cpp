@@ -88,7 +88,10 @@ int run_bench_quality(int argc, char** argv) {
   study.comm = &ranks;
   auto ctx = nerfcl::app::open_rank_device(device, ranks);
   const nerfcl::app::QualityResult result = nerfcl::app::run_quality_study(*ctx, study);
-  if (!ranks.writer()) return result.status == nerfcl::TrainStatus::Finished ? 0 : 1;
+  const int exit_code = result.status == nerfcl::TrainStatus::Finished      ? 0
+                        : result.status == nerfcl::TrainStatus::Interrupted ? 130
+                                                                            : 3;
+  if (!ranks.writer()) return exit_code;  // every rank ends alike
   std::cout << "device: " << result.meta.device << " (driver " << result.meta.driver << ", CLBlast "
             << result.meta.clblast << ")\n"
             << nerfcl::app::format_quality_table(result.rows);
@@ -96,15 +99,7 @@ int run_bench_quality(int argc, char** argv) {
   std::cout << "wrote " << (out / "quality.csv").string() << ", " << (out / "quality.json").string() << ", "
             << (out / "quality.svg").string() << "\n";
   if (!result.message.empty()) std::cerr << result.message << "\n";
-  switch (result.status) {
-    case nerfcl::TrainStatus::Finished:
-      return 0;
-    case nerfcl::TrainStatus::Interrupted:
-      return 130;
-    case nerfcl::TrainStatus::NonFinite:
-      return 3;
-  }
-  return 1;
+  return exit_code;
 }
 
 const nerfcl::app::BenchRegistrar quality_bench("quality",

@@ -103,7 +103,7 @@ int run_eval(int argc, char** argv) {
       json["views"].push_back({{"index", s.index}, {"name", s.name}, {"psnr", json_psnr(s.psnr)}, {"ssim", s.ssim}});
     json["seconds_per_image"] = seconds / n;
     json["rays_per_second"] = rays_per_second;
-    json["ranks"] = ranks.size();
+    if (!alone) json["ranks"] = ranks.size();
     json["device"] = ctx->info().device_name;
     json["split"] = split;
     json["data"] = data;

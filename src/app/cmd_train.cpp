@@ -74,7 +74,13 @@ int run_train(int argc, char** argv) {
   train_options.progress_bar = parsed.count("no-progress") == 0;
   if (train_options.resume && !parsed.count("out"))
     throw nerfcl::Error("--resume needs --out DIR (the model to continue)");
+  nerfcl::Communicator& ranks = nerfcl::app::process_ranks();
   train_options.out_dir = parsed.count("out") ? parsed["out"].as<std::string>() : fresh_run_folder();
+  if (!parsed.count("out") && ranks.size() > 1) {  // the folder rank 0 picked, on every rank
+    std::vector<std::uint8_t> name(train_options.out_dir.begin(), train_options.out_dir.end());
+    ranks.broadcast(name, 0);
+    train_options.out_dir.assign(name.begin(), name.end());
+  }
 
   nerfcl::TrainConfig config;
   if (train_options.resume) {
@@ -88,7 +94,6 @@ int run_train(int argc, char** argv) {
   config.data = nerfcl::app::resolve_project_path(config.data);
   config.validate();
 
-  nerfcl::Communicator& ranks = nerfcl::app::process_ranks();
   train_options.comm = &ranks;
   train_options.balance_by_speed = parsed.count("balance-speed") > 0;
   train_options.replica_check_every = parsed["replica-check-every"].as<long long>();

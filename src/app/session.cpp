@@ -56,6 +56,7 @@ std::unique_ptr<Context> open_rank_device(const std::string& selector, Communica
   } else if (chosen.empty()) {
     std::vector<int> gpus, cpus;
     for (const DeviceInfo& device : list_devices()) (device.is_gpu() ? gpus : cpus).push_back(device.index);
+    if (gpus.empty() && cpus.empty()) throw Error("no OpenCL device for rank " + std::to_string(rank));
     const int index = rank < static_cast<int>(gpus.size()) ? gpus[static_cast<std::size_t>(rank)]
                       : !cpus.empty()                      ? cpus.front()
                                                            : gpus[static_cast<std::size_t>(rank) % gpus.size()];

@@ -92,6 +92,12 @@ ProbeSplit DataParallel::probe_split() {
     sync_seconds_ += seconds_since(start);
     return all;
   };
+  if (mixed_devices_)
+    split.agree = [this](std::vector<std::uint8_t>& grid) {
+      const auto start = Clock::now();
+      comm_.broadcast(grid, 0);
+      sync_seconds_ += seconds_since(start);
+    };
   return split;
 }
 

@@ -16,8 +16,10 @@
 namespace nerfcl {
 
 bool launched_by_mpi() {
-  for (const char* name : {"OMPI_COMM_WORLD_SIZE", "PMIX_RANK", "PMI_RANK", "PMI_SIZE"})
-    if (std::getenv(name) != nullptr) return true;
+  // The world size a launcher exports: a run of one rank (mpirun -np 1, srun -n1, a child process of an
+  // MPI job that inherited the variables) is a plain run.
+  for (const char* name : {"OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "MPI_LOCALNRANKS", "SLURM_NTASKS"})
+    if (const char* value = std::getenv(name)) return std::atol(value) > 1;
   return false;
 }
 

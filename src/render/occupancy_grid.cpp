@@ -139,6 +139,11 @@ void OccupancyGrid::update_cells(std::uint64_t step, const DensityFn& fn, bool a
             all_occupied, occupancy_);
   }
   rebuild_coarse();
+  if (split_.agree) {
+    std::vector<std::uint8_t> grid = serialize();
+    split_.agree(grid);
+    deserialize(grid);
+  }
 }
 
 // This rank's slice of the probes in chunks, every rank's values by split_.share, then one accumulation

@@ -29,22 +29,30 @@ int agree_max(Communicator& comm, int value) {
   return static_cast<int>(v[0]);
 }
 
+namespace {
+// FNV-1a 64 over bytes, continuing from h.
+constexpr std::uint64_t kFnvOffset = 1469598103934665603ull;
+std::uint64_t fnv_mix(std::uint64_t h, const void* data, std::size_t bytes) {
+  const auto* p = static_cast<const unsigned char*>(data);
+  for (std::size_t i = 0; i < bytes; ++i) h = (h ^ p[i]) * 1099511628211ull;
+  return h;
+}
+}  // namespace
+
 std::uint64_t checkpoint_digest(const Checkpoint& checkpoint) {
-  std::uint64_t h = 1469598103934665603ull;  // FNV-1a 64
-  auto mix = [&h](const void* data, std::size_t bytes) {
-    const auto* p = static_cast<const unsigned char*>(data);
-    for (std::size_t i = 0; i < bytes; ++i) h = (h ^ p[i]) * 1099511628211ull;
-  };
+  std::uint64_t h = kFnvOffset;
   for (const auto& [name, values] : checkpoint.arrays) {
-    mix(name.data(), name.size());
-    mix(values.data(), values.size() * sizeof(float));
+    h = fnv_mix(h, name.data(), name.size());
+    h = fnv_mix(h, values.data(), values.size() * sizeof(float));
   }
   for (const auto& [name, values] : checkpoint.bytes) {
-    mix(name.data(), name.size());
-    mix(values.data(), values.size());
+    h = fnv_mix(h, name.data(), name.size());
+    h = fnv_mix(h, values.data(), values.size());
   }
   return h;
 }
+
+std::uint64_t text_digest(const std::string& text) { return fnv_mix(kFnvOffset, text.data(), text.size()); }
 
 bool replicas_agree(Communicator& comm, std::uint64_t digest) {
   if (comm.size() == 1) return true;

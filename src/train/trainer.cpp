@@ -153,6 +153,8 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   if (!scene.test.empty()) test_split = std::make_unique<DeviceSplit>(ctx, scene.test, "test", false, scene.background);
   // This rank's share of each global batch; with speed balancing its share may grow up to the batch.
   DataParallel parallel(comm);
+  // Ranks on different kinds of device may round in the last bit differently: their grids follow rank 0's.
+  parallel.set_mixed_devices(!replicas_agree(comm, text_digest(ctx.info().cache_key())));
   BatchSource batches(ctx, train_split, config, parallel.batch_share(static_cast<std::size_t>(config.batch_rays)));
   const bool balance = options.balance_by_speed && comm.size() > 1;
   const std::size_t batch = balance ? batches.global_batch() : batches.batch();  // buffers' capacity in rays
@@ -271,6 +273,8 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   stop_signal = agree_max(comm, StopSignals::requested());
   double balance_rays = 0, balance_seconds = 0;  // this rank's work and compute time for balance_by_speed
   while (progress.step < total_steps) {
+    // A signal that came during a checkpoint, a log write or an evaluation stops the run here, as alone.
+    stop_signal = std::max(stop_signal, agree_max(comm, StopSignals::requested()));
     if (stop_signal != 0 || (options.interrupt_after >= 0 && progress.step >= options.interrupt_after)) {
       result.status = TrainStatus::Interrupted;
       result.stop_signal = stop_signal;
@@ -296,10 +300,11 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
                                                StopSignals::requested(), !non_finite.empty()});
     const double loss = total.loss, mse = total.mse;
     stop_signal = total.stop_signal;
-    if (balance && step >= 1 && step <= kBalanceSteps) {  // step 0 builds the kernels: not timed
+    // This process's first step builds the kernels: not timed. (A resumed run measures again.)
+    if (balance && step - first_step >= 1 && step - first_step <= kBalanceSteps) {
       balance_rays += double(rendered);
       balance_seconds += seconds_since(step_start) - (parallel.sync_seconds() - sync_before);
-      if (step == kBalanceSteps) {
+      if (step - first_step == kBalanceSteps) {
         rebalance(comm, parallel, batches, balance_rays / std::max(balance_seconds, 1e-9));
         if (writer) std::cerr << "nerfcl: batch split by measured speed: " << weights_text(parallel.weights()) << "\n";
       }
@@ -409,6 +414,7 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
     return result;
   }
   const EvalPoint final_point = evaluate(progress.step, true);
+  stop_signal = std::max(stop_signal, agree_max(comm, StopSignals::requested()));
   if (const int signal = stop_signal) {
     result.status = TrainStatus::Interrupted;
     result.stop_signal = signal;

@@ -13,7 +13,10 @@
 #include "nerfcl/nn/hash_field.h"
 #include "nerfcl/nn/vanilla_field.h"
 #include "nerfcl/render/occupancy_grid.h"
+#include "nerfcl/train/pipeline.h"
+#include "nerfcl/train/rank_sync.h"
 #include "support/test_context.h"
+#include "support/tiny_network.h"
 
 using namespace nerfcl;
 using nerfcl::testing::random_floats;
@@ -194,6 +197,88 @@ TEST_CASE("sum_gradients: the ranks' share-gradients add up to one device's full
   }
 }
 
+TEST_CASE("the training pipeline on several ranks: the global batch's loss and gradients", "[mpi]") {
+  // One process renders all B rays; each rank renders its share with the pipeline's data-parallel hooks
+  // (loss scaled by share / B, gradients summed). The summed gradient must equal the full batch's, within
+  // the float re-association bound of the gradient test above: were the scale missing, it would be N
+  // times as large (relative error N - 1). Dense coarse + fine (two sums), and skipping (ray totals from
+  // the march, the grid's probes split).
+  Context& ctx = test_context();
+  for (const bool skip : {false, true}) {
+    INFO((skip ? "skipping" : "coarse + fine"));
+    TrainConfig c = nerfcl::testing::tiny_network();
+    c.coarse_samples = 16;
+    c.fine_samples = 16;
+    c.hierarchical = !skip;
+    if (skip) {
+      c.skip_empty = true;
+      c.early_termination = 0;
+      c.occupancy_resolution = 16;
+      c.march_budget = 300;  // more than any ray marches: no ray dropped
+      c.scene_box = {-1.5f, -1.5f, -1.5f, 1.5f, 1.5f, 1.5f};
+    }
+    const std::size_t batch = 301;
+    // Rays from a ring of cameras at distance 4 towards points near the centre; keys are "pixel ids".
+    std::vector<float> origins(batch * 3), directions(batch * 3);
+    std::vector<cl_uint> keys(batch);
+    const std::vector<float> jitter = random_floats(batch * 3, -0.4f, 0.4f, 5);
+    for (std::size_t r = 0; r < batch; ++r) {
+      const double angle = 0.1 * double(r);
+      const double o[3] = {4 * std::cos(angle), 4 * std::sin(angle), 0.5};
+      for (int a = 0; a < 3; ++a) {
+        origins[3 * r + a] = float(o[a]);
+        directions[3 * r + a] = float(jitter[3 * r + a] - o[a]) / 4.0f;
+      }
+      keys[r] = cl_uint(7 * r + 3);
+    }
+    const std::vector<float> target = random_floats(batch * 3, 0.0f, 1.0f, 6);
+    DataParallel parallel(comm());
+    const Slice share = parallel.batch_share(batch);
+    const std::array<float, 3> background{1, 1, 1};
+    NerfPipeline whole(ctx, c, batch, background), part(ctx, c, share.count, background);
+    part.set_data_parallel(&parallel);
+    whole.rays().origins.upload(origins);
+    whole.rays().directions.upload(directions);
+    whole.rays().keys.upload(keys);
+    part.rays().origins.upload(origins.data() + 3 * share.first, 3 * share.count);
+    part.rays().directions.upload(directions.data() + 3 * share.first, 3 * share.count);
+    part.rays().keys.upload(keys.data() + share.first, share.count);
+    DeviceBuffer<float> target_whole(ctx, target, "test.target"),
+        target_part(
+            ctx, std::vector<float>(target.begin() + 3 * share.first, target.begin() + 3 * (share.first + share.count)),
+            "test.target_part");
+    const RandomKey key{c.seed, 0};
+    whole.update_occupancy(0);
+    part.update_occupancy(0);
+    REQUIRE(whole.forward(batch, true, key) == batch);
+    REQUIRE(part.forward(share.count, true, key) == share.count);
+    whole.loss(batch, target_whole);
+    part.loss(share.count, target_part);
+    whole.backward_and_step(batch, 0);
+    part.backward_and_step(share.count, 0);
+    // The loss: each rank's mean weighed by its rays (reduce_step) is the whole batch's mean.
+    const auto [loss_whole, mse_whole] = whole.read_loss();
+    const auto [loss_part, mse_part] = part.read_loss();
+    const StepLocal total = reduce_step(comm(), {loss_part, mse_part, share.count, 0.0, 0, false});
+    CHECK(std::fabs(total.loss - loss_whole) <= 1e-5 * loss_whole);
+    CHECK(total.rays == batch);
+    std::vector<RadianceField*> fields_whole{&whole.coarse_field()}, fields_part{&part.coarse_field()};
+    if (!skip) {
+      fields_whole.push_back(whole.fine_field());
+      fields_part.push_back(part.fine_field());
+    }
+    for (std::size_t f = 0; f < fields_whole.size(); ++f) {
+      const GradientArrays::Floats a = fields_whole[f]->gradient_arrays().floats.front();
+      const GradientArrays::Floats b = fields_part[f]->gradient_arrays().floats.front();
+      std::vector<float> full(a.count), summed(b.count);
+      a.buffer->download(full.data(), a.count, a.offset);
+      b.buffer->download(summed.data(), b.count, b.offset);
+      INFO("field " << f);
+      CHECK(relative_l2(summed, full) < 2e-5);
+    }
+  }
+}
+
 TEST_CASE("occupancy updates with probes split over the ranks equal one process's, bit for bit", "[mpi]") {
   // The same field everywhere (same seed); one grid probes every cell itself, the other its rank's share
   // and the others' by probe_split. Through warm-up (every cell) and after it (occupied cells plus a random
@@ -213,15 +298,21 @@ TEST_CASE("occupancy updates with probes split over the ranks equal one process'
   config.occupied_during_warmup = false;
   config.activation = DensityActivation::Softplus;
   const Aabb box{{-1, -1, -1}, {1, 1, 1}};
-  OccupancyGrid alone(ctx, box, config), shared(ctx, box, config);
+  OccupancyGrid alone(ctx, box, config), shared(ctx, box, config), mixed(ctx, box, config);
   shared.set_probe_split(parallel.probe_split());
+  DataParallel mixed_parallel(comm());  // as on ranks with different kinds of device: rank 0's grid wins
+  mixed_parallel.set_mixed_devices(true);
+  mixed.set_probe_split(mixed_parallel.probe_split());
   const DensityFn density = [&field](const DeviceBuffer<float>& p, std::size_t n, DeviceBuffer<float>& raw) {
     field.density(p, n, raw);
   };
   for (std::uint64_t step = 0; step < 5; ++step) {
     alone.update(step, density);
     shared.update(step, density);
+    mixed.update(step, density);
     INFO("step " << step);
+    REQUIRE(mixed.density().download() == alone.density().download());
+    REQUIRE(mixed.occupancy().download() == alone.occupancy().download());
     REQUIRE(shared.density().download() == alone.density().download());
     REQUIRE(shared.occupancy().download() == alone.occupancy().download());
     REQUIRE(shared.coarse_occupancy().download() == alone.coarse_occupancy().download());

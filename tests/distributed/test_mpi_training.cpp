@@ -261,11 +261,13 @@ TEST_CASE("a signal to one rank stops both with a checkpoint; a killed rank ends
   }
 }
 
-TEST_CASE("bad input under mpirun: one clear error, every rank ends", "[distributed][mpi_e2e]") {
-  const auto result = run_command("timeout 120 " + on_ranks(2) + " train --data /nonexistent/scene --steps 5 --out " +
-                                  fresh("nerfcl_mpi_bad").string());
+TEST_CASE("an error on one rank only: it says so and every rank ends", "[distributed][mpi_e2e]") {
+  // Rank 1 cannot open its device while rank 0 goes on towards its first collective: without MPI_Abort
+  // rank 0 would wait there forever (the timeout would end it with 124).
+  const auto result = run_command("timeout 120 " + on_ranks(2) + " train --data " + lego() +
+                                  " --device 0,nosuchdevice --steps 5 --out " + fresh("nerfcl_mpi_bad").string());
   INFO(result.output);
   CHECK(result.exit_code != 0);
-  CHECK(result.exit_code != 124);  // not the timeout: no rank was left waiting
-  CHECK(result.output.find("/nonexistent/scene") != std::string::npos);
+  CHECK(result.exit_code != 124);
+  CHECK(result.output.find("nosuchdevice") != std::string::npos);
 }

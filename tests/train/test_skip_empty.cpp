@@ -15,6 +15,7 @@
 #include "nerfcl/train/trainer.h"
 #include "render/reference.h"
 #include "support/test_context.h"
+#include "support/tiny_network.h"
 
 using namespace nerfcl;
 using namespace nerfcl::testing::ref;
@@ -26,21 +27,7 @@ namespace {
 // sits 8.6 dB over the trivial predictor (the white background alone, 9.4 dB).
 constexpr double kSkipThresholdPsnr = 18.0;
 
-TrainConfig tiny_network() {
-  TrainConfig c;
-  c.depth = 2;
-  c.width = 32;
-  c.skip_layer = 0;
-  c.view_width = 16;
-  c.position_levels = 4;
-  c.direction_levels = 2;
-  c.hierarchical = false;
-  c.near_plane = 2.0f;
-  c.far_plane = 6.0f;
-  c.steps = 1;
-  c.seed = 11;
-  return c;
-}
+using testing::tiny_network;
 
 // Rays from random origins on a sphere of radius 4 towards random points near the centre, with
 // unnormalised directions (|d| in [0.8, 1.3]) as pinhole rays have.

@@ -39,8 +39,12 @@ class DataParallel {
   // batch had no samples, and it adds zeros). Returns false when no rank had a gradient: nobody steps.
   bool sum_gradients(RadianceField& field, bool has_gradient);
 
-  // Splits an occupancy grid's probes over the ranks (same weights as the batch).
+  // Splits an occupancy grid's probes over the ranks (same weights as the batch); with mixed devices,
+  // every update ends with rank 0's grid on every rank.
   ProbeSplit probe_split();
+  // The ranks run on different kinds of device (set before probe_split() is taken).
+  void set_mixed_devices(bool mixed) { mixed_devices_ = mixed; }
+  bool mixed_devices() const { return mixed_devices_; }
 
   // Seconds spent in this object's collectives and their host staging, bytes of gradient this rank has
   // sent (per sum, its share of a rank-ordered allreduce: 2 (N-1)/N of the gradient), and sums done.
@@ -54,6 +58,7 @@ class DataParallel {
  private:
   Communicator& comm_;
   std::vector<double> weights_;
+  bool mixed_devices_ = false;
   double sync_seconds_ = 0.0, wait_seconds_ = 0.0, gradient_bytes_ = 0.0;
   std::int64_t sums_ = 0;
   std::vector<float> host_floats_;

@@ -8,8 +8,9 @@
 
 namespace nerfcl {
 
-// True when a launcher started this process as an MPI rank (Open MPI's OMPI_COMM_WORLD_SIZE, PMIx's
-// PMIX_RANK, MPICH / Hydra's PMI_RANK).
+// True when a launcher started this process as one of several MPI ranks: the first world size it
+// exports (Open MPI's OMPI_COMM_WORLD_SIZE, MPICH / Hydra's PMI_SIZE or MPI_LOCALNRANKS, Slurm's
+// SLURM_NTASKS) is above 1.
 bool launched_by_mpi();
 
 // MPI_COMM_WORLD when launched_by_mpi() (MPI_Init here, MPI_Finalize when the communicator is

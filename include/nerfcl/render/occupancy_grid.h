@@ -46,9 +46,12 @@ struct OccupancyConfig {
 // A data-parallel run's split of each update's probes: range(probed) is this rank's slice
 // [first, first + count) of the probed cells (in list order), share(values of that slice) returns every
 // rank's values in list order. Every rank then accumulates all of them, so the grids stay identical.
+// Where ranks run on different kinds of device (which may round the accumulation differently in the
+// last bit), agree(bytes) replaces each rank's serialized grid by rank 0's after every update.
 struct ProbeSplit {
   std::function<std::pair<std::size_t, std::size_t>(std::size_t probed)> range;
   std::function<std::vector<float>(const std::vector<float>& mine)> share;
+  std::function<void(std::vector<std::uint8_t>& grid)> agree;  // empty: the grids agree by construction
 };
 
 class OccupancyGrid {

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
 
 #include "nerfcl/distributed/communicator.h"
 #include "nerfcl/train/checkpoint.h"
@@ -28,6 +29,8 @@ int agree_max(Communicator& comm, int value);
 
 // FNV-1a over every array of a checkpoint (names and values): equal on every rank while the replicas agree.
 std::uint64_t checkpoint_digest(const Checkpoint& checkpoint);
+// FNV-1a of a text (a device's cache key, say).
+std::uint64_t text_digest(const std::string& text);
 // True when every rank's digest equals every other's (one collective).
 bool replicas_agree(Communicator& comm, std::uint64_t digest);
 // Replaces checkpoint's arrays and byte arrays by the writer's (rank 0), same names on every rank: the
