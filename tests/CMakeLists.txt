@@ -18,7 +18,7 @@ foreach(area IN LISTS NERFCL_TEST_AREAS)
 endforeach()
 # A fresh build has no ctest timing history: start the long areas first (seconds measured here), so
 # `ctest -j2` does not end with one of them running alone.
-foreach(entry IN ITEMS "train=245" "distributed=243" "skip=206" "view=153")
+foreach(entry IN ITEMS "distributed=299" "train=221" "skip=151" "view=119")
   string(REGEX REPLACE "=.*" "" name "${entry}")
   string(REGEX REPLACE "^[^=]*=" "" cost "${entry}")
   if(TEST ${name})
