@@ -14,6 +14,16 @@ if(OPENBLAS_FOUND)
   set_property(SOURCE src/cl/tune_measure.cpp APPEND PROPERTY INCLUDE_DIRECTORIES ${OPENBLAS_INCLUDE_DIRS})
   # nerfcl_core does not exist yet while fragments are read: link it at the end of this directory.
   cmake_language(DEFER CALL target_link_libraries nerfcl_core PRIVATE PkgConfig::OPENBLAS)
+  # The child process that times OpenBLAS with a BLAS user's environment (openblas_best_gflops).
+  set_property(SOURCE src/cl/tune_measure.cpp APPEND PROPERTY COMPILE_DEFINITIONS
+               NERFCL_BLAS_TIMER="${CMAKE_BINARY_DIR}/nerfcl_blas_timer")
+  cmake_language(DEFER CALL nerfcl_add_blas_timer)
+  function(nerfcl_add_blas_timer)
+    add_executable(nerfcl_blas_timer bench/blas_timer.cpp)
+    target_link_libraries(nerfcl_blas_timer PRIVATE nerfcl_core)
+    set_target_properties(nerfcl_blas_timer PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}")
+    add_dependencies(nerfcl nerfcl_blas_timer)
+  endfunction()
 else()
   message(STATUS "OpenBLAS not found: `nerfcl bench gemm` runs without the OpenBLAS column")
 endif()

@@ -6,6 +6,9 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
 #include <iomanip>
 #include <limits>
 #include <random>
@@ -229,12 +232,26 @@ GemmTiming time_openblas_gemm(const GemmShape& s, double target_seconds) {
 #ifdef NERFCL_HAVE_CBLAS
   const std::vector<float> a = uniform_values(s.m * s.k, 1), b = uniform_values(s.k * s.n, 2);
   std::vector<float> c(s.m * s.n);
+  const int m = static_cast<int>(s.m), n = static_cast<int>(s.n), k = static_cast<int>(s.k);
+  const int lda = static_cast<int>(s.trans_a ? s.m : s.k), ldb = static_cast<int>(s.trans_b ? s.k : s.n);
+  if (s.n == 1)  // c = op(A) b: A is m x k (or k x m, transposed), b a vector of k
+    return time_calls(
+        [&] {
+          cblas_sgemv(CblasRowMajor, s.trans_a ? CblasTrans : CblasNoTrans, s.trans_a ? k : m, s.trans_a ? m : k, 1.0f,
+                      a.data(), lda, b.data(), 1, 0.0f, c.data(), 1);
+        },
+        target_seconds, 3, 1000);
+  if (s.m == 1)  // c = a op(B), i.e. c = op(B)^T a: a a vector of k
+    return time_calls(
+        [&] {
+          cblas_sgemv(CblasRowMajor, s.trans_b ? CblasNoTrans : CblasTrans, s.trans_b ? n : k, s.trans_b ? k : n, 1.0f,
+                      b.data(), ldb, a.data(), 1, 0.0f, c.data(), 1);
+        },
+        target_seconds, 3, 1000);
   return time_calls(
       [&] {
-        cblas_sgemm(CblasRowMajor, s.trans_a ? CblasTrans : CblasNoTrans, s.trans_b ? CblasTrans : CblasNoTrans,
-                    static_cast<int>(s.m), static_cast<int>(s.n), static_cast<int>(s.k), 1.0f, a.data(),
-                    static_cast<int>(s.trans_a ? s.m : s.k), b.data(), static_cast<int>(s.trans_b ? s.k : s.n), 0.0f,
-                    c.data(), static_cast<int>(s.n));
+        cblas_sgemm(CblasRowMajor, s.trans_a ? CblasTrans : CblasNoTrans, s.trans_b ? CblasTrans : CblasNoTrans, m, n,
+                    k, 1.0f, a.data(), lda, b.data(), ldb, 0.0f, c.data(), n);
       },
       target_seconds, 3, 1000);
 #else
@@ -242,6 +259,47 @@ GemmTiming time_openblas_gemm(const GemmShape& s, double target_seconds) {
   (void)target_seconds;
   return GemmTiming{};
 #endif
+}
+
+std::vector<double> openblas_best_gflops(const std::vector<GemmShape>& shapes, double target_seconds,
+                                         std::string* how) {
+  std::vector<double> gflops(shapes.size(), 0.0);
+  if (!have_openblas()) return gflops;
+#ifdef NERFCL_BLAS_TIMER
+  const std::string timer = NERFCL_BLAS_TIMER;
+  if (std::ifstream(timer).good()) {
+    std::string command = "env -u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE -u GOTOBLAS_CORETYPE '" + timer + "' " +
+                          std::to_string(target_seconds);
+    for (const GemmShape& s : shapes)
+      command += " " + std::to_string(s.m) + "," + std::to_string(s.n) + "," + std::to_string(s.k) + "," +
+                 (s.trans_a ? "1" : "0") + "," + (s.trans_b ? "1" : "0");
+    FILE* pipe = popen(command.c_str(), "r");
+    require(pipe != nullptr, "cannot start " + timer);
+    for (double& g : gflops)
+      if (std::fscanf(pipe, "%lf", &g) != 1) g = 0.0;
+    require(pclose(pipe) == 0, timer + " failed");
+    if (how) *how = "child process without OPENBLAS_CORETYPE / OPENBLAS_L2_SIZE";
+    return gflops;
+  }
+#endif
+  for (std::size_t i = 0; i < shapes.size(); ++i)
+    gflops[i] = shapes[i].flops() / time_openblas_gemm(shapes[i], target_seconds).min_s * 1e-9;
+  if (how) *how = "this process (environment inherited)";
+  return gflops;
+}
+
+int blas_timer_main(int argc, char** argv) {
+  if (argc < 2) return 2;
+  const double target = std::atof(argv[1]);
+  for (int i = 2; i < argc; ++i) {
+    unsigned long m = 0, n = 0, k = 0;
+    int ta = 0, tb = 0;
+    if (std::sscanf(argv[i], "%lu,%lu,%lu,%d,%d", &m, &n, &k, &ta, &tb) != 5) return 2;
+    const GemmShape shape{m, n, k, ta != 0, tb != 0};
+    std::printf("%.6f\n", shape.flops() / time_openblas_gemm(shape, target).min_s * 1e-9);
+    std::fflush(stdout);
+  }
+  return 0;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -275,26 +333,28 @@ GemmBenchReport run_gemm_bench(Context& ctx, const GemmBenchOptions& options) {
   std::vector<GemmShape> plain;
   for (const WeightedGemmShape& s : shapes) plain.push_back(s.shape);
   GemmOperands operands(ctx, plain);
-  // OpenBLAS is timed just before and just after the configuration it is compared with (the tuned
-  // one when there is one), shape by shape, keeping its better time: on a shared or heat-limited
-  // machine speed drifts over a minute of benchmarking, and whichever library ran first would
-  // otherwise be favoured.
+  // OpenBLAS is timed in a child process with the environment a BLAS user would have (see
+  // openblas_best_gflops), once before and once after the CLBlast configurations, keeping each shape's
+  // better rate: on a shared or heat-limited machine speed drifts over a minute of benchmarking, and
+  // whichever library ran first would otherwise be favoured.
   std::vector<double> openblas(shapes.size(), 0.0);
   const bool with_openblas = options.openblas && have_openblas();
-  auto time_openblas = [&](std::size_t i) {
+  auto openblas_pass = [&]() {
     if (!with_openblas) return;
-    const GemmTiming t = time_openblas_gemm(shapes[i].shape, options.target_s);
-    openblas[i] = std::max(openblas[i], shapes[i].shape.flops() / t.min_s * 1e-9);
-    if (options.progress)
-      options.progress("openblas " + shapes[i].shape.to_string() + ": " + std::to_string(openblas[i]) + " GFLOP/s");
+    const std::vector<double> rates = openblas_best_gflops(plain, options.target_s, &report.openblas_how);
+    for (std::size_t i = 0; i < shapes.size(); ++i) {
+      openblas[i] = std::max(openblas[i], rates[i]);
+      if (options.progress)
+        options.progress("openblas " + shapes[i].shape.to_string() + ": " + std::to_string(rates[i]) + " GFLOP/s");
+    }
   };
   auto measure = [&](bool tuned, bool compare) {
+    if (compare) openblas_pass();
     for (std::size_t i = 0; i < shapes.size(); ++i) {
       GemmBenchRow row;
       row.shape = shapes[i].shape;
       row.count = shapes[i].count;
       row.tuned = tuned;
-      if (compare) time_openblas(i);
       row.timing = time_gemm(operands, row.shape, options.target_s);
       row.gflops = row.shape.flops() / row.timing.min_s * 1e-9;
       if (ctx.info().is_cpu())
@@ -306,9 +366,9 @@ GemmBenchReport run_gemm_bench(Context& ctx, const GemmBenchOptions& options) {
       if (options.progress)
         options.progress(std::string(tuned ? "tuned   " : "untuned ") + row.shape.to_string() + ": " +
                          std::to_string(row.gflops) + " GFLOP/s");
-      if (compare) time_openblas(i);
       report.rows.push_back(row);
     }
+    if (compare) openblas_pass();
   };
   std::optional<GemmTuning> record;
   try {
@@ -327,8 +387,7 @@ GemmBenchReport run_gemm_bench(Context& ctx, const GemmBenchOptions& options) {
     restore_default_gemm_parameters(ctx);
     measure(false, !tuned);
   }
-  if (!tuned && !options.untuned)
-    for (std::size_t i = 0; i < shapes.size(); ++i) time_openblas(i);
+  if (!tuned && !options.untuned) openblas_pass();
   for (GemmBenchRow& row : report.rows)
     for (std::size_t i = 0; i < shapes.size(); ++i)
       if (shapes[i].shape == row.shape) row.openblas_gflops = openblas[i];
@@ -358,6 +417,7 @@ nlohmann::json GemmBenchReport::to_json() const {
           {"git_revision", git_revision},
           {"date", date},
           {"load_average", load_average},
+          {"openblas_timed_in", openblas_how},
           {"rows", list}};
 }
 

@@ -271,6 +271,7 @@ struct GemmBenchReport {
   std::string device, driver, clblast, pocl, git_revision, date;
   bool have_tuning = false;
   double load_average = 0.0;  // 1-minute load average of the machine when the report started
+  std::string openblas_how;   // where OpenBLAS was timed (openblas_best_gflops)
   std::vector<GemmBenchRow> rows;
   nlohmann::json to_json() const;
   std::string format_table() const;  // one line per row plus weighted totals
@@ -278,8 +279,18 @@ struct GemmBenchReport {
 
 // Whether cblas_sgemm is available (NERFCL_HAVE_CBLAS at build time).
 bool have_openblas();
-// Times C = A·B through cblas_sgemm (row-major, same shapes); 0 without OpenBLAS.
+// Times C = A·B through OpenBLAS in this process (row-major, same shapes): cblas_sgemv where m or n is 1
+// (what a BLAS user calls there), else cblas_sgemm; 0 without OpenBLAS.
 GemmTiming time_openblas_gemm(const GemmShape& shape, double target_seconds);
+// The best OpenBLAS GFLOP/s of each shape on this machine: timed in a child process (the
+// nerfcl_blas_timer executable) whose environment lacks OPENBLAS_CORETYPE, OPENBLAS_L2_SIZE and
+// GOTOBLAS_CORETYPE, which some environments set to hold OpenBLAS to older kernels and which it reads
+// only when it loads. Falls back to this process (and says so in *how) when the timer is missing.
+std::vector<double> openblas_best_gflops(const std::vector<GemmShape>& shapes, double target_seconds,
+                                         std::string* how = nullptr);
+// The timer's main: argv = target seconds, then one "m,n,k,trans_a,trans_b" per shape; prints one
+// GFLOP/s per line.
+int blas_timer_main(int argc, char** argv);
 
 // Runs the benchmark; leaves the GEMM parameters as it found them.
 GemmBenchReport run_gemm_bench(Context& ctx, const GemmBenchOptions& options);
