@@ -198,7 +198,8 @@ int bench_step_main(int argc, char** argv) {
 
     auto ctx = Context::open(device);
     const app::BenchMetadata meta = app::bench_metadata(ctx->info());
-    const bool have_tuning = apply_gemm_tuning(*ctx) == GemmTuningStatus::Applied;
+    const GemmTuningStatus tuning = apply_gemm_tuning(*ctx);
+    const bool have_tuning = tuning == GemmTuningStatus::Applied;
     StepBench bench(*ctx, scene, config);
     if (!model_dir.empty())
       bench.next_step = restore_checkpoint(read_model_checkpoint(model_dir), bench.pipeline, true).step;
@@ -246,7 +247,12 @@ int bench_step_main(int argc, char** argv) {
       }
     } else {
       last = bench.time(warmup, steps);
-      std::printf("CLBlast %s\n", have_tuning ? "tuned" : "untuned");
+      // A fresh machine's shipped parameters are neither this device's tuning nor CLBlast's defaults.
+      const char* gemm = have_tuning                           ? "tuned"
+                         : tuning == GemmTuningStatus::Shipped ? "with nerfcl's shipped parameters"
+                                                               : "untuned";
+      std::printf("CLBlast %s\n", gemm);
+      json["gemm"] = gemm;
       print_single(last);
     }
     const double samples =
