@@ -74,7 +74,6 @@ bool DataParallel::sum_gradients(RadianceField& field, bool has_gradient) {
   field.gradients_summed();
   const double n = size();
   gradient_bytes_ += 2.0 * (n - 1.0) / n * (double(floats) * sizeof(float) + double(integers) * sizeof(std::int64_t));
-  ++sums_;
   sync_seconds_ += seconds_since(start);
   return true;
 }

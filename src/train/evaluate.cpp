@@ -36,27 +36,6 @@ RenderedView render_view(Context& ctx, NerfPipeline& pipeline, const DeviceBuffe
   return view;
 }
 
-std::vector<ViewScore> evaluate_views(Context& ctx, NerfPipeline& pipeline, const std::vector<View>& views,
-                                      const DeviceSplit& split, int count, bool with_ssim,
-                                      std::vector<RenderedView>* renders,
-                                      const std::function<void(const ViewScore&)>& on_view) {
-  const std::size_t n = count <= 0 ? views.size() : std::min(views.size(), static_cast<std::size_t>(count));
-  std::vector<ViewScore> scores;
-  for (std::size_t i = 0; i < n && StopSignals::requested() == 0; ++i) {
-    RenderedView render = render_view(ctx, pipeline, split.cameras, static_cast<cl_uint>(i), split.width, split.height);
-    ViewScore score;
-    score.index = static_cast<int>(i);
-    score.name = views[i].name;
-    score.psnr = psnr_from_mse_value(mean_squared_error(render.rgb, views[i].rgb));
-    score.ssim = with_ssim ? ssim(render.rgb, views[i].rgb, split.width, split.height, 3) : 0.0;
-    score.seconds = render.seconds;
-    scores.push_back(score);
-    if (renders) renders->push_back(std::move(render));
-    if (on_view) on_view(score);
-  }
-  return scores;
-}
-
 SharedScores evaluate_views_across(Communicator& comm, Context& ctx, NerfPipeline& pipeline,
                                    const std::vector<View>& views, const DeviceSplit& split, int count, bool with_ssim,
                                    std::vector<RenderedView>* renders,
@@ -90,6 +69,14 @@ SharedScores evaluate_views_across(Communicator& comm, Context& ctx, NerfPipelin
       shared.scores.push_back(
           {static_cast<int>(i), views[i].name, table[4 * i + 1], table[4 * i + 2], table[4 * i + 3]});
   return shared;
+}
+
+std::vector<ViewScore> evaluate_views(Context& ctx, NerfPipeline& pipeline, const std::vector<View>& views,
+                                      const DeviceSplit& split, int count, bool with_ssim,
+                                      std::vector<RenderedView>* renders,
+                                      const std::function<void(const ViewScore&)>& on_view) {
+  const auto alone = make_single_process();  // one rank renders every view
+  return evaluate_views_across(*alone, ctx, pipeline, views, split, count, with_ssim, renders, on_view).scores;
 }
 
 double mean_psnr(const std::vector<ViewScore>& scores) {

@@ -10,15 +10,14 @@ StepLocal reduce_step(Communicator& comm, const StepLocal& local) {
   const double n = static_cast<double>(local.rays);
   std::vector<double> sums{local.loss * n, local.mse * n, n};
   comm.sum_in_rank_order(sums);
-  std::vector<double> maxima{local.seconds, double(local.stop_signal), local.non_finite ? 1.0 : 0.0};
+  std::vector<double> maxima{local.seconds, local.non_finite ? 1.0 : 0.0};
   comm.max(maxima);
   StepLocal total;
   total.rays = static_cast<std::size_t>(sums[2]);
   total.loss = sums[2] > 0 ? sums[0] / sums[2] : 0.0;  // a NaN on any rank stays NaN
   total.mse = sums[2] > 0 ? sums[1] / sums[2] : 0.0;
   total.seconds = maxima[0];
-  total.stop_signal = static_cast<int>(maxima[1]);
-  total.non_finite = maxima[2] != 0.0;
+  total.non_finite = maxima[1] != 0.0;
   return total;
 }
 

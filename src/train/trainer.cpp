@@ -269,11 +269,9 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   double window_rays = 0;  // rays rendered since window_start (skipping may render a prefix of a batch)
 
   const std::int64_t first_step = progress.step;  // of this process (a resumed run starts later)
-  // A signal to any rank stops every rank at the same step: each step's totals carry it.
-  stop_signal = agree_max(comm, StopSignals::requested());
-  double balance_rays = 0, balance_seconds = 0;  // this rank's work and compute time for balance_by_speed
+  double balance_rays = 0, balance_seconds = 0;   // this rank's work and compute time for balance_by_speed
   while (progress.step < total_steps) {
-    // A signal that came during a checkpoint, a log write or an evaluation stops the run here, as alone.
+    // A signal to any rank, at any point of the last step, stops every rank here, at the same step.
     stop_signal = std::max(stop_signal, agree_max(comm, StopSignals::requested()));
     if (stop_signal != 0 || (options.interrupt_after >= 0 && progress.step >= options.interrupt_after)) {
       result.status = TrainStatus::Interrupted;
@@ -295,11 +293,10 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
     // the gradients and the updated parameters are finite.
     const std::string non_finite = std::isfinite(local_loss) ? pipeline.non_finite_parameters() : std::string();
     const std::size_t rendered = pipeline.march_pass() ? pipeline.march_pass()->rays_done() : batches.batch();
-    // Every rank's step in one: the loss over the global batch, the slowest clock, any signal or flag.
-    const StepLocal total = reduce_step(comm, {local_loss, local_mse, rendered, seconds_since(step_start),
-                                               StopSignals::requested(), !non_finite.empty()});
+    // Every rank's step in one: the loss over the global batch, the slowest clock, any rank's flag.
+    const StepLocal total =
+        reduce_step(comm, {local_loss, local_mse, rendered, seconds_since(step_start), !non_finite.empty()});
     const double loss = total.loss, mse = total.mse;
-    stop_signal = total.stop_signal;
     // This process's first step builds the kernels: not timed. (A resumed run measures again.)
     if (balance && step - first_step >= 1 && step - first_step <= kBalanceSteps) {
       balance_rays += double(rendered);

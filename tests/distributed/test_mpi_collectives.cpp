@@ -259,7 +259,7 @@ TEST_CASE("the training pipeline on several ranks: the global batch's loss and g
     // The loss: each rank's mean weighed by its rays (reduce_step) is the whole batch's mean.
     const auto [loss_whole, mse_whole] = whole.read_loss();
     const auto [loss_part, mse_part] = part.read_loss();
-    const StepLocal total = reduce_step(comm(), {loss_part, mse_part, share.count, 0.0, 0, false});
+    const StepLocal total = reduce_step(comm(), {loss_part, mse_part, share.count, 0.0, false});
     CHECK(std::fabs(total.loss - loss_whole) <= 1e-5 * loss_whole);
     CHECK(total.rays == batch);
     std::vector<RadianceField*> fields_whole{&whole.coarse_field()}, fields_part{&part.coarse_field()};

@@ -46,21 +46,19 @@ class DataParallel {
   void set_mixed_devices(bool mixed) { mixed_devices_ = mixed; }
   bool mixed_devices() const { return mixed_devices_; }
 
-  // Seconds spent in this object's collectives and their host staging, bytes of gradient this rank has
-  // sent (per sum, its share of a rank-ordered allreduce: 2 (N-1)/N of the gradient), and sums done.
+  // Seconds spent in this object's collectives and their host staging, and bytes of gradient this rank
+  // has sent (per sum, its share of a rank-ordered allreduce: 2 (N-1)/N of the gradient).
   // wait_seconds is the part spent in the first, one-number collective of each gradient sum: waiting for
   // the slowest rank to finish its backward (load imbalance), not moving gradients.
   double sync_seconds() const { return sync_seconds_; }
   double wait_seconds() const { return wait_seconds_; }
   double gradient_bytes_sent() const { return gradient_bytes_; }
-  std::int64_t sums() const { return sums_; }
 
  private:
   Communicator& comm_;
   std::vector<double> weights_;
   bool mixed_devices_ = false;
   double sync_seconds_ = 0.0, wait_seconds_ = 0.0, gradient_bytes_ = 0.0;
-  std::int64_t sums_ = 0;
   std::vector<float> host_floats_;
   std::vector<std::int64_t> host_fixed_;
 };

@@ -16,12 +16,12 @@ struct StepLocal {
   double loss = 0.0, mse = 0.0;  // means over this rank's rendered rays
   std::size_t rays = 0;          // rays it rendered
   double seconds = 0.0;          // its wall time for the step
-  int stop_signal = 0;           // a stop signal it received (0: none)
   bool non_finite = false;       // its optimiser flagged a non-finite gradient or parameter
 };
 
 // The same over all ranks: ray-weighted mean loss and mse (rank-ordered sums), total rays, the slowest
-// rank's seconds (every rank's clock advances alike), any rank's signal and flag.
+// rank's seconds (every rank's clock advances alike), any rank's flag. (Stop signals are agreed at the
+// top of each step, agree_max.)
 StepLocal reduce_step(Communicator& comm, const StepLocal& local);
 
 // Any rank's value (the largest): e.g. a stop signal or a flag, so that every rank takes the same branch.
