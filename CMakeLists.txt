@@ -33,10 +33,10 @@ set(NERFCL_BENCHES "")
 set(NERFCL_APP_SOURCES "")
 # Fragments, each owned by one module: cl, data, render (rays, samplers, compositing), nn (GEMM,
 # layers, MLP, Adam), nn_io (encodings, loss), tune, train (trainer, eval, render commands), view
-# (the browser viewer).
+# (the browser viewer), mesh (isosurfaces, OpenVDB).
 set(NERFCL_FRAGMENTS src/cl/files.cmake src/data/files.cmake src/render/files.cmake src/nn/files.cmake
     src/nn/files_io.cmake src/cl/files_tune.cmake src/train/files.cmake src/render/files_occupancy.cmake
-    src/nn/files_hash.cmake src/app/files_bench.cmake src/view/files.cmake src/distributed/files.cmake)
+    src/nn/files_hash.cmake src/app/files_bench.cmake src/view/files.cmake src/distributed/files.cmake src/mesh/files.cmake)
 foreach(fragment IN LISTS NERFCL_FRAGMENTS)
   if(EXISTS "${CMAKE_SOURCE_DIR}/${fragment}")
     include("${CMAKE_SOURCE_DIR}/${fragment}")
@@ -54,7 +54,7 @@ target_link_libraries(nerfcl_core PUBLIC PkgConfig::OPENCL PkgConfig::CLBLAST Pk
 include(cmake/nerfcl_kernels.cmake)
 nerfcl_embed_kernels(nerfcl_core ${NERFCL_KERNELS})
 nerfcl_embed_text(nerfcl_core src/view/web_assets.cpp ${NERFCL_WEB_PAGE_FILES})
-target_link_libraries(nerfcl_core PUBLIC PkgConfig::HTTPLIB)
+target_link_libraries(nerfcl_core PUBLIC PkgConfig::HTTPLIB ${NERFCL_MESH_LIBS})
 
 # MPI (Open MPI from Debian) for data-parallel runs, in its own small library: only the executable and
 # the MPI tests link it. Without it nerfcl still builds, and refuses to run under mpirun.

@@ -17,7 +17,7 @@ target_compile_options(nerfcl_data_fuzz PUBLIC ${fuzz_compile_flags})
 target_link_options(nerfcl_data_fuzz PUBLIC -fsanitize=address,undefined)
 target_link_libraries(nerfcl_data_fuzz PUBLIC PkgConfig::LIBZIP PkgConfig::OIIO nlohmann_json::nlohmann_json
                       Threads::Threads)
-foreach(target fuzz_npy fuzz_npz fuzz_blender_json fuzz_png fuzz_frame_request)
+foreach(target fuzz_npy fuzz_npz fuzz_blender_json fuzz_transforms_json fuzz_colmap fuzz_png fuzz_frame_request)
   add_executable(${target} ${target}.cpp)
   target_link_libraries(${target} PRIVATE nerfcl_data_fuzz)
   target_link_options(${target} PRIVATE -fsanitize=fuzzer)

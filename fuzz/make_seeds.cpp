@@ -52,6 +52,28 @@ int main(int argc, char** argv) {
             "{\"file_path\": \"train/r_1.png\", \"transform_matrix\": "
             "[[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 4], [0, 0, 0, 1]]}]}");
   write(out / "fuzz_blender_json" / "empty_frames.json", std::string("{\"camera_angle_x\": 0.5, \"frames\": []}"));
+  // transforms.json (instant-ngp's fox header, one OPENCV frame with per-frame focal) and COLMAP files; the
+  // first byte of a fuzz_colmap input picks the parser (0 cameras.txt, 1 cameras.bin, 2 images.txt, ...).
+  write(out / "fuzz_transforms_json" / "opencv.json",
+        std::string("{\"fl_x\": 1375.52, \"fl_y\": 1374.49, \"k1\": 0.0578, \"k2\": -0.0805, \"p1\": -0.00098, "
+                    "\"p2\": 0.00016, \"cx\": 554.6, \"cy\": 965.3, \"w\": 64, \"h\": 48, \"aabb_scale\": 4, "
+                    "\"frames\": [{\"file_path\": \"images/0001.jpg\", \"fl_x\": 50, \"transform_matrix\": "
+                    "[[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 4], [0, 0, 0, 1]]}], \"train_filenames\": "
+                    "[\"images/0001.jpg\"]}"));
+  write(
+      out / "fuzz_colmap" / "cameras.txt",
+      std::string("\x00# cameras\n1 SIMPLE_RADIAL 720 1280 1000 360 640 0.05\n2 OPENCV 64 48 50 50 32 24 0.1 0 0 0\n"));
+  std::string camera_bin = std::string(1, '\x01');
+  const auto append = [&](const void* p, std::size_t n) { camera_bin.append(static_cast<const char*>(p), n); };
+  const std::uint64_t one = 1, width = 64, height = 48;
+  const std::int32_t id = 1, model = 0;  // SIMPLE_PINHOLE: f cx cy
+  const double params[3] = {50, 32, 24};
+  append(&one, 8), append(&id, 4), append(&model, 4), append(&width, 8), append(&height, 8), append(params, 24);
+  write(out / "fuzz_colmap" / "cameras.bin", camera_bin);
+  write(out / "fuzz_colmap" / "images.txt",
+        std::string(
+            "\x02# images\n1 1 0 0 0 0 0 4 1 train/r_0.png\n\n2 0.7071068 0.7071068 0 0 1 2 3 1 b.png\n1 2 -1\n"));
+  write(out / "fuzz_colmap" / "points3D.txt", std::string("\x04# points\n1 0.5 0.2 -0.1 255 128 0 0.7 1 0 2 5\n"));
   // The viewer's frame queries: a minimal one and one with every parameter.
   write(out / "fuzz_frame_request" / "minimal.txt",
         std::string("pose=1,0,0,0,0,0,-1,-4,0,1,0,0&width=50&height=50&fx=69.4"));

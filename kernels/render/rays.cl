@@ -1,6 +1,6 @@
-// Camera rays of pinhole cameras (nerfcl_camera, OpenGL convention: x right, y up, looking down -z).
-// Pixel (row, col) of camera c: d_cam = ((col + 0.5 - cx)/fx, -(row + 0.5 - cy)/fy, -1), d = R d_cam,
-// o = camera origin. d is not normalised. Invalid pixels get NaN rays so the error is visible.
+// Camera rays of pinhole cameras with optional OpenCV distortion (nerfcl_camera, OpenGL convention: x right,
+// y up, looking down -z). Pixel (row, col) of camera c: d_cam = ((col + 0.5 - cx)/fx, -(row + 0.5 - cy)/fy, -1)
+// (undistorted first when c has distortion), d = R d_cam, o = camera origin. d is not normalised. Invalid pixels get NaN rays so the error is visible.
 
 static inline void rays_write(__global float* origins, __global float* directions, const uint i, const float3 o,
                        const float3 d) {
@@ -12,11 +12,40 @@ static inline void rays_write(__global float* origins, __global float* direction
   directions[3 * i + 2] = d.z;
 }
 
+// Undistorts the normalised point (x_d, y_d) (OpenCV axes, y down) in place: Newton's method on
+//   x_d = x g + 2 p1 x y + p2 (r2 + 2 x^2),  y_d = y g + p1 (r2 + 2 y^2) + 2 p2 x y,  g = 1 + k1 r2 + k2 r2^2
+// (conventions.h, with the Jacobian written out there) from (x, y) = (x_d, y_d). A fixed 10 steps: the
+// loaders refuse lenses whose map is not invertible over the image (distortion_check), and over that
+// region the iteration reaches float rounding in at most 5 steps for the strongest lens the tests use
+// (k1 = -0.3). A zero Jacobian determinant (never within the checked region) gives NaN, not a wrong ray.
+static inline void rays_undistort(__global const nerfcl_camera* cam, float* x, float* y) {
+  const float xd = *x, yd = *y;
+  float u = xd, v = yd;
+  for (int iteration = 0; iteration < 10; ++iteration) {
+    const float r2 = u * u + v * v;
+    const float g = 1.0f + r2 * (cam->k1 + cam->k2 * r2);
+    const float ex = u * g + 2.0f * cam->p1 * u * v + cam->p2 * (r2 + 2.0f * u * u) - xd;
+    const float ey = v * g + cam->p1 * (r2 + 2.0f * v * v) + 2.0f * cam->p2 * u * v - yd;
+    const float dg = 2.0f * cam->k1 + 4.0f * cam->k2 * r2;  // g_x = dg u, g_y = dg v
+    const float a = g + dg * u * u + 2.0f * cam->p1 * v + 6.0f * cam->p2 * u;
+    const float b = dg * u * v + 2.0f * cam->p1 * u + 2.0f * cam->p2 * v;
+    const float d = g + dg * v * v + 6.0f * cam->p1 * v + 2.0f * cam->p2 * u;
+    const float det = a * d - b * b;  // the Jacobian is symmetric: its off-diagonal entries are equal
+    u -= (d * ex - b * ey) / det;
+    v -= (a * ey - b * ex) / det;
+  }
+  *x = u;
+  *y = v;
+}
+
 // Ray of pixel (row, col) of camera cam; units: o in world units, d in world units per unit depth
-// (t measured along the camera's -z axis).
+// (t measured along the camera's -z axis). A camera with all four distortion coefficients 0 takes the
+// pinhole path unchanged.
 static inline void rays_pixel(__global const nerfcl_camera* cam, const uint row, const uint col, float3* o, float3* d) {
-  const float x = ((float)col + 0.5f - cam->cx) / cam->fx;
-  const float y = -(((float)row + 0.5f - cam->cy) / cam->fy);
+  float x = ((float)col + 0.5f - cam->cx) / cam->fx;
+  float y_down = ((float)row + 0.5f - cam->cy) / cam->fy;
+  if (cam->k1 != 0.0f || cam->k2 != 0.0f || cam->p1 != 0.0f || cam->p2 != 0.0f) rays_undistort(cam, &x, &y_down);
+  const float y = -y_down;
   const float z = -1.0f;
   __global const float* r = cam->rotation;
   *d = (float3)(r[0] * x + r[1] * y + r[2] * z, r[3] * x + r[4] * y + r[5] * z, r[6] * x + r[7] * y + r[8] * z);

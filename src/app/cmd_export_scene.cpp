@@ -1,11 +1,12 @@
 // nerfcl export-scene: writes a downscaled Blender-format copy of a Blender scene (how the bundled
-// data/lego_100 was made; see data/README.md).
+// data/lego_100 was made; see data/README.md), or the scene as transforms.json or a COLMAP text model.
 #include <cxxopts.hpp>
 #include <iostream>
 #include <sstream>
 
 #include "command.h"
 #include "command_line.h"
+#include "nerfcl/data/scene_convert.h"
 #include "nerfcl/data/scene_export.h"
 #include "nerfcl/util/error.h"
 
@@ -30,11 +31,28 @@ int run_export_scene(int argc, char** argv) {
       cxxopts::value<int>()->default_value("1"))("test-every", "keep every K-th frame of val and test",
                                                  cxxopts::value<int>()->default_value("1"))(
       "max-per-split", "keep at most N frames per split (0 = all)", cxxopts::value<int>()->default_value("0"))(
-      "h,help", "show this help");
+      "format",
+      "blender (a Blender copy), transforms (instant-ngp / nerfstudio transforms.json) or colmap (a COLMAP "
+      "text model); the last two copy the images unchanged",
+      cxxopts::value<std::string>()->default_value("blender"))("h,help", "show this help");
   const auto parsed_or_help = nerfcl::app::parse_command_line(options, argc, argv);
   if (!parsed_or_help) return 0;
   const cxxopts::ParseResult& parsed = *parsed_or_help;
   if (!parsed.count("data") || !parsed.count("out")) throw nerfcl::Error("--data SRC and --out DIR are required");
+  const std::string format = parsed["format"].as<std::string>();
+  if (format == "transforms" || format == "colmap") {
+    for (const char* option : {"downscale", "canvas", "test-every", "max-per-split", "splits"})
+      if (parsed.count(option))
+        throw nerfcl::Error(std::string("--") + option +
+                            " applies to --format blender only (convert an exported copy)");
+    const std::string out = parsed["out"].as<std::string>();
+    const nerfcl::ConvertReport report = nerfcl::convert_blender_scene(
+        parsed["data"].as<std::string>(), out,
+        format == "transforms" ? nerfcl::ConvertFormat::Transforms : nerfcl::ConvertFormat::ColmapText);
+    std::cout << "wrote " << report.views_written << " views as " << format << " to " << out << "\n";
+    return 0;
+  }
+  if (format != "blender") throw nerfcl::Error("--format must be blender, transforms or colmap, got '" + format + "'");
   nerfcl::ExportOptions export_options;
   export_options.out_dir = parsed["out"].as<std::string>();
   export_options.downscale = parsed["downscale"].as<int>();
@@ -49,6 +67,6 @@ int run_export_scene(int argc, char** argv) {
   std::cout << ") to " << export_options.out_dir << "\n";
   return 0;
 }
-const nerfcl::app::CommandRegistrar registrar("export-scene", "write a downscaled Blender-format copy of a scene",
-                                              run_export_scene);
+const nerfcl::app::CommandRegistrar registrar(
+    "export-scene", "write a scene as a (downscaled) Blender copy, transforms.json or COLMAP text", run_export_scene);
 }  // namespace

@@ -19,37 +19,7 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-constexpr int kMaxJsonDepth = 64;
 const char* const kSplits[] = {"train", "val", "test"};
-
-// Rejects deeply nested text before nlohmann sees it (its recursive destructor could overflow the stack).
-void check_nesting(const std::string& text, const std::string& source) {
-  int depth = 0;
-  bool in_string = false;
-  for (std::size_t i = 0; i < text.size(); ++i) {
-    const char c = text[i];
-    if (in_string) {
-      if (c == '\\') {
-        ++i;
-      } else if (c == '"') {
-        in_string = false;
-      }
-    } else if (c == '"') {
-      in_string = true;
-    } else if (c == '[' || c == '{') {
-      if (++depth > kMaxJsonDepth) throw Error(source + ": JSON nested deeper than " + std::to_string(kMaxJsonDepth));
-    } else if (c == ']' || c == '}') {
-      --depth;
-    }
-  }
-}
-
-float checked_float(const json& value, const std::string& what) {
-  if (!value.is_number()) throw Error(what + " is not a number");
-  const double v = value.get<double>();
-  if (!std::isfinite(v) || std::fabs(v) > FLT_MAX) throw Error(what + " is not a finite float");
-  return static_cast<float>(v);
-}
 
 bool has_image_extension(const std::string& path) {
   std::string ext = fs::path(path).extension().string();
@@ -73,7 +43,7 @@ Intrinsics split_intrinsics(const BlenderTransforms& transforms, int width, int 
 }  // namespace
 
 BlenderTransforms parse_blender_transforms(const std::string& text, const std::string& source) {
-  check_nesting(text, source);
+  detail::check_json_nesting(text, source);
   json root;
   try {
     root = json::parse(text);
@@ -110,8 +80,8 @@ BlenderTransforms parse_blender_transforms(const std::string& text, const std::s
       if (!row.is_array() || row.size() != 4) throw Error(where + ": \"transform_matrix\" is not 4x4");
       for (int c = 0; c < 4; ++c)
         out.transform_matrix[static_cast<std::size_t>(r * 4 + c)] =
-            checked_float(row[static_cast<std::size_t>(c)],
-                          where + ": transform_matrix[" + std::to_string(r) + "][" + std::to_string(c) + "]");
+            detail::checked_float(row[static_cast<std::size_t>(c)],
+                                  where + ": transform_matrix[" + std::to_string(r) + "][" + std::to_string(c) + "]");
     }
     validate_camera_to_world(out.transform_matrix, blender_view_name(out.file_path) + "' of '" + source);
     transforms.frames.push_back(std::move(out));

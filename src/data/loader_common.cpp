@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -173,6 +174,121 @@ void write_text_file(const std::string& path, const std::string& text) {
 std::string read_file_text(const std::string& path, const std::string& what) {
   const std::vector<std::uint8_t> bytes = read_file_bytes(path, what);
   return std::string(bytes.begin(), bytes.end());
+}
+
+void check_json_nesting(const std::string& text, const std::string& source) {
+  constexpr int kMaxJsonDepth = 64;
+  int depth = 0;
+  bool in_string = false;
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    const char c = text[i];
+    if (in_string) {
+      if (c == '\\') {
+        ++i;
+      } else if (c == '"') {
+        in_string = false;
+      }
+    } else if (c == '"') {
+      in_string = true;
+    } else if (c == '[' || c == '{') {
+      if (++depth > kMaxJsonDepth) throw Error(source + ": JSON nested deeper than " + std::to_string(kMaxJsonDepth));
+    } else if (c == ']' || c == '}') {
+      --depth;
+    }
+  }
+}
+
+nlohmann::json parse_json_object(const std::string& text, const std::string& source) {
+  check_json_nesting(text, source);
+  nlohmann::json root;
+  try {
+    root = nlohmann::json::parse(text);
+  } catch (const nlohmann::json::exception& error) {
+    throw Error(source + ": invalid JSON (" + error.what() + ")");
+  }
+  if (!root.is_object()) throw Error(source + ": the JSON root is not an object");
+  return root;
+}
+
+float checked_float(const nlohmann::json& value, const std::string& what) {
+  if (!value.is_number()) throw Error(what + " is not a number");
+  const double v = value.get<double>();
+  if (!std::isfinite(v) || std::fabs(v) > std::numeric_limits<float>::max())
+    throw Error(what + " is not a finite float");
+  return static_cast<float>(v);
+}
+
+bool has_image_extension(const std::string& path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".exr" || ext == ".tif" || ext == ".tiff";
+}
+
+Scene load_indexed_scene(const std::string& path, const SceneIndex& index, const LoadOptions& options) {
+  require(!index.views.empty(), "indexed scene without views");
+  Scene scene;
+  scene.path = path;
+  scene.format = index.format;
+  scene.near_plane = index.near_plane;
+  scene.far_plane = index.far_plane;
+  scene.bounds = index.bounds;
+  scene.notes = index.notes;
+  scene.background = resolve_background(options, index.format);
+  const IndexedView& reference = index.views.front();
+  downscaled_intrinsics(reference.full, options.downscale, "scene '" + path + "'");  // fail before decoding
+  for (const char* split : {"train", "val", "test"}) {
+    if (!split_requested(options, split)) continue;
+    std::vector<const IndexedView*> members;
+    for (const IndexedView& view : index.views)
+      if (view.split == split) members.push_back(&view);
+    members.resize(views_to_keep(options, members.size()));
+    std::vector<View>& views = scene.split(split);
+    views.resize(members.size());
+    parallel_for(members.size(), options.threads, [&](std::size_t k) {
+      const IndexedView& view = *members[k];
+      const Image image = read_image(view.image_path);
+      require_same_size(view.name, image.width, image.height, reference.name, reference.full.width,
+                        reference.full.height);
+      views[k] = make_view(view.name, view.camera_to_world, view.full, image, scene.background, options.downscale,
+                           reference.name);
+    });
+  }
+  return scene;
+}
+
+SceneSummary summarize_indexed_scene(const std::string& path, const SceneIndex& index, const LoadOptions& options) {
+  require(!index.views.empty(), "indexed scene without views");
+  SceneSummary summary;
+  summary.path = path;
+  summary.format = index.format;
+  summary.downscale = options.downscale;
+  summary.near_plane = index.near_plane;
+  summary.far_plane = index.far_plane;
+  summary.bounds = index.bounds;
+  summary.notes = index.notes;
+  summary.background = resolve_background(options, index.format);
+  const IndexedView& reference = index.views.front();
+  std::vector<std::array<float, 16>> poses;
+  for (const IndexedView& view : index.views) {
+    const ImageHeader header = read_image_header(view.image_path);
+    if (&view == &reference) summary.image_channels = header.channels;
+    require_same_size(view.name, header.width, header.height, reference.name, reference.full.width,
+                      reference.full.height);
+    poses.push_back(view.camera_to_world);
+  }
+  for (const char* split : {"train", "val", "test"}) {
+    SplitSummary out;
+    out.name = split;
+    for (const IndexedView& view : index.views) {
+      if (view.split != split) continue;
+      if (out.views == 0) out.intrinsics = downscaled_intrinsics(view.full, options.downscale, "scene '" + path + "'");
+      ++out.views;
+    }
+    out.present = out.views > 0;
+    summary.splits.push_back(out);
+  }
+  summary.camera_bounds = bounds_of_centers(poses);
+  return summary;
 }
 
 }  // namespace nerfcl::detail

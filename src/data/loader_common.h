@@ -1,9 +1,12 @@
-// Internal helpers shared by the three loaders: view selection, parallel decoding, turning a decoded
-// image into a validated View (composite, downscale, scale intrinsics) and pose checks.
+// Internal helpers shared by the loaders: view selection, parallel decoding, turning a decoded image
+// into a validated View (composite, downscale, scale intrinsics), JSON checks, and the indexed scene
+// that the transforms.json and COLMAP loaders fill and then load or summarise the same way.
 #pragma once
 
 #include <array>
 #include <functional>
+#include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -49,5 +52,38 @@ std::vector<std::uint8_t> read_file_bytes(const std::string& path, const std::st
 std::string read_file_text(const std::string& path, const std::string& what);
 // Writes text to path + ".tmp" and renames it over path (a reader never sees a partial file).
 void write_text_file(const std::string& path, const std::string& text);
+
+// Rejects JSON text nested deeper than 64 levels before nlohmann sees it (its recursive destructor could
+// overflow the stack); `source` prefixes the error.
+void check_json_nesting(const std::string& text, const std::string& source);
+// Parses JSON text after check_json_nesting; throws "<source>: invalid JSON (...)" or a non-object root.
+nlohmann::json parse_json_object(const std::string& text, const std::string& source);
+// A JSON number that fits a finite float; throws "<what> is not a number / not a finite float".
+float checked_float(const nlohmann::json& value, const std::string& what);
+
+// True when the file name ends in an image extension nerfcl decodes (.png .jpg .jpeg .exr .tif .tiff).
+bool has_image_extension(const std::string& path);
+
+// One view of a scene before its image is decoded.
+struct IndexedView {
+  std::string name;                         // view name (errors, metrics, renders)
+  std::string image_path;                   // the file to decode
+  std::array<float, 16> camera_to_world{};  // nerfcl convention (conventions.h)
+  Intrinsics full;                          // in pixels of the image file, with its distortion
+  std::string split;                        // train | val | test
+};
+// A scene whose poses, intrinsics and files are known: what load_indexed_scene decodes.
+struct SceneIndex {
+  SceneFormat format = SceneFormat::Blender;
+  std::vector<IndexedView> views;  // in split order as the loader chose it
+  float near_plane = 0, far_plane = 0;
+  std::optional<Aabb> bounds;
+  std::vector<std::string> notes;  // how the loader read the files (Scene::notes)
+};
+// Decodes the requested splits of an index (parallel, max_views_per_split applied per split) into a Scene.
+// Every image must have the size of the first view's intrinsics.
+Scene load_indexed_scene(const std::string& path, const SceneIndex& index, const LoadOptions& options);
+// The summary of an index: every image header read (none decoded), sizes checked, intrinsics downscaled.
+SceneSummary summarize_indexed_scene(const std::string& path, const SceneIndex& index, const LoadOptions& options);
 
 }  // namespace nerfcl::detail

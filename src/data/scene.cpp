@@ -10,8 +10,11 @@
 
 #include "loader_common.h"
 #include "nerfcl/data/blender_loader.h"
+#include "nerfcl/data/colmap_loader.h"
+#include "nerfcl/data/conventions.h"
 #include "nerfcl/data/llff_loader.h"
 #include "nerfcl/data/tiny_npz_loader.h"
+#include "nerfcl/data/transforms_loader.h"
 #include "nerfcl/util/error.h"
 
 namespace nerfcl {
@@ -19,23 +22,29 @@ namespace {
 
 namespace fs = std::filesystem;
 
-enum class PathKind { TinyNpz, Blender, Llff };
+enum class PathKind { TinyNpz, Blender, Transforms, Colmap, Llff };
 
 PathKind classify(const std::string& path) {
   std::error_code ec;
   if (path.empty()) throw Error("no scene path given");
   if (!fs::exists(path, ec)) throw Error("scene path '" + path + "' does not exist");
   if (fs::is_directory(path, ec)) {
+    // A folder may hold several descriptions of one capture (COLMAP's model and LLFF's poses_bounds.npy
+    // made from it): the most complete one wins, in this order.
     if (is_blender_scene(path)) return PathKind::Blender;
+    if (is_transforms_scene(path)) return PathKind::Transforms;
+    if (is_colmap_scene(path)) return PathKind::Colmap;
     if (is_llff_scene(path)) return PathKind::Llff;
-    throw Error(
-        "'" + path +
-        "' is not a scene folder: expected transforms_train.json (Blender synthetic) or poses_bounds.npy (LLFF)");
+    throw Error("'" + path +
+                "' is not a scene folder: expected transforms_train.json (Blender synthetic), transforms.json "
+                "(instant-ngp / nerfstudio), a COLMAP model (sparse/0/cameras.bin or .txt, or cameras.* in the "
+                "folder) or poses_bounds.npy (LLFF)");
   }
   std::string ext = fs::path(path).extension().string();
   for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   if (ext == ".npz") return PathKind::TinyNpz;
-  throw Error("'" + path + "' is not a scene: expected an .npz file or a Blender/LLFF scene folder");
+  throw Error("'" + path +
+              "' is not a scene: expected an .npz file or a scene folder (Blender, transforms.json, COLMAP, LLFF)");
 }
 
 }  // namespace
@@ -48,6 +57,10 @@ const char* scene_format_name(SceneFormat format) {
       return "blender";
     case SceneFormat::Llff:
       return "llff";
+    case SceneFormat::Transforms:
+      return "transforms-json";
+    case SceneFormat::Colmap:
+      return "colmap";
   }
   return "unknown";
 }
@@ -64,8 +77,10 @@ std::vector<View>& Scene::split(const std::string& name) {
 }
 
 std::array<float, 3> default_background(SceneFormat format) {
-  // NeRF trains the Blender scenes on white; the tiny npz already has a black background baked in.
-  return format == SceneFormat::Blender ? std::array<float, 3>{1, 1, 1} : std::array<float, 3>{0, 0, 0};
+  // NeRF trains the Blender scenes on white (a transforms.json with RGBA frames is one of them, converted);
+  // the tiny npz has a black background baked in; real captures are RGB and never composite.
+  return format == SceneFormat::Blender || format == SceneFormat::Transforms ? std::array<float, 3>{1, 1, 1}
+                                                                             : std::array<float, 3>{0, 0, 0};
 }
 
 std::array<float, 3> parse_background(const std::string& text) {
@@ -151,6 +166,30 @@ void validate_view(const View& view) {
       throw Error("view '" + view.name + "': alpha " + std::to_string(view.alpha[i]) + " at pixel " +
                   std::to_string(i) + " is not a finite value in [0, 1]");
   validate_camera_to_world(view.camera_to_world, view.name);
+  validate_distortion(k, view.name);
+}
+
+void validate_distortion(const Intrinsics& k, const std::string& view_name) {
+  const Distortion lens{k.k1, k.k2, k.p1, k.p2};
+  if (lens.none()) return;
+  for (const double c : {lens.k1, lens.k2, lens.p1, lens.p2})
+    if (!(std::isfinite(c) && std::fabs(c) <= kMaxDistortionCoefficient))
+      throw Error("view '" + view_name + "': distortion coefficient " + std::to_string(c) + " is not finite or above " +
+                  std::to_string(kMaxDistortionCoefficient) + " in magnitude");
+  // The ray kernel inverts the lens by Newton's method; every pixel must have one ray. Checked on a
+  // 65 x 65 lattice over the image including its border (the fold of a lens, where the map stops being
+  // invertible, lies outward of where it starts, so a lattice reaching the corners catches it).
+  constexpr int kLattice = 64;
+  for (int a = 0; a <= kLattice; ++a)
+    for (int b = 0; b <= kLattice; ++b) {
+      const double u = static_cast<double>(k.width) * a / kLattice, v = static_cast<double>(k.height) * b / kLattice;
+      double x = 0, y = 0;
+      if (!undistort_normalized((u - k.cx) / k.fx, (v - k.cy) / k.fy, lens, &x, &y))
+        throw Error("view '" + view_name + "': the lens distortion (k1 " + std::to_string(lens.k1) + ", k2 " +
+                    std::to_string(lens.k2) + ", p1 " + std::to_string(lens.p1) + ", p2 " + std::to_string(lens.p2) +
+                    ") cannot be inverted at pixel (" + std::to_string(u) + ", " + std::to_string(v) +
+                    "): no unique ray there");
+    }
 }
 
 Aabb camera_bounds(const Scene& scene) {
@@ -174,6 +213,12 @@ Scene load_scene(const std::string& path, const LoadOptions& options) {
     case PathKind::Llff:
       scene = load_llff_scene(path, options);
       break;
+    case PathKind::Transforms:
+      scene = load_transforms_scene(path, options);
+      break;
+    case PathKind::Colmap:
+      scene = load_colmap_scene(path, options);
+      break;
   }
   if (detail::split_requested(options, "train") && scene.train.empty())
     throw Error("scene '" + path + "': the train split is empty");
@@ -189,6 +234,10 @@ SceneSummary inspect_scene(const std::string& path, const LoadOptions& options) 
       return inspect_blender_scene(path, options);
     case PathKind::Llff:
       return inspect_llff_scene(path, options);
+    case PathKind::Transforms:
+      return inspect_transforms_scene(path, options);
+    case PathKind::Colmap:
+      return inspect_colmap_scene(path, options);
   }
   throw Error("unreachable");
 }

@@ -39,7 +39,11 @@ std::string format_scene_summary(const SceneSummary& summary) {
     if (!split.present) continue;
     const Intrinsics& k = split.intrinsics;
     out << "camera      " << split.name << ": " << k.width << "x" << k.height << ", fx " << fixed(k.fx, 3) << " fy "
-        << fixed(k.fy, 3) << ", cx " << fixed(k.cx, 3) << " cy " << fixed(k.cy, 3) << "\n";
+        << fixed(k.fy, 3) << ", cx " << fixed(k.cx, 3) << " cy " << fixed(k.cy, 3);
+    if (k.k1 != 0 || k.k2 != 0 || k.p1 != 0 || k.p2 != 0)
+      out << ", OpenCV lens k1 " << fixed(k.k1, 6) << " k2 " << fixed(k.k2, 6) << " p1 " << fixed(k.p1, 6) << " p2 "
+          << fixed(k.p2, 6) << " (undistorted in the ray kernel)";
+    out << "\n";
   }
   out << "channels    " << summary.image_channels
       << (summary.image_channels == 4 || summary.image_channels == 2 ? " (alpha composited at load)" : "") << "\n";
@@ -54,6 +58,7 @@ std::string format_scene_summary(const SceneSummary& summary) {
   const bool has_alpha = summary.image_channels == 2 || summary.image_channels == 4;
   out << "background  " << background_name(summary.background)
       << (has_alpha ? "" : " (unused: the images have no alpha)") << "\n";
+  for (const std::string& note : summary.notes) out << "note        " << note << "\n";
   return out.str();
 }
 

@@ -20,6 +20,10 @@ nerfcl_camera camera_from_view(const std::array<float, 16>& c2w, const Intrinsic
   camera.cy = intrinsics.cy;
   camera.width = intrinsics.width;
   camera.height = intrinsics.height;
+  camera.k1 = intrinsics.k1;
+  camera.k2 = intrinsics.k2;
+  camera.p1 = intrinsics.p1;
+  camera.p2 = intrinsics.p2;
   return camera;
 }
 

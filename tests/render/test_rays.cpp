@@ -1,8 +1,12 @@
 // rays_generate / rays_generate_range against a double-precision pinhole reference.
+#include <algorithm>
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <limits>
 #include <random>
 
+#include "nerfcl/data/conventions.h"
+#include "nerfcl/data/scene.h"
 #include "nerfcl/render/rays.h"
 #include "render/reference.h"
 
@@ -170,4 +174,76 @@ TEST_CASE("invalid pixels give NaN rays and undersized buffers are named", "[ren
   CHECK_THROWS_WITH(rays_generate(ctx, cameras_dev, ids, 3, small), Catch::Contains("test.small.origins"));
   CHECK_THROWS_WITH(rays_generate(ctx, cameras_dev, ids, 4, rays), Catch::Contains("test.pixel_ids"));
   CHECK_THROWS_WITH(rays_generate_range(ctx, cameras_dev, 2, 0, 1, rays), Catch::Contains("test.cameras"));
+}
+
+TEST_CASE("rays of OpenCV-distorted cameras project back onto their pixel centres (double reference)",
+          "[render][rays][distortion]") {
+  // The reference does not invert the lens: it takes the kernel's ray, rotates it into the camera in
+  // double, projects it and applies the FORWARD distortion (conventions.h), which must land on the pixel
+  // centre the ray was made for. Tolerance: the kernel's Newton iterate stops at float rounding of the
+  // residual, ~10 roundings of terms <= 1.5 in magnitude (<= 1e-6 in normalised units); the world rotation
+  // and back adds ~6u (4e-7). The forward map's Jacobian is <= 1.6 here, so the landing point is within
+  // 2.5e-6 normalised units: 2.5e-6 fx pixels (3e-4 px at fx = 120). Lenses: mild (the fox's), strong barrel
+  // (k1 = -0.3 with a k2 that keeps it invertible over the image), pincushion with tangential terms.
+  Context& ctx = test_context();
+  const int width = 64, height = 48;
+  struct Lens {
+    float k1, k2, p1, p2;
+  };
+  const Lens lenses[] = {
+      {0.0578f, -0.0805f, -0.00098f, 0.00016f}, {-0.3f, 0.08f, 0.0f, 0.0f}, {0.12f, 0.02f, 0.004f, -0.003f}};
+  std::vector<nerfcl_camera> cameras = random_cameras(3, width, height, 23);
+  for (std::size_t i = 0; i < cameras.size(); ++i) {
+    cameras[i].fx = 60.0f + 20.0f * i;  // wide fields of view: normalised radius up to ~0.6 at the corners
+    cameras[i].fy = cameras[i].fx * 1.02f;
+    cameras[i].k1 = lenses[i].k1;
+    cameras[i].k2 = lenses[i].k2;
+    cameras[i].p1 = lenses[i].p1;
+    cameras[i].p2 = lenses[i].p2;
+  }
+  DeviceBuffer<nerfcl_camera> cameras_dev(ctx, cameras, "test.cameras");
+  const std::size_t n = static_cast<std::size_t>(width * height);
+  for (cl_uint c = 0; c < cameras.size(); ++c) {
+    INFO("camera " << c);
+    const nerfcl_camera& cam = cameras[c];
+    RayBuffers rays = poisoned_rays(ctx, n);
+    rays_generate_range(ctx, cameras_dev, c, 0, n, rays);
+    const std::vector<float> o = rays.origins.download(), d = rays.directions.download();
+    const Distortion lens{cam.k1, cam.k2, cam.p1, cam.p2};
+    double worst = 0, moved = 0;
+    for (std::size_t p = 0; p < n; ++p) {
+      INFO("pixel " << p);
+      double cam_dir[3] = {0, 0, 0};  // R^T d
+      for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b) cam_dir[a] += double(cam.rotation[3 * b + a]) * d[3 * p + b];
+      REQUIRE(std::isfinite(cam_dir[0] + cam_dir[1] + cam_dir[2]));
+      REQUIRE(cam_dir[2] < 0);
+      const double x = cam_dir[0] / -cam_dir[2], y_down = -cam_dir[1] / -cam_dir[2];
+      const std::array<double, 2> xd = distort_normalized(x, y_down, lens);
+      const double u = cam.fx * xd[0] + cam.cx, v = cam.fy * xd[1] + cam.cy;
+      const double col = static_cast<double>(p % width) + 0.5, row = static_cast<double>(p / width) + 0.5;
+      worst = std::max({worst, std::fabs(u - col), std::fabs(v - row)});
+      // How far the lens moved this pixel's ray: the undistorted point against the pinhole one.
+      moved = std::max(moved, std::fabs(cam.fx * x + cam.cx - col));
+      for (int a = 0; a < 3; ++a) REQUIRE(o[3 * p + a] == cam.origin[a]);
+    }
+    CHECK(worst <= 2.5e-6 * cam.fx);
+    CHECK(moved > 0.3);  // the lens matters at this field of view: a pinhole ray would miss by > 0.3 px
+    CHECK(guard_damage(o, 3 * n) == 0);
+  }
+}
+
+TEST_CASE("the lens check refuses a distortion the ray kernel cannot invert", "[render][rays][distortion]") {
+  Intrinsics k;
+  k.width = 64;
+  k.height = 48;
+  k.fx = k.fy = 30.0f;  // normalised corner radius ~1.3
+  k.cx = 32;
+  k.cy = 24;
+  k.k1 = -0.3f;
+  CHECK_NOTHROW(validate_distortion(Intrinsics{k.fx, k.fy, k.cx, k.cy, k.width, k.height, -0.05f, 0, 0, 0}, "v"));
+  // r (1 - 0.3 r^2) folds at r = 1/sqrt(0.9) ~ 1.05, inside the image's corners.
+  CHECK_THROWS_WITH(validate_distortion(k, "v"), Catch::Contains("cannot be inverted"));
+  k.k1 = std::numeric_limits<float>::quiet_NaN();
+  CHECK_THROWS_WITH(validate_distortion(k, "v"), Catch::Contains("not finite"));
 }

@@ -48,6 +48,56 @@ inline std::array<float, 3> world_to_camera_direction(const std::array<float, 16
 // Ray origin = camera centre = translation column of camera_to_world.
 inline std::array<float, 3> camera_center(const std::array<float, 16>& c2w) { return {c2w[3], c2w[7], c2w[11]}; }
 
+// ---- Lens distortion (OpenCV / COLMAP "OPENCV", applied to normalised coordinates) ---------------
+// In OpenCV camera axes (x right, y DOWN, z forward) a camera-space point projects to the normalised
+// point (x, y) = (X / Z, Y / Z); the lens moves it to
+//   r2 = x^2 + y^2,  g = 1 + k1 r2 + k2 r2^2,
+//   x_d = x g + 2 p1 x y + p2 (r2 + 2 x^2),   y_d = y g + p1 (r2 + 2 y^2) + 2 p2 x y,
+// and the pixel is (u, v) = (fx x_d + cx, fy y_d + cy). COLMAP's SIMPLE_RADIAL (k) and RADIAL (k1, k2)
+// are this model with the other terms 0. A ray needs the inverse, (x_d, y_d) -> (x, y), which has no
+// closed form: Newton's method on the 2x2 system (the ray kernel and undistort_normalized below). The
+// nerfcl (OpenGL) camera direction of the undistorted point is then (x, -y, -1).
+struct Distortion {
+  double k1 = 0, k2 = 0, p1 = 0, p2 = 0;
+  bool none() const { return k1 == 0 && k2 == 0 && p1 == 0 && p2 == 0; }
+};
+
+inline std::array<double, 2> distort_normalized(double x, double y, const Distortion& k) {
+  const double r2 = x * x + y * y;
+  const double g = 1.0 + k.k1 * r2 + k.k2 * r2 * r2;
+  return {x * g + 2.0 * k.p1 * x * y + k.p2 * (r2 + 2.0 * x * x),
+          y * g + k.p1 * (r2 + 2.0 * y * y) + 2.0 * k.p2 * x * y};
+}
+
+// Inverse of distort_normalized by Newton's method from (x_d, y_d). Jacobian of the forward map, with
+// g_x = dg/dx = (2 k1 + 4 k2 r2) x and g_y likewise:
+//   [g + x g_x + 2 p1 y + 6 p2 x,   x g_y + 2 p1 x + 2 p2 y]
+//   [y g_x + 2 p1 x + 2 p2 y,       g + y g_y + 6 p1 y + 2 p2 x].
+// Returns false when it does not converge to |residual| < 1e-12 in 50 steps or the Jacobian's determinant
+// is not positive on the way (the lens model folds over there: no unique ray).
+inline bool undistort_normalized(double x_d, double y_d, const Distortion& k, double* x_out, double* y_out) {
+  double x = x_d, y = y_d;
+  for (int iteration = 0; iteration < 50; ++iteration) {
+    const std::array<double, 2> f = distort_normalized(x, y, k);
+    const double ex = f[0] - x_d, ey = f[1] - y_d;
+    if (std::fabs(ex) < 1e-12 && std::fabs(ey) < 1e-12) {
+      *x_out = x;
+      *y_out = y;
+      return true;
+    }
+    const double r2 = x * x + y * y;
+    const double g = 1.0 + k.k1 * r2 + k.k2 * r2 * r2;
+    const double gx = (2.0 * k.k1 + 4.0 * k.k2 * r2) * x, gy = (2.0 * k.k1 + 4.0 * k.k2 * r2) * y;
+    const double a = g + x * gx + 2.0 * k.p1 * y + 6.0 * k.p2 * x, b = x * gy + 2.0 * k.p1 * x + 2.0 * k.p2 * y;
+    const double c = y * gx + 2.0 * k.p1 * x + 2.0 * k.p2 * y, d = g + y * gy + 6.0 * k.p1 * y + 2.0 * k.p2 * x;
+    const double det = a * d - b * c;
+    if (!(det > 0.0)) return false;
+    x -= (d * ex - b * ey) / det;
+    y -= (a * ey - c * ex) / det;
+  }
+  return false;
+}
+
 // ---- Focal length from the Blender field of view ---------------------------------------------------
 // camera_angle_x is the full horizontal field of view in radians: fx = 0.5 * W / tan(0.5 * angle).
 inline double focal_from_camera_angle_x(double width, double camera_angle_x) {

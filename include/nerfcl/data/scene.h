@@ -9,11 +9,13 @@
 
 namespace nerfcl {
 
-// Pinhole intrinsics in pixels of THIS image (after any downscale); see conventions.h for how a
-// pixel maps to a ray. The loaders set cx = width / 2, cy = height / 2 and fx = fy.
+// Pinhole intrinsics in pixels of THIS image (after any downscale) and the lens distortion of
+// normalised coordinates (unchanged by a downscale); see conventions.h for how a pixel maps to a ray.
+// The Blender, LLFF and npz loaders set cx = width / 2, cy = height / 2, fx = fy and no distortion.
 struct Intrinsics {
   float fx = 0, fy = 0, cx = 0, cy = 0;
   int width = 0, height = 0;
+  float k1 = 0, k2 = 0, p1 = 0, p2 = 0;  // OpenCV radial and tangential coefficients (0 = pinhole)
 };
 
 struct View {
@@ -27,8 +29,9 @@ struct View {
   std::vector<float> alpha;
 };
 
-enum class SceneFormat { TinyNpz, Blender, Llff };
-const char* scene_format_name(SceneFormat format);  // "tiny-npz", "blender", "llff"
+enum class SceneFormat { TinyNpz, Blender, Llff, Transforms, Colmap };
+// "tiny-npz", "blender", "llff", "transforms-json" (instant-ngp / nerfstudio), "colmap"
+const char* scene_format_name(SceneFormat format);
 
 // Axis-aligned box in world units.
 struct Aabb {
@@ -42,6 +45,7 @@ struct Scene {
   float near_plane = 0, far_plane = 0;
   std::array<float, 3> background{};  // composited behind RGBA images at load (RGB images ignore it)
   std::optional<Aabb> bounds;         // scene bounds stated by the dataset (Blender: [-1.5, 1.5]^3)
+  std::vector<std::string> notes;     // how the loader read the files (rules applied, frames skipped)
 
   // "train" | "val" | "test"; throws Error for any other name. The vector may be empty.
   const std::vector<View>& split(const std::string& name) const;
@@ -73,6 +77,10 @@ Aabb camera_bounds(const Scene& scene);
 void validate_view(const View& view);
 // Finite entries, last row [0, 0, 0, 1] and a non-singular 3x3 block (|det| > 1e-6).
 void validate_camera_to_world(const std::array<float, 16>& camera_to_world, const std::string& view_name);
+// Checks a lens: finite coefficients of magnitude <= kMaxDistortionCoefficient and a map the ray kernel
+// can invert at every pixel (conventions.h). Throws Error naming the view; a pinhole always passes.
+void validate_distortion(const Intrinsics& intrinsics, const std::string& view_name);
+constexpr double kMaxDistortionCoefficient = 10.0;
 // Checks LoadOptions (downscale range, split names, background range) before any file is read.
 void validate_load_options(const LoadOptions& options);
 // The default background of a format when LoadOptions::background is unset.
@@ -94,10 +102,11 @@ struct SceneSummary {
   int downscale = 1;
   float near_plane = 0, far_plane = 0;
   std::array<float, 3> background{};
-  std::optional<Aabb> bounds;  // stated by the dataset
-  Aabb camera_bounds;          // around the camera centres of all views
-  int image_channels = 0;      // channels stored in the files (3 RGB, 4 RGBA)
-  std::string image_folder;    // LLFF: the images_K folder used; else empty
+  std::optional<Aabb> bounds;      // stated by the dataset
+  Aabb camera_bounds;              // around the camera centres of all views
+  int image_channels = 0;          // channels stored in the files (3 RGB, 4 RGBA)
+  std::string image_folder;        // LLFF: the images_K folder used; else empty
+  std::vector<std::string> notes;  // as Scene::notes
 };
 // Reads poses, counts and image headers (every image file is opened, none decoded), applies the
 // downscale to the reported intrinsics and checks the same things load_scene checks except pixel values.
