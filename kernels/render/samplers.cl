@@ -87,3 +87,23 @@ __kernel void samples_points(__global const float* origins, __global const float
     delta[s] = ds;
   }
 }
+
+// samples_view_dirs: view_dirs[s] = d_r / |d_r| (0 if |d_r| = 0) for every sample s of ray r, from
+// `directions` other than the rays the samples were placed on (an NDC scene's samples lie on NDC rays, its
+// view directions are the world rays'). Rays whose samples fall outside [0, n_samples) are skipped.
+// Shapes: directions [rays*3], ray_offset, ray_count [rays], view_dirs [n_samples*3].
+__kernel void samples_view_dirs(__global const float* directions, __global const uint* ray_offset,
+                                __global const uint* ray_count, const uint rays, const uint n_samples,
+                                __global float* view_dirs) {
+  const uint r = get_global_id(0);
+  if (r >= rays) return;
+  const uint first = ray_offset[r], count = ray_count[r];
+  if (first > n_samples || count > n_samples - first) return;
+  const float3 d = (float3)(directions[3 * r], directions[3 * r + 1], directions[3 * r + 2]);
+  const float3 v = d * safe_div(1.0f, sqrt(d.x * d.x + d.y * d.y + d.z * d.z), 0.0f);
+  for (uint s = first; s < first + count; ++s) {
+    view_dirs[3 * s + 0] = v.x;
+    view_dirs[3 * s + 1] = v.y;
+    view_dirs[3 * s + 2] = v.z;
+  }
+}

@@ -54,6 +54,10 @@ int run_mesh(int argc, char** argv) {
   const std::string model_dir = parsed["model"].as<std::string>();
   const nerfcl::TrainConfig config = nerfcl::read_model_config(model_dir);
   if (config.scene_box.size() != 6) throw nerfcl::Error("model '" + model_dir + "' has no resolved scene box");
+  if (config.scene_space == "ndc")
+    throw nerfcl::Error(
+        "model '" + model_dir + "' was trained in NDC (a forward-facing capture): its density lives " +
+        "in the NDC volume, not in world space, so it has no world mesh; train with --scene-space world");
   auto ctx = nerfcl::app::open_device(parsed.count("device") ? parsed["device"].as<std::string>() : config.device);
   nerfcl::LoadedModel model = nerfcl::load_model(*ctx, model_dir, {1, 1, 1});
   nerfcl::NerfPipeline& pipeline = *model.pipeline;

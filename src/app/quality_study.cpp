@@ -45,12 +45,16 @@ std::string number(double value, int decimals) {
 const std::vector<QualityScene>& quality_scenes() {
   // How each was made: data/README.md.
   static const std::vector<QualityScene> scenes = {
-      {"lego", "data/lego_100", 1, ""},                  // the scene the defaults were first fitted to
-      {"lego-black", "data/lego_100", 1, "black"},       // the same on black
-      {"lego-zoomout", "data/lego_zoomout_100", 1, ""},  // the object covers ~12% of the view
-      {"chair", "data/chair_100", 1, ""},
-      {"thin", "data/thin_100", 1, ""},  // analytic thin dark rods, ~4% of the view
-      {"fern", "data/fern", 3, ""},      // real photographs, forward-facing, no alpha
+      {"lego", "data/lego_100", 1, "", ""},                  // the scene the defaults were first fitted to
+      {"lego-black", "data/lego_100", 1, "black", ""},       // the same on black
+      {"lego-zoomout", "data/lego_zoomout_100", 1, "", ""},  // the object covers ~12% of the view
+      {"chair", "data/chair_100", 1, "", ""},
+      {"thin", "data/thin_100", 1, "", ""},         // analytic thin dark rods, ~4% of the view
+      {"fern", "data/fern", 3, "", ""},             // real photographs, forward-facing, no alpha (NDC by the auto rule)
+      {"fern-world", "data/fern", 3, "", "world"},  // the same in world space, the path before NDC
+      // Users' captures, read in their own formats from the shared data (not shipped: 26 MiB of photos).
+      {"fox", "../shared/data/captures/fox", 8, "", ""},           // transforms.json, OPENCV lens, 50 phone photos
+      {"beer", "../shared/data/captures/beer_colmap", 8, "", ""},  // COLMAP binary model, 71 photos around a bottle
   };
   return scenes;
 }
@@ -68,6 +72,7 @@ TrainConfig on_scene(TrainConfig config, const QualityScene& scene) {
   config.data = scene.data;
   config.downscale = scene.downscale;
   if (!scene.background.empty()) config.background = scene.background;
+  if (!scene.scene_space.empty()) config.scene_space = scene.scene_space;
   return config;
 }
 

@@ -21,10 +21,11 @@ namespace nerfcl::app {
 // A scene of the study's standard set: a bundled folder and how it is loaded. None of them but lego
 // was used to choose the defaults (see data/README.md for how each was made).
 struct QualityScene {
-  std::string name;        // "lego", "lego-black", ...
-  std::string data;        // path relative to the source tree
-  int downscale = 1;       // box filter at load
-  std::string background;  // "" keeps the configuration's; else "white" / "black"
+  std::string name;         // "lego", "lego-black", ...
+  std::string data;         // path relative to the source tree
+  int downscale = 1;        // box filter at load
+  std::string background;   // "" keeps the configuration's; else "white" / "black"
+  std::string scene_space;  // "" keeps the configuration's; else "world" / "ndc"
 };
 const std::vector<QualityScene>& quality_scenes();
 // The named scene, or Error listing the known names.

@@ -15,14 +15,17 @@ namespace nerfcl::app {
 void add_train_config_options(cxxopts::Options& options) {
   // clang-format off
   options.add_options("data")
-    ("data", "scene: Blender folder, Tiny NeRF .npz or LLFF folder", cxxopts::value<std::string>())
+    ("data", "scene: Blender folder, transforms.json folder, COLMAP folder, LLFF folder or Tiny NeRF .npz",
+     cxxopts::value<std::string>())
     ("downscale", "box-filter the images by K at load (focal / K)", cxxopts::value<int>())
     ("background", "auto | white | black (for RGBA images)", cxxopts::value<std::string>())
     ("train-background", "RGBA images: fixed (train over --background) | random (a random colour per ray)",
      cxxopts::value<std::string>())
     ("near", "near bound (default: the scene's)", cxxopts::value<float>())
     ("far", "far bound (default: the scene's)", cxxopts::value<float>())
-    ("max-test-views", "held-out views loaded (0 = all)", cxxopts::value<int>());
+    ("max-test-views", "held-out views loaded (0 = all)", cxxopts::value<int>())
+    ("scene-space", "auto (NDC for a forward-facing LLFF / COLMAP capture, else world) | world | ndc "
+     "(near/far become 0/1)", cxxopts::value<std::string>());
   options.add_options("model")
     ("model", "vanilla (the seed's MLP) | hash (multiresolution hash grid + small MLPs)", cxxopts::value<std::string>())
     ("hash-levels", "hash model: resolution levels", cxxopts::value<int>())
@@ -85,6 +88,7 @@ void apply_train_config_options(const cxxopts::ParseResult& p, TrainConfig& c) {
   set("near", c.near_plane);
   set("far", c.far_plane);
   set("max-test-views", c.max_test_views);
+  set("scene-space", c.scene_space);
   set("model", c.model);
   set("hash-levels", c.hash_levels);
   set("hash-table-size", c.hash_log2_table_size);

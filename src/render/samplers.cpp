@@ -75,4 +75,16 @@ void samples_points(Context& context, const RayBuffers& rays_in, const SampleLay
               static_cast<cl_uint>(samples), t, points, view_dirs, delta);
 }
 
+void samples_view_dirs(Context& context, const DeviceBuffer<float>& directions, const SampleLayout& layout,
+                       std::size_t rays, DeviceBuffer<float>& view_dirs) {
+  const char* routine = "samples_view_dirs";
+  const cl_uint n_rays = detail::to_uint(routine, "rays", rays);
+  detail::require_size(routine, directions, rays * 3);
+  detail::require_size(routine, layout.ray_offset, rays);
+  detail::require_size(routine, layout.ray_count, rays);
+  const std::size_t samples = std::min(view_dirs.size() / 3, std::size_t(UINT32_MAX));
+  context.run(context.kernel("render/samplers.cl", "samples_view_dirs"), {rays, context.default_local_size()},
+              directions, layout.ray_offset, layout.ray_count, n_rays, static_cast<cl_uint>(samples), view_dirs);
+}
+
 }  // namespace nerfcl

@@ -10,7 +10,7 @@ list(APPEND NERFCL_APP_SOURCES src/app/train_options.cpp src/app/session.cpp src
      src/app/cmd_eval.cpp src/app/cmd_render.cpp src/app/cmd_grid.cpp
      src/app/command_line.cpp)
 list(APPEND NERFCL_TESTS tests/train/test_config.cpp tests/train/test_checkpoint.cpp tests/train/test_image_metrics.cpp
-     tests/train/test_training.cpp tests/train/test_cli.cpp tests/train/test_kill_resume.cpp
+     tests/train/test_training.cpp tests/train/test_cli.cpp tests/train/test_kill_resume.cpp tests/train/test_scene_space.cpp
      tests/train/test_device_limits.cpp tests/train/test_model_cameras.cpp)
 # skip: the empty-space-skipping pipeline (its own ctest area, so it runs beside the long train area).
 list(APPEND NERFCL_TESTS tests/train/test_skip_empty.cpp tests/train/test_constant_image.cpp)

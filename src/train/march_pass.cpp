@@ -4,6 +4,7 @@
 #include <algorithm>
 
 #include "nerfcl/render/aabb.h"
+#include "nerfcl/render/samplers.h"
 
 namespace nerfcl {
 
@@ -69,7 +70,8 @@ MarchPass::MarchPass(Context& ctx, const TrainConfig& config, std::size_t rays, 
 }
 
 std::size_t MarchPass::forward(Context& ctx, const RayBuffers& rays, std::size_t n, RadianceField& field,
-                               const CompositeParams& params, bool training, RandomKey key) {
+                               const CompositeParams& params, bool training, RandomKey key,
+                               const DeviceBuffer<float>* view_directions) {
   rays_clip_box(ctx, rays, n, grid_.box(), near_, far_, t_near_, t_far_);
   march_.jitter = training;
   march_.key = key;
@@ -96,6 +98,8 @@ std::size_t MarchPass::forward(Context& ctx, const RayBuffers& rays, std::size_t
     active_ = &kept_;
     mark("early termination");
   }
+  if (view_directions && active_->samples > 0)
+    samples_view_dirs(ctx, *view_directions, active_->layout, rays_done_, active_->view_dirs);
   if (active_->samples > 0)
     field.forward(active_->points, active_->view_dirs, active_->samples, raw_sigma_, sample_rgb_);
   mark("field forward");

@@ -44,6 +44,10 @@ NerfPipeline::NerfPipeline(Context& ctx, const TrainConfig& config, std::size_t 
       ray_background_(ctx, capacity_rays * 3, "ray_background") {
   config.validate();
   require(config.near_plane >= 0 && config.far_plane >= config.near_plane, "pipeline needs resolved near/far bounds");
+  if (config.scene_space == "ndc") {
+    ndc_ = NdcSpace::from_values(config.ndc_frame);
+    ndc_rays_ = RayBuffers(ctx, capacity_rays, "ndc_rays");
+  }
   composite_params_.activation =
       config.density_activation == "softplus" ? DensityActivation::Softplus : DensityActivation::Relu;
   composite_params_.background = background;
@@ -69,12 +73,14 @@ void NerfPipeline::run_pass(PassBuffers& pass, RadianceField& field, std::size_t
     layout_dense(ctx_, n, pass.samples_per_ray, pass.layout);
     pass.layout_rays = n;
   }
-  samples_points(ctx_, rays_, pass.layout, n, pass.t, pass.points, pass.view_dirs, pass.delta);
+  samples_points(ctx_, sampled_rays(), pass.layout, n, pass.t, pass.points, pass.view_dirs, pass.delta);
+  // NDC samples lie on NDC rays; the field sees the world rays' directions, as nerf-pytorch's LLFF path does.
+  if (ndc_) samples_view_dirs(ctx_, rays_.directions, pass.layout, n, pass.view_dirs);
   mark("sampling");
   field.forward(pass.points, pass.view_dirs, n * pass.samples_per_ray, pass.raw_sigma, pass.sample_rgb);
   mark(name);
-  composite_forward(ctx_, pass.layout, rays_, n, pass.raw_sigma, pass.sample_rgb, pass.delta, pass.t, params_for(key),
-                    pass.composite);
+  composite_forward(ctx_, pass.layout, sampled_rays(), n, pass.raw_sigma, pass.sample_rgb, pass.delta, pass.t,
+                    params_for(key), pass.composite);
   mark("composite");
 }
 
@@ -94,17 +100,19 @@ std::size_t NerfPipeline::forward(std::size_t n, bool training, RandomKey key) {
           "pipeline forward of " + std::to_string(n) + " rays exceeds its capacity of " + std::to_string(capacity_));
   last_key_ = key;
   last_training_ = training;
+  if (ndc_) rays_to_ndc(ctx_, rays_, n, *ndc_, ndc_rays_);  // the world rays stay as made: forward may repeat
   if (march_) {
-    last_rays_ = march_->forward(ctx_, rays_, n, *coarse_field_, params_for(key), training, key);  // marks its phases
+    last_rays_ = march_->forward(ctx_, sampled_rays(), n, *coarse_field_, params_for(key), training, key,
+                                 ndc_ ? &rays_.directions : nullptr);  // marks its phases
     return last_rays_;
   }
   last_rays_ = n;
-  samples_stratified(ctx_, rays_, n, coarse_.samples_per_ray, config_.near_plane, config_.far_plane, training, key,
-                     coarse_.t);
+  samples_stratified(ctx_, sampled_rays(), n, coarse_.samples_per_ray, config_.near_plane, config_.far_plane, training,
+                     key, coarse_.t);
   run_pass(coarse_, *coarse_field_, n, key, "coarse field forward");
   if (fine_) {
     // Importance samples from the coarse weights; deterministic (linspace u) when not training.
-    samples_importance(ctx_, rays_, n, coarse_.t, coarse_.composite.weights, coarse_.samples_per_ray,
+    samples_importance(ctx_, sampled_rays(), n, coarse_.t, coarse_.composite.weights, coarse_.samples_per_ray,
                        static_cast<std::size_t>(config_.fine_samples), !training, key, fine_->t);
     mark("importance sampling");
     run_pass(*fine_, *fine_field_, n, key, "fine field forward");
@@ -138,7 +146,7 @@ void NerfPipeline::loss(std::size_t n, const DeviceBuffer<float>& target) {
 }
 
 void NerfPipeline::backward_pass(PassBuffers& pass, RadianceField& field, std::size_t n) {
-  composite_backward(ctx_, pass.layout, rays_, n, pass.raw_sigma, pass.sample_rgb, pass.delta, pass.t,
+  composite_backward(ctx_, pass.layout, sampled_rays(), n, pass.raw_sigma, pass.sample_rgb, pass.delta, pass.t,
                      params_for(last_key_), pass.grad_ray_rgb, nullptr, nullptr, pass.grad_raw_sigma,
                      pass.grad_sample_rgb);
   mark("composite backward");
@@ -150,7 +158,7 @@ void NerfPipeline::backward_and_step(std::size_t n, std::uint64_t step) {
   require(last_training_, "backward needs a training forward");
   if (march_) {
     // No samples (every ray missed or the grid is empty): nothing to learn from this batch.
-    sum_and_step(*coarse_field_, march_->backward(ctx_, rays_, *coarse_field_, params_for(last_key_)), step);
+    sum_and_step(*coarse_field_, march_->backward(ctx_, sampled_rays(), *coarse_field_, params_for(last_key_)), step);
     mark("optimizer");
     return;
   }

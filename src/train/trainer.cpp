@@ -13,6 +13,7 @@
 #include "nerfcl/data/image_io.h"
 #include "nerfcl/data/scene.h"
 #include "nerfcl/nn/loss.h"
+#include "nerfcl/render/ndc.h"
 #include "nerfcl/train/evaluate.h"
 #include "nerfcl/train/image_metrics.h"
 #include "nerfcl/train/metrics_log.h"
@@ -97,6 +98,22 @@ std::string first_non_finite_array(const Checkpoint& checkpoint) {
   return "";
 }
 
+// "auto" becomes "ndc" for a real forward-facing capture: an LLFF or COLMAP scene (their near bounds are
+// measured depths) whose viewing axes all lie within kForwardFacingDegrees of their mean; anything else
+// stays in world space. NDC fixes near/far to 0/1 and the box to the NDC volume (render/ndc.h).
+void resolve_scene_space(TrainConfig& config, const Scene& scene) {
+  if (config.scene_space == "auto") {
+    const bool real_capture = scene.format == SceneFormat::Llff || scene.format == SceneFormat::Colmap;
+    config.scene_space = real_capture && viewing_axis_spread_degrees(scene) <= kForwardFacingDegrees ? "ndc" : "world";
+  }
+  if (config.scene_space != "ndc") return;
+  if (config.ndc_frame.empty()) config.ndc_frame = ndc_space_of(scene).to_values();
+  config.near_plane = 0;
+  config.far_plane = 1;
+  if (config.scene_box.empty())
+    config.scene_box = {-kNdcBoxHalfWidth, -kNdcBoxHalfWidth, -1.0f, kNdcBoxHalfWidth, kNdcBoxHalfWidth, 1.0f};
+}
+
 }  // namespace
 
 TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options) {
@@ -118,6 +135,7 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   require(!scene.train.empty(), "scene '" + config.data + "' has no training views");
   if (config.max_test_views > 0 && scene.test.size() > static_cast<std::size_t>(config.max_test_views))
     scene.test.resize(static_cast<std::size_t>(config.max_test_views));
+  resolve_scene_space(config, scene);
   if (config.near_plane < 0) config.near_plane = scene.near_plane;
   if (config.far_plane < 0) config.far_plane = scene.far_plane;
   if (config.scene_box.empty()) config.scene_box = resolve_scene_box(scene, config.near_plane, config.far_plane);

@@ -183,3 +183,44 @@ TEST_CASE("samples_points gives o + t d, unit view directions and deltas on pack
     CHECK(guard_damage(dl, total) == 0);
   }
 }
+
+TEST_CASE("samples_view_dirs writes each sample its ray's unit direction and nothing else", "[render][samplers]") {
+  Context& ctx = test_context();
+  const std::size_t rays = 150;
+  std::mt19937 gen(31);
+  std::uniform_int_distribution<cl_uint> count_dist(0, 12), gap_dist(0, 2);
+  std::vector<cl_uint> offset(rays), count(rays);
+  cl_uint total = 0;
+  for (std::size_t r = 0; r < rays; ++r) {
+    total += gap_dist(gen);  // samples between rays must stay poisoned
+    offset[r] = total;
+    count[r] = count_dist(gen);
+    total += count[r];
+  }
+  RayBuffers rr = random_rays(ctx, rays, 41);
+  rr.directions.upload(std::vector<float>{0, 0, 0}, 3);  // ray 1: zero direction -> zero view direction
+  const std::vector<float> d = rr.directions.download();
+  SampleLayout layout;
+  layout.ray_offset = DeviceBuffer<cl_uint>(ctx, offset, "test.offset");
+  layout.ray_count = DeviceBuffer<cl_uint>(ctx, count, "test.count");
+  DeviceBuffer<float> dirs = poisoned_floats(ctx, 3 * total, "test.dirs");
+  samples_view_dirs(ctx, rr.directions, layout, rays, dirs);
+  const std::vector<float> v = dirs.download();
+  std::vector<char> owned(total, 0);
+  for (std::size_t r = 0; r < rays; ++r) {
+    const double norm = std::sqrt(double(d[3 * r]) * d[3 * r] + double(d[3 * r + 1]) * d[3 * r + 1] +
+                                  double(d[3 * r + 2]) * d[3 * r + 2]);
+    for (cl_uint i = 0; i < count[r]; ++i) {
+      const std::size_t s = offset[r] + i;
+      owned[s] = 1;
+      for (int a = 0; a < 3; ++a) {
+        INFO("ray " << r << " sample " << i << " axis " << a);
+        // As samples_points: <= 13.5 u of rounding in d / |d|, 8e-7.
+        REQUIRE(std::fabs(v[3 * s + a] - (norm > 0 ? d[3 * r + a] / norm : 0.0)) <= 1e-6);
+      }
+    }
+  }
+  for (std::size_t s = 0; s < total; ++s)
+    if (!owned[s]) REQUIRE(v[3 * s] == kPoison);
+  CHECK(guard_damage(v, 3 * total) == 0);
+}

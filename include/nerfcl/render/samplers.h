@@ -53,4 +53,9 @@ void samples_points(Context& context, const RayBuffers& rays_in, const SampleLay
                     const DeviceBuffer<float>& t, DeviceBuffer<float>& points, DeviceBuffer<float>& view_dirs,
                     DeviceBuffer<float>& delta);
 
+// view_dirs of every sample of the layout's rays = the normalised `directions` of its ray (overwrites what
+// samples_points wrote): an NDC scene's view directions are its world rays'. Skips rays past the buffer.
+void samples_view_dirs(Context& context, const DeviceBuffer<float>& directions, const SampleLayout& layout,
+                       std::size_t rays, DeviceBuffer<float>& view_dirs);
+
 }  // namespace nerfcl

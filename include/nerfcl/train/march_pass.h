@@ -30,9 +30,11 @@ class MarchPass {
   const OccupancyGrid& grid() const { return grid_; }
 
   // Renders rays [0, n): returns how many of them (a prefix, >= 1 when n >= 1) had all their marched
-  // samples fit the sample capacity; only those have outputs. training jitters the march.
+  // samples fit the sample capacity; only those have outputs. training jitters the march. view_directions,
+  // when given, are the rays' directions the field sees as view directions (an NDC scene's world rays).
   std::size_t forward(Context& ctx, const RayBuffers& rays, std::size_t n, RadianceField& field,
-                      const CompositeParams& params, bool training, RandomKey key);
+                      const CompositeParams& params, bool training, RandomKey key,
+                      const DeviceBuffer<float>* view_directions = nullptr);
   // Gradients of the last forward's rays from grad_ray_rgb into the field; false when it had no samples
   // (nothing to learn: the caller skips the optimiser step).
   bool backward(Context& ctx, const RayBuffers& rays, RadianceField& field, const CompositeParams& params);

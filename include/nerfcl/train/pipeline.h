@@ -5,12 +5,14 @@
 
 #include <array>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "nerfcl/distributed/data_parallel.h"
 #include "nerfcl/nn/field.h"
 #include "nerfcl/nn/loss.h"
 #include "nerfcl/render/composite.h"
+#include "nerfcl/render/ndc.h"
 #include "nerfcl/render/rays.h"
 #include "nerfcl/render/samplers.h"
 #include "nerfcl/train/config.h"
@@ -105,6 +107,9 @@ class NerfPipeline {
   std::size_t capacity_;
   CompositeParams composite_params_;
   RayBuffers rays_;
+  // A forward-facing scene's rays in NDC (render/ndc.h), made from rays_ at each forward; absent otherwise.
+  std::optional<NdcSpace> ndc_;
+  RayBuffers ndc_rays_;
   std::unique_ptr<RadianceField> coarse_field_, fine_field_;
   PassBuffers coarse_;
   std::unique_ptr<PassBuffers> fine_;
@@ -120,6 +125,8 @@ class NerfPipeline {
   DataParallel* parallel_ = nullptr;
 
   CompositeParams params_for(RandomKey key) const;
+  // The rays the samplers and the compositor use: NDC rays for an NDC scene, else the world rays.
+  const RayBuffers& sampled_rays() const { return ndc_ ? ndc_rays_ : rays_; }
   void run_pass(PassBuffers& pass, RadianceField& field, std::size_t n, RandomKey key, const char* name);
   void backward_pass(PassBuffers& pass, RadianceField& field, std::size_t n);
   // Sums field's gradients over the ranks (data-parallel), then steps it if any rank had a gradient.

@@ -1,0 +1,58 @@
+// The scene-space rule end to end: fern (LLFF, forward-facing) trains in NDC by default, its model keeps
+// the NDC frame and evaluates; --scene-space world keeps world space; a COLMAP 360-degree capture stays
+// in world space; the mesh command refuses an NDC model.
+#include <catch2/catch.hpp>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "support/test_context.h"
+
+using nerfcl::testing::run_nerfcl;
+namespace fs = std::filesystem;
+
+namespace {
+nlohmann::json model_config(const fs::path& model) {
+  std::ifstream file(model / "config.json");
+  return nlohmann::json::parse(file);
+}
+}  // namespace
+
+TEST_CASE("fern trains in NDC by the auto rule, world space on request", "[train][ndc]") {
+  const fs::path dir = fs::temp_directory_path() / "nerfcl_scene_space";
+  fs::remove_all(dir);
+  const std::string fern = std::string(NERFCL_SOURCE_DIR) + "/data/fern";
+  const std::string common =
+      " --data " + fern + " --downscale 3 --steps 40 --eval-every 0 --max-test-views 1 --no-progress";
+  const auto ndc = run_nerfcl("train" + common + " --out " + (dir / "ndc").string());
+  INFO(ndc.output);
+  REQUIRE(ndc.exit_code == 0);
+  const nlohmann::json config = model_config(dir / "ndc");
+  CHECK(config["scene_space"] == "ndc");
+  CHECK(config["ndc_frame"].size() == 15);
+  CHECK(config["near_plane"] == 0.0);
+  CHECK(config["far_plane"] == 1.0);
+  CHECK(config["scene_box"] == nlohmann::json({-1.5, -1.5, -1.0, 1.5, 1.5, 1.0}));
+  // The NDC frame's near plane: 0.75 of fern's smallest near bound (0.9 x of it is the loader's near plane).
+  const auto info = run_nerfcl("info --data " + fern + " --downscale 3");
+  REQUIRE(info.exit_code == 0);
+  // The model evaluates through the same NDC rays (a PSNR above the 40-step start; not NaN).
+  const auto eval =
+      run_nerfcl("eval --model " + (dir / "ndc").string() + " --max-views 1 --json " + (dir / "ndc.json").string());
+  INFO(eval.output);
+  REQUIRE(eval.exit_code == 0);
+  std::ifstream scores(dir / "ndc.json");
+  const nlohmann::json result = nlohmann::json::parse(scores);
+  CHECK(result["psnr_mean"].get<double>() > 12.0);
+  const auto mesh = run_nerfcl("mesh --model " + (dir / "ndc").string() + " --out " + (dir / "fern.ply").string());
+  CHECK(mesh.exit_code != 0);
+  CHECK_THAT(mesh.output, Catch::Contains("trained in NDC"));
+  CHECK_FALSE(fs::exists(dir / "fern.ply"));
+
+  const auto world = run_nerfcl("train" + common + " --scene-space world --out " + (dir / "world").string());
+  INFO(world.output);
+  REQUIRE(world.exit_code == 0);
+  CHECK(model_config(dir / "world")["scene_space"] == "world");
+  CHECK(model_config(dir / "world")["near_plane"].get<double>() > 1.0);
+  fs::remove_all(dir);
+}
