@@ -191,6 +191,7 @@ int bench_step_main(int argc, char** argv) {
     if (batch_rays > 0) config.batch_rays = batch_rays;
     config.data = in_project(config.data);
     Scene scene = load_scene(config.data, scene_load_options(config, {"train"}));
+    resolve_scene_space(config, scene);  // as train does: a forward-facing scene's step is an NDC step
     if (config.near_plane < 0) config.near_plane = scene.near_plane;
     if (config.far_plane < 0) config.far_plane = scene.far_plane;
     if (config.scene_box.empty()) config.scene_box = resolve_scene_box(scene, config.near_plane, config.far_plane);

@@ -1,4 +1,5 @@
 // Writes small valid seed inputs for the fuzz targets into <out>/<target>/ (default fuzz/corpus).
+#include <cstdint>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -60,9 +61,9 @@ int main(int argc, char** argv) {
                     "\"frames\": [{\"file_path\": \"images/0001.jpg\", \"fl_x\": 50, \"transform_matrix\": "
                     "[[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 4], [0, 0, 0, 1]]}], \"train_filenames\": "
                     "[\"images/0001.jpg\"]}"));
-  write(
-      out / "fuzz_colmap" / "cameras.txt",
-      std::string("\x00# cameras\n1 SIMPLE_RADIAL 720 1280 1000 360 640 0.05\n2 OPENCV 64 48 50 50 32 24 0.1 0 0 0\n"));
+  write(out / "fuzz_colmap" / "cameras.txt",
+        std::string(1, '\x00') +
+            "# cameras\n1 SIMPLE_RADIAL 720 1280 1000 360 640 0.05\n2 OPENCV 64 48 50 50 32 24 0.1 0 0 0\n");
   std::string camera_bin = std::string(1, '\x01');
   const auto append = [&](const void* p, std::size_t n) { camera_bin.append(static_cast<const char*>(p), n); };
   const std::uint64_t one = 1, width = 64, height = 48;
@@ -70,6 +71,23 @@ int main(int argc, char** argv) {
   const double params[3] = {50, 32, 24};
   append(&one, 8), append(&id, 4), append(&model, 4), append(&width, 8), append(&height, 8), append(params, 24);
   write(out / "fuzz_colmap" / "cameras.bin", camera_bin);
+  // images.bin (selector 3): one image with one 2-D point; points3D.bin (selector 5): one point seen by it.
+  std::string images_bin = std::string(1, '\x03');
+  const auto put = [](std::string& s, const void* p, std::size_t n) { s.append(static_cast<const char*>(p), n); };
+  const double image_pose[7] = {1, 0, 0, 0, 0, 0, 4};
+  const double xy[2] = {10.5, 20.5};
+  const std::int64_t no_point = -1;
+  put(images_bin, &one, 8), put(images_bin, &id, 4), put(images_bin, image_pose, 56), put(images_bin, &id, 4);
+  images_bin += std::string("train/r_0.png") + '\0';
+  put(images_bin, &one, 8), put(images_bin, xy, 16), put(images_bin, &no_point, 8);
+  write(out / "fuzz_colmap" / "images.bin", images_bin);
+  std::string points_bin = std::string(1, '\x05');
+  const double xyz[3] = {0.5, 0.2, -0.1}, error = 0.7;
+  const std::uint8_t rgb[3] = {255, 128, 0};
+  const std::int32_t point2d = 0;
+  put(points_bin, &one, 8), put(points_bin, &one, 8), put(points_bin, xyz, 24), put(points_bin, rgb, 3);
+  put(points_bin, &error, 8), put(points_bin, &one, 8), put(points_bin, &id, 4), put(points_bin, &point2d, 4);
+  write(out / "fuzz_colmap" / "points3D.bin", points_bin);
   write(out / "fuzz_colmap" / "images.txt",
         std::string(
             "\x02# images\n1 1 0 0 0 0 0 4 1 train/r_0.png\n\n2 0.7071068 0.7071068 0 0 1 2 3 1 b.png\n1 2 -1\n"));

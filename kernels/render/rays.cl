@@ -14,10 +14,11 @@ static inline void rays_write(__global float* origins, __global float* direction
 
 // Undistorts the normalised point (x_d, y_d) (OpenCV axes, y down) in place: Newton's method on
 //   x_d = x g + 2 p1 x y + p2 (r2 + 2 x^2),  y_d = y g + p1 (r2 + 2 y^2) + 2 p2 x y,  g = 1 + k1 r2 + k2 r2^2
-// (conventions.h, with the Jacobian written out there) from (x, y) = (x_d, y_d). A fixed 10 steps: the
-// loaders refuse lenses whose map is not invertible over the image (distortion_check), and over that
-// region the iteration reaches float rounding in at most 5 steps for the strongest lens the tests use
-// (k1 = -0.3). A zero Jacobian determinant (never within the checked region) gives NaN, not a wrong ray.
+// (conventions.h, with the Jacobian written out there) from (x, y) = (x_d, y_d). A fixed 10 steps
+// (kLensNewtonSteps): the loaders refuse a lens unless, at every point of a lattice over the image, this
+// iteration in double reaches a residual of 1e-9 within those 10 steps (validate_distortion), so float
+// runs end at float rounding. A zero Jacobian determinant (never within the checked region) gives NaN,
+// not a wrong ray.
 static inline void rays_undistort(__global const nerfcl_camera* cam, float* x, float* y) {
   const float xd = *x, yd = *y;
   float u = xd, v = yd;

@@ -141,6 +141,7 @@ int run_render(int argc, char** argv) {
       view.name = name;
       view.camera_to_world = pose;
       view.intrinsics = first.intrinsics;
+      view.intrinsics.k1 = view.intrinsics.k2 = view.intrinsics.p1 = view.intrinsics.p2 = 0;  // a pinhole orbit
       views.push_back(std::move(view));
     }
   }

@@ -185,8 +185,11 @@ std::vector<ColmapCamera> parse_colmap_cameras_text(const std::string& text, con
     ColmapCamera camera;
     camera.id = fields.integer("CAMERA_ID");
     camera.model = fields.next("MODEL");
-    camera.width = static_cast<int>(fields.integer("WIDTH"));
-    camera.height = static_cast<int>(fields.integer("HEIGHT"));
+    const std::int64_t width = fields.integer("WIDTH"), height = fields.integer("HEIGHT");
+    if (width < 1 || height < 1 || width > (1 << 20) || height > (1 << 20))
+      throw Error(where + ": image size " + std::to_string(width) + "x" + std::to_string(height) + " is out of range");
+    camera.width = static_cast<int>(width);
+    camera.height = static_cast<int>(height);
     const int count = colmap_model_parameter_count(camera.model);
     if (count < 0) throw Error(where + ": unknown camera model '" + camera.model + "'");
     for (int p = 0; p < count; ++p) camera.params.push_back(fields.number("PARAMS"));
@@ -198,8 +201,9 @@ std::vector<ColmapCamera> parse_colmap_cameras_text(const std::string& text, con
 }
 
 std::vector<ColmapImage> parse_colmap_images_text(const std::string& text, const std::string& source) {
-  // Two lines per image; the points line may be empty, which content_lines drops, so the image lines
-  // are recognised by their shape (10 or more fields, the 9th an integer camera id) instead of by parity.
+  // Two lines per image (COLMAP writes the second even when it is empty): the image line, then its 2-D
+  // points as (X, Y, POINT3D_ID) triples. The points line is checked to be such triples, so a file that
+  // drops it is an error rather than every second image lost.
   std::vector<ColmapImage> images;
   std::istringstream stream(text);
   std::string line;
@@ -210,8 +214,20 @@ std::vector<ColmapImage> parse_colmap_images_text(const std::string& text, const
     if (!line.empty() && line.back() == '\r') line.pop_back();
     const std::size_t first = line.find_first_not_of(" \t");
     if (first != std::string::npos && line[first] == '#') continue;
-    if (expect_points) {  // POINTS2D[] as (X, Y, POINT3D_ID): not used
+    if (expect_points) {  // POINTS2D[] as (X, Y, POINT3D_ID): only checked, not used
       expect_points = false;
+      Fields points(line, source + ":" + std::to_string(number));
+      std::size_t count = 0;
+      for (std::string token; points.maybe_next(&token); ++count) {
+        char* end = nullptr;
+        std::strtod(token.c_str(), &end);
+        if (end != token.c_str() + token.size())
+          throw Error(source + ":" + std::to_string(number) + ": the 2-D points line of image '" + images.back().name +
+                      "' holds '" + token + "', not a number (is the points line missing?)");
+      }
+      if (count % 3 != 0)
+        throw Error(source + ":" + std::to_string(number) + ": the 2-D points line of image '" + images.back().name +
+                    "' is not (X, Y, POINT3D_ID) triples (is the points line missing?)");
       continue;
     }
     if (first == std::string::npos) continue;

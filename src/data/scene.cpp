@@ -176,15 +176,17 @@ void validate_distortion(const Intrinsics& k, const std::string& view_name) {
     if (!(std::isfinite(c) && std::fabs(c) <= kMaxDistortionCoefficient))
       throw Error("view '" + view_name + "': distortion coefficient " + std::to_string(c) + " is not finite or above " +
                   std::to_string(kMaxDistortionCoefficient) + " in magnitude");
-  // The ray kernel inverts the lens by Newton's method; every pixel must have one ray. Checked on a
-  // 65 x 65 lattice over the image including its border (the fold of a lens, where the map stops being
-  // invertible, lies outward of where it starts, so a lattice reaching the corners catches it).
+  // The ray kernel inverts the lens by a fixed 10 Newton steps; every pixel must have one ray, reached within
+  // that budget. Checked on a 65 x 65 lattice over the image including its border with the kernel's step
+  // count: converged to 1e-9 (double) after at most 10 steps, with a positive Jacobian all the way (the fold
+  // of a lens, where the map stops being invertible and Newton slows, lies outward of where it starts, so a
+  // lattice reaching the corners catches it).
   constexpr int kLattice = 64;
   for (int a = 0; a <= kLattice; ++a)
     for (int b = 0; b <= kLattice; ++b) {
       const double u = static_cast<double>(k.width) * a / kLattice, v = static_cast<double>(k.height) * b / kLattice;
       double x = 0, y = 0;
-      if (!undistort_normalized((u - k.cx) / k.fx, (v - k.cy) / k.fy, lens, &x, &y))
+      if (!undistort_normalized((u - k.cx) / k.fx, (v - k.cy) / k.fy, lens, &x, &y, kLensNewtonSteps, 1e-9))
         throw Error("view '" + view_name + "': the lens distortion (k1 " + std::to_string(lens.k1) + ", k2 " +
                     std::to_string(lens.k2) + ", p1 " + std::to_string(lens.p1) + ", p2 " + std::to_string(lens.p2) +
                     ") cannot be inverted at pixel (" + std::to_string(u) + ", " + std::to_string(v) +

@@ -69,6 +69,9 @@ ConvertReport convert_blender_scene(const std::string& source, const std::string
   std::error_code ec;
   if (fs::exists(out_dir, ec) && fs::equivalent(out_dir, source, ec))
     throw Error("convert: the output folder is the source folder");
+  // A folder holding an earlier scene would be read by whichever description the loaders find first.
+  if (fs::exists(out_dir, ec) && !fs::is_empty(out_dir, ec))
+    throw Error("convert: the output folder '" + out_dir + "' is not empty");
   std::vector<Frame> frames;
   double camera_angle_x = 0;
   for (const char* split : {"train", "val", "test"}) {
@@ -86,7 +89,8 @@ ConvertReport convert_blender_scene(const std::string& source, const std::string
       frames.push_back({split, name, blender_image_path(source, frame.file_path), frame.transform_matrix});
     }
   }
-  const ImageHeader header = read_image_header(frames.at(0).image);
+  if (frames.empty()) throw Error("convert: '" + source + "' has no frames");
+  const ImageHeader header = read_image_header(frames.front().image);
   const double focal = focal_from_camera_angle_x(header.width, camera_angle_x);
   fs::create_directories(out_dir, ec);
   if (ec) throw Error("convert: cannot create '" + out_dir + "': " + ec.message());
@@ -142,8 +146,9 @@ ConvertReport convert_blender_scene(const std::string& source, const std::string
       images << " 1 " << file << "\n\n";
       copy_image(frames[i].image, fs::path(out_dir) / "images" / file);
     }
-    detail::write_text_file((model / "cameras.txt").string(), cameras.str());
+    // cameras.txt last: it is what makes the folder a COLMAP scene, so a failure before it leaves none.
     detail::write_text_file((model / "images.txt").string(), images.str());
+    detail::write_text_file((model / "cameras.txt").string(), cameras.str());
   }
   report.views_written = static_cast<int>(frames.size());
   return report;

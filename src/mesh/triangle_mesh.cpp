@@ -149,6 +149,16 @@ TriangleMesh read_ply(const std::string& path) {
     if (line == "property uchar red") colored = true;
   }
   if (format != "binary_little_endian") throw Error("'" + path + "': only binary little-endian PLY is read");
+  // The header's counts must match the bytes after it (12 or 15 per vertex, 13 per triangle) before
+  // anything is allocated.
+  const std::streamoff body = file.tellg();
+  file.seekg(0, std::ios::end);
+  const std::streamoff size = file.tellg();
+  file.seekg(body);
+  const double expected = static_cast<double>(vertices) * (colored ? 15 : 12) + static_cast<double>(faces) * 13;
+  if (body < 0 || static_cast<double>(size - body) != expected)
+    throw Error("'" + path + "': its header states " + std::to_string(vertices) + " vertices and " +
+                std::to_string(faces) + " triangles, which do not match the file's size");
   TriangleMesh mesh;
   mesh.vertices.resize(vertices);
   if (colored) mesh.colors.resize(vertices);

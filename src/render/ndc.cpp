@@ -21,10 +21,14 @@ Vec3 cross(const Vec3& a, const Vec3& b) {
   return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
 }
 
-std::vector<const View*> all_views(const Scene& scene) {
+// The training views: the frame must not depend on how many held-out views a run loads (--max-test-views
+// is free to change on --resume); a scene loaded without a train split falls back to all its views.
+std::vector<const View*> frame_views(const Scene& scene) {
   std::vector<const View*> views;
-  for (const auto* split : {&scene.train, &scene.val, &scene.test})
-    for (const View& view : *split) views.push_back(&view);
+  for (const View& view : scene.train) views.push_back(&view);
+  if (views.empty())
+    for (const auto* split : {&scene.val, &scene.test})
+      for (const View& view : *split) views.push_back(&view);
   require(!views.empty(), "NDC frame of a scene without views");
   return views;
 }
@@ -60,7 +64,7 @@ NdcSpace NdcSpace::from_values(const std::vector<float>& values) {
 }
 
 NdcSpace ndc_space_of(const Scene& scene) {
-  const std::vector<const View*> views = all_views(scene);
+  const std::vector<const View*> views = frame_views(scene);
   const Vec3 z = mean_axis(views, 2), up = mean_axis(views, 1);
   const Vec3 x = normalized(cross(up, z)), y = cross(z, x);
   NdcSpace space;
@@ -84,7 +88,7 @@ NdcSpace ndc_space_of(const Scene& scene) {
 }
 
 double viewing_axis_spread_degrees(const Scene& scene) {
-  const std::vector<const View*> views = all_views(scene);
+  const std::vector<const View*> views = frame_views(scene);
   const Vec3 z = mean_axis(views, 2);
   double widest = 0;
   for (const View* view : views) {

@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "nerfcl/render/aabb.h"
+#include "nerfcl/render/ndc.h"
 
 namespace nerfcl {
 
@@ -30,6 +31,23 @@ nerfcl_camera camera_from_view(const std::array<float, 16>& c2w, const Intrinsic
 std::vector<float> resolve_scene_box(const Scene& scene, float near_plane, float far_plane) {
   const Aabb b = scene_box(scene, near_plane, far_plane);
   return {b.lo[0], b.lo[1], b.lo[2], b.hi[0], b.hi[1], b.hi[2]};
+}
+
+void resolve_scene_space(TrainConfig& config, const Scene& scene) {
+  if (config.scene_space == "auto") {
+    // LLFF and COLMAP near bounds are measured depths; Blender / transforms.json scenes are object-centred.
+    const bool real_capture = scene.format == SceneFormat::Llff || scene.format == SceneFormat::Colmap;
+    config.scene_space = real_capture && viewing_axis_spread_degrees(scene) <= kForwardFacingDegrees ? "ndc" : "world";
+    require(config.scene_space == "world" || config.scene_box.empty(),
+            "scene_box was given, and this forward-facing scene would train in NDC, where the box is in NDC units: "
+            "say --scene-space world (a world box) or ndc (an NDC box)");
+  }
+  if (config.scene_space != "ndc") return;
+  if (config.ndc_frame.empty()) config.ndc_frame = ndc_space_of(scene).to_values();
+  config.near_plane = 0;  // t in [0, 1] covers the near plane to infinity
+  config.far_plane = 1;
+  if (config.scene_box.empty())
+    config.scene_box = {-kNdcBoxHalfWidth, -kNdcBoxHalfWidth, -1.0f, kNdcBoxHalfWidth, kNdcBoxHalfWidth, 1.0f};
 }
 
 DeviceSplit::DeviceSplit(Context& ctx, const std::vector<View>& split, const std::string& name, bool upload_images,

@@ -13,7 +13,6 @@
 #include "nerfcl/data/image_io.h"
 #include "nerfcl/data/scene.h"
 #include "nerfcl/nn/loss.h"
-#include "nerfcl/render/ndc.h"
 #include "nerfcl/train/evaluate.h"
 #include "nerfcl/train/image_metrics.h"
 #include "nerfcl/train/metrics_log.h"
@@ -98,22 +97,6 @@ std::string first_non_finite_array(const Checkpoint& checkpoint) {
   return "";
 }
 
-// "auto" becomes "ndc" for a real forward-facing capture: an LLFF or COLMAP scene (their near bounds are
-// measured depths) whose viewing axes all lie within kForwardFacingDegrees of their mean; anything else
-// stays in world space. NDC fixes near/far to 0/1 and the box to the NDC volume (render/ndc.h).
-void resolve_scene_space(TrainConfig& config, const Scene& scene) {
-  if (config.scene_space == "auto") {
-    const bool real_capture = scene.format == SceneFormat::Llff || scene.format == SceneFormat::Colmap;
-    config.scene_space = real_capture && viewing_axis_spread_degrees(scene) <= kForwardFacingDegrees ? "ndc" : "world";
-  }
-  if (config.scene_space != "ndc") return;
-  if (config.ndc_frame.empty()) config.ndc_frame = ndc_space_of(scene).to_values();
-  config.near_plane = 0;
-  config.far_plane = 1;
-  if (config.scene_box.empty())
-    config.scene_box = {-kNdcBoxHalfWidth, -kNdcBoxHalfWidth, -1.0f, kNdcBoxHalfWidth, kNdcBoxHalfWidth, 1.0f};
-}
-
 }  // namespace
 
 TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options) {
@@ -135,6 +118,11 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   require(!scene.train.empty(), "scene '" + config.data + "' has no training views");
   if (config.max_test_views > 0 && scene.test.size() > static_cast<std::size_t>(config.max_test_views))
     scene.test.resize(static_cast<std::size_t>(config.max_test_views));
+  if (options.resume && config.scene_space == "auto" && fs::exists(out / kConfigFile)) {
+    // A resumed run keeps its space; a model from before NDC existed has "auto" there, which meant world.
+    const std::string earlier = read_model_config(out.string()).scene_space;
+    config.scene_space = earlier == "auto" ? "world" : earlier;
+  }
   resolve_scene_space(config, scene);
   if (config.near_plane < 0) config.near_plane = scene.near_plane;
   if (config.far_plane < 0) config.far_plane = scene.far_plane;
@@ -187,7 +175,10 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   // Written once the device holds everything a step needs: a batch too big leaves no config behind.
   // The cameras first: a viewer that sees config.json finds the cameras beside it (train/model_cameras.h).
   if (writer) {
-    write_model_cameras(out.string(), model_cameras_from_scene(scene, config.near_plane, config.far_plane));
+    // An NDC run's near/far are NDC's 0/1; the viewer's orbit frame needs the scene's depths.
+    const bool ndc = config.scene_space == "ndc";
+    write_model_cameras(out.string(), model_cameras_from_scene(scene, ndc ? scene.near_plane : config.near_plane,
+                                                               ndc ? scene.far_plane : config.far_plane));
     write_file_atomic((out / kConfigFile).string(), config.to_json().dump(2) + "\n");
     fs::create_directories(out / "renders");
   }

@@ -255,3 +255,35 @@ TEST_CASE("malformed COLMAP files get named errors", "[data][colmap]") {
   bytes[8 + 8 + 24 + 3 + 8] = 0xff;  // the first track length
   CHECK_THROWS_WITH(parse_colmap_points_binary(bytes, "points3D.bin"), Catch::Contains("track length"));
 }
+
+TEST_CASE("colmap2nerf normalisation: axes that never meet in front count at the cameras", "[data][colmap]") {
+  // Camera A at the origin looks along +x, camera B at (0, 2, 0) along (1, 1, 0)/sqrt 2: their axes cross at
+  // (-2, 0, 0), behind both cameras, so each closest point is clamped to its camera centre and the pair's
+  // point is the midpoint (0, 1, 0). A third camera parallel to A adds a pair of weight 0 (left out) and a
+  // pair with B clamped the same way, at the midpoint of C and B.
+  const auto pose = [](std::array<double, 3> centre, std::array<double, 3> view) {
+    const double n = std::sqrt(view[0] * view[0] + view[1] * view[1] + view[2] * view[2]);
+    const std::array<double, 3> back{-view[0] / n, -view[1] / n, -view[2] / n}, up{0, 0, 1};
+    const std::array<double, 3> right{up[1] * back[2] - up[2] * back[1], up[2] * back[0] - up[0] * back[2],
+                                      up[0] * back[1] - up[1] * back[0]};
+    std::array<float, 16> m{};
+    for (int k = 0; k < 3; ++k) {
+      m[k * 4 + 0] = static_cast<float>(right[k]);
+      m[k * 4 + 1] = static_cast<float>(up[k]);
+      m[k * 4 + 2] = static_cast<float>(back[k]);
+      m[k * 4 + 3] = static_cast<float>(centre[k]);
+    }
+    m[15] = 1;
+    return m;
+  };
+  const PoseNormalization two = colmap2nerf_normalization({pose({0, 0, 0}, {1, 0, 0}), pose({0, 2, 0}, {1, 1, 0})});
+  CHECK(two.centre[0] == Approx(0).margin(1e-6));
+  CHECK(two.centre[1] == Approx(1).margin(1e-6));
+  CHECK(two.centre[2] == Approx(0).margin(1e-6));
+  CHECK(two.scale == Approx(4.0).epsilon(1e-6));  // both cameras 1 from the centre
+  const PoseNormalization three =
+      colmap2nerf_normalization({pose({0, 0, 0}, {1, 0, 0}), pose({0, 2, 0}, {1, 1, 0}), pose({0, 0, 1}, {1, 0, 0})});
+  // Pairs (A, B) and (C, B) have the same weight (|x_a x x_b|^2 = 1/2): centre = mean of (0, 1, 0), (0, 1, 0.5).
+  CHECK(three.centre[1] == Approx(1).margin(1e-6));
+  CHECK(three.centre[2] == Approx(0.25).margin(1e-6));
+}

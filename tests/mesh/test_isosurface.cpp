@@ -42,9 +42,11 @@ TEST_CASE("the isosurface of a sphere density has the sphere's radius and is clo
   const std::array<double, 3> c{0.07, -0.04, 0.11};
   const TriangleMesh mesh = extract_isosurface(sphere_lattice(64, r, c, 40.0f), 20.0f);
   REQUIRE(mesh.triangles.size() > 1000);
-  // Vertices lie on lattice edges where linear interpolation of the (linear-in-distance) field finds
-  // sigma = 20: exact along the distance, off by the chord error across an edge, h^2 / (8 r) with h =
-  // 2 / 64, i.e. 2.2e-4; vertex positions are float (1e-7). Bound: 1e-3 of the radius.
+  // Marching-cubes vertices sit on lattice edges where linear interpolation of the (linear-in-distance)
+  // field finds sigma = 20: off the sphere by at most the chord error of an edge, h^2 / (8 r) with h = 2 / 64
+  // (2.2e-4 = 4e-4 r); OpenVDB then moves each vertex inside its voxel to a feature-preserving position
+  // (its dual-contouring step), which adds up to a few 1e-4. Bound: 3e-3 r for the worst vertex, 1e-3 r for
+  // the mean radius (the errors of opposite signs average out).
   double worst = 0, mean = 0;
   for (const auto& v : mesh.vertices) {
     const double d =
@@ -62,7 +64,9 @@ TEST_CASE("the isosurface of a sphere density has the sphere's radius and is clo
             static_cast<long>(mesh.triangles.size()) ==
         2);
   CHECK(signed_volume(mesh) == Approx(4.0 / 3.0 * M_PI * r * r * r).epsilon(0.01));
-  // Outward: every vertex normal points away from the centre.
+  // Outward: every vertex normal points away from the centre. extract_isosurface orients the whole mesh by
+  // its signed volume, so this checks that the winding is consistent triangle to triangle (one flipped face
+  // would turn its vertices' normals inward).
   const auto normals = vertex_normals(mesh);
   for (std::size_t v = 0; v < mesh.vertices.size(); ++v) {
     const double radial = normals[v][0] * (mesh.vertices[v][0] - c[0]) + normals[v][1] * (mesh.vertices[v][1] - c[1]) +

@@ -50,6 +50,17 @@ TEST_CASE("rays_to_ndc maps world points on each ray onto the NDC ray at t' = 1 
   CHECK(space.near == Approx(kNdcNearFraction * 1.8).epsilon(1e-6));
   CHECK(space.scale_x == Approx(2 * 60.0 / 80));
   CHECK(viewing_axis_spread_degrees(scene) < kForwardFacingDegrees);
+  // The frame is a rotation: orthonormal columns, determinant +1 (right-handed, as the cameras are).
+  const auto& m = space.rotation;
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b) {
+      const double dot = double(m[a]) * m[b] + double(m[3 + a]) * m[3 + b] + double(m[6 + a]) * m[6 + b];
+      CHECK(dot == Approx(a == b ? 1.0 : 0.0).margin(1e-6));
+    }
+  const double det = double(m[0]) * (double(m[4]) * m[8] - double(m[5]) * m[7]) -
+                     double(m[1]) * (double(m[3]) * m[8] - double(m[5]) * m[6]) +
+                     double(m[2]) * (double(m[3]) * m[7] - double(m[4]) * m[6]);
+  CHECK(det == Approx(1.0).margin(1e-6));
   // Rays: every 7th pixel of every camera, through conventions.h.
   std::vector<float> o, d;
   std::vector<cl_uint> keys;

@@ -1,6 +1,6 @@
 // The scene-space rule end to end: fern (LLFF, forward-facing) trains in NDC by default, its model keeps
-// the NDC frame and evaluates; --scene-space world keeps world space; a COLMAP 360-degree capture stays
-// in world space; the mesh command refuses an NDC model.
+// the NDC frame (near plane 0.75 / 0.9 of the scene's near) and evaluates; --scene-space world keeps world
+// space; a world box with "auto" on fern is refused; the mesh command refuses an NDC model.
 #include <catch2/catch.hpp>
 #include <filesystem>
 #include <fstream>
@@ -33,9 +33,13 @@ TEST_CASE("fern trains in NDC by the auto rule, world space on request", "[train
   CHECK(config["near_plane"] == 0.0);
   CHECK(config["far_plane"] == 1.0);
   CHECK(config["scene_box"] == nlohmann::json({-1.5, -1.5, -1.0, 1.5, 1.5, 1.0}));
-  // The NDC frame's near plane: 0.75 of fern's smallest near bound (0.9 x of it is the loader's near plane).
+  // The NDC frame's near plane: 0.75 of fern's smallest near bound, of which the loader's near plane is 0.9.
   const auto info = run_nerfcl("info --data " + fern + " --downscale 3");
   REQUIRE(info.exit_code == 0);
+  const std::size_t at = info.output.find("near/far");
+  REQUIRE(at != std::string::npos);
+  const double scene_near = std::stod(info.output.substr(at + 8));
+  CHECK(config["ndc_frame"][12].get<double>() == Approx(0.75 / 0.9 * scene_near).epsilon(1e-3));
   // The model evaluates through the same NDC rays (a PSNR above the 40-step start; not NaN).
   const auto eval =
       run_nerfcl("eval --model " + (dir / "ndc").string() + " --max-views 1 --json " + (dir / "ndc.json").string());
@@ -54,5 +58,14 @@ TEST_CASE("fern trains in NDC by the auto rule, world space on request", "[train
   REQUIRE(world.exit_code == 0);
   CHECK(model_config(dir / "world")["scene_space"] == "world");
   CHECK(model_config(dir / "world")["near_plane"].get<double>() > 1.0);
+  {
+    std::ofstream box(dir / "box.json");
+    box << "{\"scene_box\": [-50, -50, -50, 50, 50, 50]}";
+  }
+  const auto refused =
+      run_nerfcl("train" + common + " --config " + (dir / "box.json").string() + " --out " + (dir / "boxed").string());
+  CHECK(refused.exit_code != 0);
+  CHECK_THAT(refused.output, Catch::Contains("scene_box was given"));
+  CHECK_FALSE(fs::exists(dir / "boxed" / "config.json"));
   fs::remove_all(dir);
 }

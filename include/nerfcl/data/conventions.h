@@ -73,14 +73,15 @@ inline std::array<double, 2> distort_normalized(double x, double y, const Distor
 // g_x = dg/dx = (2 k1 + 4 k2 r2) x and g_y likewise:
 //   [g + x g_x + 2 p1 y + 6 p2 x,   x g_y + 2 p1 x + 2 p2 y]
 //   [y g_x + 2 p1 x + 2 p2 y,       g + y g_y + 6 p1 y + 2 p2 x].
-// Returns false when it does not converge to |residual| < 1e-12 in 50 steps or the Jacobian's determinant
-// is not positive on the way (the lens model folds over there: no unique ray).
-inline bool undistort_normalized(double x_d, double y_d, const Distortion& k, double* x_out, double* y_out) {
+// Returns false when it does not converge to |residual| < tolerance within max_steps steps or the Jacobian's
+// determinant is not positive on the way (the lens model folds over there: no unique ray).
+inline bool undistort_normalized(double x_d, double y_d, const Distortion& k, double* x_out, double* y_out,
+                                 int max_steps = 50, double tolerance = 1e-12) {
   double x = x_d, y = y_d;
-  for (int iteration = 0; iteration < 50; ++iteration) {
+  for (int iteration = 0; iteration <= max_steps; ++iteration) {
     const std::array<double, 2> f = distort_normalized(x, y, k);
     const double ex = f[0] - x_d, ey = f[1] - y_d;
-    if (std::fabs(ex) < 1e-12 && std::fabs(ey) < 1e-12) {
+    if (std::fabs(ex) < tolerance && std::fabs(ey) < tolerance) {
       *x_out = x;
       *y_out = y;
       return true;
@@ -91,7 +92,7 @@ inline bool undistort_normalized(double x_d, double y_d, const Distortion& k, do
     const double a = g + x * gx + 2.0 * k.p1 * y + 6.0 * k.p2 * x, b = x * gy + 2.0 * k.p1 * x + 2.0 * k.p2 * y;
     const double c = y * gx + 2.0 * k.p1 * x + 2.0 * k.p2 * y, d = g + y * gy + 6.0 * k.p1 * y + 2.0 * k.p2 * x;
     const double det = a * d - b * c;
-    if (!(det > 0.0)) return false;
+    if (!(det > 0.0) || iteration == max_steps) return false;
     x -= (d * ex - b * ey) / det;
     y -= (a * ey - c * ex) / det;
   }

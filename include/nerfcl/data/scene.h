@@ -81,6 +81,7 @@ void validate_camera_to_world(const std::array<float, 16>& camera_to_world, cons
 // can invert at every pixel (conventions.h). Throws Error naming the view; a pinhole always passes.
 void validate_distortion(const Intrinsics& intrinsics, const std::string& view_name);
 constexpr double kMaxDistortionCoefficient = 10.0;
+constexpr int kLensNewtonSteps = 10;  // the ray kernel's fixed Newton steps (kernels/render/rays.cl)
 // Checks LoadOptions (downscale range, split names, background range) before any file is read.
 void validate_load_options(const LoadOptions& options);
 // The default background of a format when LoadOptions::background is unset.

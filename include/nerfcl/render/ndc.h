@@ -33,8 +33,10 @@ constexpr double kForwardFacingDegrees = 40.0;
 // The NDC box the grid and the hash grid cover: x, y beyond [-1, 1] for cameras off the average one.
 constexpr float kNdcBoxHalfWidth = 1.5f;
 
+// Both from the training views (all views when there are none), so the held-out views a run loads do not
+// change them.
 NdcSpace ndc_space_of(const Scene& scene);
-// The largest angle (degrees) between a camera's viewing axis and the mean viewing axis, over every view.
+// The largest angle (degrees) between a camera's viewing axis and the mean viewing axis.
 double viewing_axis_spread_degrees(const Scene& scene);
 
 // NDC rays of world rays, out of place (in and out may not alias). For the ray o + s d in the average

@@ -8,6 +8,7 @@
 #include "nerfcl/cl/context.h"
 #include "nerfcl/data/scene.h"
 #include "nerfcl/shared/layout.h"
+#include "nerfcl/train/config.h"
 
 namespace nerfcl {
 
@@ -19,6 +20,11 @@ nerfcl_camera camera_from_view(const std::array<float, 16>& camera_to_world, con
 // every sample of every ray for object-centric and forward-facing captures alike.
 // Returned as [lo x y z, hi x y z].
 std::vector<float> resolve_scene_box(const Scene& scene, float near_plane, float far_plane);
+// Resolves config.scene_space "auto" to "ndc" for a real forward-facing capture (an LLFF or COLMAP scene
+// whose viewing axes all lie within kForwardFacingDegrees of their mean), else "world"; for "ndc" fills the
+// NDC frame, near/far 0/1 and the NDC box. A scene_box given with "auto" that resolves to NDC is refused
+// (its units would be ambiguous). Call before near/far and the box are resolved from the scene.
+void resolve_scene_space(TrainConfig& config, const Scene& scene);
 
 struct DeviceSplit {
   // background: Scene::background, the colour the views' images were composited over at load (random-
