@@ -19,6 +19,7 @@
 #include "nerfcl/nn/loss.h"
 #include "nerfcl/render/composite.h"
 #include "nerfcl/render/importance.h"
+#include "nerfcl/render/ndc.h"
 #include "nerfcl/train/checkpoint.h"
 
 namespace nerfcl::bench {
@@ -70,9 +71,9 @@ std::vector<float> uniform(std::size_t n, float lo, float hi, unsigned seed) {
 // All buffers of one size configuration, allocated once (nothing is allocated while timing).
 struct Workload {
   std::size_t rays, n;
-  DeviceBuffer<nerfcl_camera> cameras;
+  DeviceBuffer<nerfcl_camera> cameras, lens_cameras;  // the same cameras pinhole and with the fox's lens
   DeviceBuffer<cl_uint> pixel_ids;
-  RayBuffers ray_buffers;
+  RayBuffers ray_buffers, ndc_rays;
   SampleLayout layout;
   DeviceBuffer<float> t, points, view_dirs, delta, raw_sigma, rgb, encoded_pos, encoded_dir;
   CompositeOutputs out;
@@ -85,6 +86,7 @@ struct Workload {
       : rays(r),
         n(samples_per_ray),
         ray_buffers(ctx, r),
+        ndc_rays(ctx, r),
         layout(ctx, r),
         out(ctx, r, r * samples_per_ray),
         loss_workspace(ctx) {
@@ -102,6 +104,13 @@ struct Workload {
       c.height = static_cast<int>(height);
     }
     cameras = DeviceBuffer<nerfcl_camera>(ctx, cams, "bench.cameras");
+    for (nerfcl_camera& c : cams) {  // instant-ngp's fox: OPENCV k1 k2 p1 p2
+      c.k1 = 0.0578421f;
+      c.k2 = -0.0805099f;
+      c.p1 = -0.000980296f;
+      c.p2 = 0.00015575f;
+    }
+    lens_cameras = DeviceBuffer<nerfcl_camera>(ctx, cams, "bench.lens_cameras");
     std::vector<cl_uint> ids(r);
     for (std::size_t i = 0; i < r; ++i) ids[i] = static_cast<cl_uint>((i * 2654435761u) % (images_n * width * height));
     pixel_ids = DeviceBuffer<cl_uint>(ctx, ids, "bench.pixel_ids");
@@ -189,6 +198,11 @@ int bench_kernels_main(int argc, char** argv) {
       std::vector<Op> ops = {
           {"rays_generate", r, 0, R * (4 + 24 + 4),
            [&] { rays_generate(ctx, w.cameras, w.pixel_ids, r, w.ray_buffers); }},
+          {"rays_generate_opencv_lens", r, 0, R * (4 + 24 + 4),
+           [&] { rays_generate(ctx, w.lens_cameras, w.pixel_ids, r, w.ray_buffers); }},
+          {"rays_to_ndc", r, 0, R * 2 * (24 + 4),
+           [&] { rays_to_ndc(ctx, w.ray_buffers, r, NdcSpace{{1, 0, 0, 0, 1, 0, 0, 0, 1}, {0, 0, 8}, 1, 2, 2},
+                             w.ndc_rays); }},
           {"layout_dense", r, 0, R * 8, [&] { layout_dense(ctx, r, n, w.layout); }},
           {"samples_stratified_jitter", r, s, R * 4 + S * 4,
            [&] {
