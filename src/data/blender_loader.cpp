@@ -43,14 +43,7 @@ Intrinsics split_intrinsics(const BlenderTransforms& transforms, int width, int 
 }  // namespace
 
 BlenderTransforms parse_blender_transforms(const std::string& text, const std::string& source) {
-  detail::check_json_nesting(text, source);
-  json root;
-  try {
-    root = json::parse(text);
-  } catch (const json::exception& error) {
-    throw Error(source + ": invalid JSON (" + error.what() + ")");
-  }
-  if (!root.is_object()) throw Error(source + ": the JSON root is not an object");
+  const json root = detail::parse_json_object(text, source);
   BlenderTransforms transforms;
   const auto angle = root.find("camera_angle_x");
   if (angle == root.end()) throw Error(source + ": missing \"camera_angle_x\"");
@@ -59,30 +52,10 @@ BlenderTransforms parse_blender_transforms(const std::string& text, const std::s
   if (!(transforms.camera_angle_x > 0.0 && transforms.camera_angle_x < M_PI))
     throw Error(source + ": \"camera_angle_x\" must be in (0, pi) radians, got " +
                 std::to_string(transforms.camera_angle_x));
-  const auto frames = root.find("frames");
-  if (frames == root.end()) throw Error(source + ": missing \"frames\"");
-  if (!frames->is_array()) throw Error(source + ": \"frames\" is not an array");
-  if (frames->empty()) throw Error(source + ": \"frames\" is empty (an empty split)");
-  for (std::size_t i = 0; i < frames->size(); ++i) {
-    const json& frame = (*frames)[i];
-    const std::string where = source + ": frame " + std::to_string(i);
-    if (!frame.is_object()) throw Error(where + " is not an object");
-    const auto file_path = frame.find("file_path");
-    if (file_path == frame.end() || !file_path->is_string() || file_path->get<std::string>().empty())
-      throw Error(where + " has no \"file_path\" string");
-    const auto matrix = frame.find("transform_matrix");
-    if (matrix == frame.end()) throw Error(where + " has no \"transform_matrix\"");
-    if (!matrix->is_array() || matrix->size() != 4) throw Error(where + ": \"transform_matrix\" is not 4x4");
+  const json& frames = detail::json_frames(root, source, " (an empty split)");
+  for (std::size_t i = 0; i < frames.size(); ++i) {
     BlenderFrame out;
-    out.file_path = file_path->get<std::string>();
-    for (int r = 0; r < 4; ++r) {
-      const json& row = (*matrix)[static_cast<std::size_t>(r)];
-      if (!row.is_array() || row.size() != 4) throw Error(where + ": \"transform_matrix\" is not 4x4");
-      for (int c = 0; c < 4; ++c)
-        out.transform_matrix[static_cast<std::size_t>(r * 4 + c)] =
-            detail::checked_float(row[static_cast<std::size_t>(c)],
-                                  where + ": transform_matrix[" + std::to_string(r) + "][" + std::to_string(c) + "]");
-    }
+    detail::read_frame_pose(frames[i], source + ": frame " + std::to_string(i), &out.file_path, &out.transform_matrix);
     validate_camera_to_world(out.transform_matrix, blender_view_name(out.file_path) + "' of '" + source);
     transforms.frames.push_back(std::move(out));
   }

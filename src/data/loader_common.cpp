@@ -218,6 +218,34 @@ float checked_float(const nlohmann::json& value, const std::string& what) {
   return static_cast<float>(v);
 }
 
+const nlohmann::json& json_frames(const nlohmann::json& root, const std::string& source,
+                                  const std::string& empty_hint) {
+  const auto frames = root.find("frames");
+  if (frames == root.end()) throw Error(source + ": missing \"frames\"");
+  if (!frames->is_array()) throw Error(source + ": \"frames\" is not an array");
+  if (frames->empty()) throw Error(source + ": \"frames\" is empty" + empty_hint);
+  return *frames;
+}
+
+void read_frame_pose(const nlohmann::json& frame, const std::string& where, std::string* file_path,
+                     std::array<float, 16>* transform_matrix) {
+  if (!frame.is_object()) throw Error(where + " is not an object");
+  const auto path = frame.find("file_path");
+  if (path == frame.end() || !path->is_string() || path->get<std::string>().empty())
+    throw Error(where + " has no \"file_path\" string");
+  const auto matrix = frame.find("transform_matrix");
+  if (matrix == frame.end()) throw Error(where + " has no \"transform_matrix\"");
+  if (!matrix->is_array() || matrix->size() != 4) throw Error(where + ": \"transform_matrix\" is not 4x4");
+  *file_path = path->get<std::string>();
+  for (std::size_t r = 0; r < 4; ++r) {
+    const nlohmann::json& row = (*matrix)[r];
+    if (!row.is_array() || row.size() != 4) throw Error(where + ": \"transform_matrix\" is not 4x4");
+    for (std::size_t c = 0; c < 4; ++c)
+      (*transform_matrix)[r * 4 + c] =
+          checked_float(row[c], where + ": transform_matrix[" + std::to_string(r) + "][" + std::to_string(c) + "]");
+  }
+}
+
 bool has_image_extension(const std::string& path) {
   std::string ext = std::filesystem::path(path).extension().string();
   for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));

@@ -61,6 +61,14 @@ nlohmann::json parse_json_object(const std::string& text, const std::string& sou
 // A JSON number that fits a finite float; throws "<what> is not a number / not a finite float".
 float checked_float(const nlohmann::json& value, const std::string& what);
 
+// The "frames" array of a transforms JSON (Blender's or instant-ngp's): present, an array, not empty
+// (`empty_hint` is added to that error).
+const nlohmann::json& json_frames(const nlohmann::json& root, const std::string& source, const std::string& empty_hint);
+// A frame object's "file_path" (a non-empty string) and "transform_matrix" (4x4 finite floats, row-major);
+// errors start with `where`. The pose is checked by the caller (its view name differs by format).
+void read_frame_pose(const nlohmann::json& frame, const std::string& where, std::string* file_path,
+                     std::array<float, 16>* transform_matrix);
+
 // True when the file name ends in an image extension nerfcl decodes (.png .jpg .jpeg .exr .tif .tiff).
 bool has_image_extension(const std::string& path);
 

@@ -208,31 +208,13 @@ TransformsFile parse_transforms_json(const std::string& text, const std::string&
   file.train_filenames = read_names(root, "train_filenames", source);
   file.val_filenames = read_names(root, "val_filenames", source);
   file.test_filenames = read_names(root, "test_filenames", source);
-  const auto frames = root.find("frames");
-  if (frames == root.end()) throw Error(source + ": missing \"frames\"");
-  if (!frames->is_array()) throw Error(source + ": \"frames\" is not an array");
-  if (frames->empty()) throw Error(source + ": \"frames\" is empty");
-  for (std::size_t i = 0; i < frames->size(); ++i) {
-    const json& frame = (*frames)[i];
+  const json& frames = detail::json_frames(root, source, "");
+  for (std::size_t i = 0; i < frames.size(); ++i) {
     const std::string where = source + ": frame " + std::to_string(i);
-    if (!frame.is_object()) throw Error(where + " is not an object");
-    const auto file_path = frame.find("file_path");
-    if (file_path == frame.end() || !file_path->is_string() || file_path->get<std::string>().empty())
-      throw Error(where + " has no \"file_path\" string");
-    const auto matrix = frame.find("transform_matrix");
-    if (matrix == frame.end()) throw Error(where + " has no \"transform_matrix\"");
-    if (!matrix->is_array() || matrix->size() != 4) throw Error(where + ": \"transform_matrix\" is not 4x4");
     TransformsFrame out;
-    out.file_path = file_path->get<std::string>();
-    for (std::size_t r = 0; r < 4; ++r) {
-      const json& row = (*matrix)[r];
-      if (!row.is_array() || row.size() != 4) throw Error(where + ": \"transform_matrix\" is not 4x4");
-      for (std::size_t c = 0; c < 4; ++c)
-        out.transform_matrix[r * 4 + c] = detail::checked_float(
-            row[c], where + ": transform_matrix[" + std::to_string(r) + "][" + std::to_string(c) + "]");
-    }
+    detail::read_frame_pose(frames[i], where, &out.file_path, &out.transform_matrix);
     validate_camera_to_world(out.transform_matrix, out.file_path + "' of '" + source);
-    out.camera = read_camera(frame, where);
+    out.camera = read_camera(frames[i], where);
     file.frames.push_back(std::move(out));
   }
   return file;

@@ -5,6 +5,7 @@
 #include <sys/wait.h>
 
 #include <array>
+#include <catch2/catch.hpp>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -136,6 +137,12 @@ inline std::vector<Image> make_blender_scene(const std::string& folder, int trai
 }
 
 inline std::string shared_data_dir() { return NERFCL_SHARED_DATA_DIR; }
+// True when ../shared/data holds `relative`; otherwise a WARN says the checks that need it are skipped.
+inline bool have_shared(const std::string& relative) {
+  if (std::filesystem::exists(shared_data_dir() + "/" + relative)) return true;
+  WARN("shared data '" << relative << "' not found under " << shared_data_dir() << "; checks skipped");
+  return false;
+}
 inline std::string source_dir() { return NERFCL_SOURCE_DIR; }
 
 }  // namespace nerfcl::testing

@@ -48,12 +48,6 @@ std::string load_error(const std::string& path) {
   return "";
 }
 
-bool have_shared(const std::string& relative) {
-  if (fs::exists(testing::shared_data_dir() + "/" + relative)) return true;
-  WARN("shared data '" << relative << "' not found under " << testing::shared_data_dir() << "; checks skipped");
-  return false;
-}
-
 }  // namespace
 
 TEST_CASE("transforms.json: fl_x intrinsics, OPENCV lens, per-frame keys, nerfstudio's split, missing images",
@@ -182,7 +176,7 @@ TEST_CASE("the bundled lego in three formats: the same views, rays and pixels", 
 }
 
 TEST_CASE("instant-ngp's fox loads from its transforms.json", "[data][transforms][scenes]") {
-  if (!have_shared("captures/fox")) return;
+  if (!testing::have_shared("captures/fox")) return;
   LoadOptions options;
   options.downscale = 8;
   const SceneSummary summary = inspect_scene(testing::shared_data_dir() + "/captures/fox", options);
@@ -201,7 +195,7 @@ TEST_CASE("instant-ngp's fox loads from its transforms.json", "[data][transforms
 }
 
 TEST_CASE("the beer capture loads from its COLMAP binary model", "[data][colmap][scenes]") {
-  if (!have_shared("captures/beer_colmap")) return;
+  if (!testing::have_shared("captures/beer_colmap")) return;
   LoadOptions options;
   options.downscale = 8;
   const SceneSummary summary = inspect_scene(testing::shared_data_dir() + "/captures/beer_colmap", options);

@@ -18,12 +18,6 @@ namespace fs = std::filesystem;
 namespace {
 std::string bundled(const std::string& relative) { return testing::source_dir() + "/data/" + relative; }
 
-bool have_shared(const std::string& relative) {
-  if (fs::exists(testing::shared_data_dir() + "/" + relative)) return true;
-  WARN("shared data '" << relative << "' not found under " << testing::shared_data_dir() << "; checks skipped");
-  return false;
-}
-
 std::string info(const std::string& args) {
   const testing::CommandResult result = testing::run_command(std::string(NERFCL_BINARY) + " info " + args);
   INFO(result.output);
@@ -58,7 +52,7 @@ TEST_CASE("the bundled lego_100 scene loads: 100 train, 25 test, 100x100", "[dat
 }
 
 TEST_CASE("lego_100 equals the shared 800x800 lego box-filtered by 8, on any background", "[data][scenes]") {
-  if (!have_shared("nerf_synthetic/lego")) return;
+  if (!testing::have_shared("nerf_synthetic/lego")) return;
   for (const std::array<float, 3>& bg : {std::array<float, 3>{1, 1, 1}, std::array<float, 3>{0, 0, 0}}) {
     LoadOptions options;
     options.splits = {"train"};
@@ -87,7 +81,7 @@ TEST_CASE("lego_100 equals the shared 800x800 lego box-filtered by 8, on any bac
 }
 
 TEST_CASE("inspect_scene reports the shared scenes without decoding them", "[data][scenes]") {
-  if (have_shared("nerf_synthetic/lego")) {
+  if (testing::have_shared("nerf_synthetic/lego")) {
     const SceneSummary lego = inspect_scene(testing::shared_data_dir() + "/nerf_synthetic/lego");
     CHECK(lego.splits[0].views == 100);
     CHECK_FALSE(lego.splits[1].present);
@@ -96,7 +90,7 @@ TEST_CASE("inspect_scene reports the shared scenes without decoding them", "[dat
     CHECK(lego.splits[0].intrinsics.fx == Approx(1111.111).margin(1e-3));  // exact 1111.11103
     CHECK(lego.image_channels == 4);
   }
-  if (have_shared("tiny_nerf/tiny_nerf_lego_derived.npz")) {
+  if (testing::have_shared("tiny_nerf/tiny_nerf_lego_derived.npz")) {
     const SceneSummary tiny = inspect_scene(testing::shared_data_dir() + "/tiny_nerf/tiny_nerf_lego_derived.npz");
     CHECK(tiny.format == SceneFormat::TinyNpz);
     CHECK(tiny.splits[0].views == 100);
@@ -104,7 +98,7 @@ TEST_CASE("inspect_scene reports the shared scenes without decoding them", "[dat
     CHECK(tiny.splits[0].intrinsics.width == 100);
     CHECK(tiny.splits[0].intrinsics.fx == Approx(138.889).margin(1e-3));
   }
-  if (have_shared("nerf_llff_data/fern")) {
+  if (testing::have_shared("nerf_llff_data/fern")) {
     const SceneSummary fern = inspect_scene(testing::shared_data_dir() + "/nerf_llff_data/fern");
     CHECK(fern.format == SceneFormat::Llff);
     CHECK(fern.splits[0].views == 17);
@@ -119,7 +113,7 @@ TEST_CASE("inspect_scene reports the shared scenes without decoding them", "[dat
 }
 
 TEST_CASE("the shared fern scene loads, with downscale", "[data][scenes]") {
-  if (!have_shared("nerf_llff_data/fern")) return;
+  if (!testing::have_shared("nerf_llff_data/fern")) return;
   LoadOptions options;
   options.downscale = 2;
   const Scene fern = load_scene(testing::shared_data_dir() + "/nerf_llff_data/fern", options);
@@ -151,16 +145,16 @@ TEST_CASE("nerfcl info prints counts, sizes and focal; errors exit non-zero", "[
   CHECK_THAT(lego100, Catch::Contains("background  white"));
   CHECK_THAT(info("--data " + bundled("lego_100") + " --downscale 2 --background black"),
              Catch::Contains("50x50, fx 69.444") && Catch::Contains("background  black"));
-  if (have_shared("nerf_synthetic/lego"))
+  if (testing::have_shared("nerf_synthetic/lego"))
     CHECK_THAT(info("--data " + testing::shared_data_dir() + "/nerf_synthetic/lego"),
                Catch::Contains("train 100 val absent test 200") && Catch::Contains("800x800, fx 1111.111"));
   // The other shared scenes through the same summary text that info prints (each process start costs
   // about a second on a loaded 2-core machine).
-  if (have_shared("tiny_nerf/tiny_nerf_lego_derived.npz"))
+  if (testing::have_shared("tiny_nerf/tiny_nerf_lego_derived.npz"))
     CHECK_THAT(
         format_scene_summary(inspect_scene(testing::shared_data_dir() + "/tiny_nerf/tiny_nerf_lego_derived.npz")),
         Catch::Contains("train 100 val absent test 6") && Catch::Contains("100x100, fx 138.889"));
-  if (have_shared("nerf_llff_data/fern"))
+  if (testing::have_shared("nerf_llff_data/fern"))
     CHECK_THAT(format_scene_summary(inspect_scene(testing::shared_data_dir() + "/nerf_llff_data/fern")),
                Catch::Contains("train 17 val absent test 3") && Catch::Contains("504x378, fx 407.566"));
   const auto missing = testing::run_command(std::string(NERFCL_BINARY) + " info --data /nonexistent/scene");
