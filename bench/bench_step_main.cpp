@@ -18,6 +18,7 @@
 #include "nerfcl/train/model_io.h"
 #include "nerfcl/train/step_profiler.h"
 #include "nerfcl/train/train_step.h"
+#include "step_dump.h"
 #include "step_roofline.h"
 
 #ifndef NERFCL_SOURCE_DIR
@@ -30,7 +31,7 @@ namespace {
 
 const char* kUsage =
     " [--preset cpu|seed|FILE | --model DIR] [--batch-rays N] [--steps N] [--warmup N] [--compare-untuned] "
-    "[--device SEL] [--json FILE]\n"
+    "[--device SEL] [--json FILE] [--dump DIR]\n"
     "  --preset           configs/<NAME>.json or a config file (default cpu)\n"
     "  --model DIR        time the steps of a trained model instead (its config, weights, Adam state and\n"
     "                     occupancy grid, from its step on): a skipping preset's step as it runs after\n"
@@ -39,7 +40,9 @@ const char* kUsage =
     "  --steps N          timed steps (default 5); --warmup N untimed steps before them (default 2)\n"
     "  --compare-untuned  time the steps with CLBlast's default GEMM parameters and with the saved tuning\n"
     "  --device SEL       OpenCL device: index or name substring\n"
-    "  --json FILE        also write the results (with device, driver, CLBlast, PoCL, git, date)\n";
+    "  --json FILE        also write the results (with device, driver, CLBlast, PoCL, git, date)\n"
+    "  --dump DIR         instead of timing, run the first --steps steps from the initialisation and write\n"
+    "                     their inputs, losses and gradients (bench/step_dump.h) for bench/torch_first_steps.py\n";
 
 const char* arg_value(int& i, int argc, char** argv) {
   if (i + 1 >= argc) throw Error(std::string("option ") + argv[i] + " needs a value");
@@ -151,7 +154,7 @@ void print_comparison(const StepTiming& untuned, const StepTiming& tuned) {
 int bench_step_main(int argc, char** argv) {
   const std::string program = argc > 0 ? argv[0] : "bench_step";
   try {
-    std::string preset = "cpu", model_dir, device, json_path;
+    std::string preset = "cpu", model_dir, device, json_path, dump_dir;
     int steps = 5, warmup = 2, batch_rays = 0;
     bool compare_untuned = false;
     for (int i = 1; i < argc; ++i) {
@@ -172,6 +175,8 @@ int bench_step_main(int argc, char** argv) {
         device = arg_value(i, argc, argv);
       else if (a == "--json")
         json_path = arg_value(i, argc, argv);
+      else if (a == "--dump")
+        dump_dir = arg_value(i, argc, argv);
       else if (a == "--help" || a == "-h") {
         std::cout << "usage: " << program << kUsage;
         return 0;
@@ -202,6 +207,12 @@ int bench_step_main(int argc, char** argv) {
     const GemmTuningStatus tuning = apply_gemm_tuning(*ctx);
     const bool have_tuning = tuning == GemmTuningStatus::Applied;
     StepBench bench(*ctx, scene, config);
+    if (!dump_dir.empty()) {
+      if (!model_dir.empty()) throw Error("--dump starts from the initialisation: give a --preset, not --model");
+      dump_training_steps(*ctx, bench.pipeline, bench.split, bench.batches, bench.buffers, steps, dump_dir);
+      std::printf("wrote %d steps of %s (%d rays) to %s\n", steps, preset.c_str(), config.batch_rays, dump_dir.c_str());
+      return 0;
+    }
     if (!model_dir.empty())
       bench.next_step = restore_checkpoint(read_model_checkpoint(model_dir), bench.pipeline, true).step;
     if (config.skip_empty)

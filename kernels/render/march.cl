@@ -44,14 +44,19 @@ __kernel void rays_clip_box(__global const float* origins, __global const float*
 }
 
 // The grid as the marcher sees it: box corner lo, cell size (hi - lo) / R, R / (hi - lo) cells per unit.
+// With contract, the grid covers contracted space (kernels/common/contraction.cl): the marcher walks the
+// ray in normalised space y = (x - centre) unit and looks cells up at contract(y).
 typedef struct {
   float lo[3], size[3], scale[3];
   uint res, coarse_res, factor;
+  int contract;
+  float centre[3], unit;
 } march_grid;
 
 static inline march_grid march_make_grid(const uint res, const uint coarse_res, const uint factor, const float lo_x,
-                                  const float lo_y, const float lo_z, const float hi_x, const float hi_y,
-                                  const float hi_z) {
+                                         const float lo_y, const float lo_z, const float hi_x, const float hi_y,
+                                         const float hi_z, const int contract, const float centre_x,
+                                         const float centre_y, const float centre_z, const float unit) {
   march_grid g;
   const float lo[3] = {lo_x, lo_y, lo_z}, hi[3] = {hi_x, hi_y, hi_z};
   for (int a = 0; a < 3; ++a) {
@@ -62,6 +67,11 @@ static inline march_grid march_make_grid(const uint res, const uint coarse_res, 
   g.res = res;
   g.coarse_res = coarse_res;
   g.factor = factor;
+  g.contract = contract;
+  g.centre[0] = centre_x;
+  g.centre[1] = centre_y;
+  g.centre[2] = centre_z;
+  g.unit = unit;
   return g;
 }
 
@@ -69,7 +79,7 @@ static inline march_grid march_make_grid(const uint res, const uint coarse_res, 
 // min over axes with d_a != 0 of (face_a - o_a) / d_a, face_a = lo_a + (first_a + span [d_a > 0]) size_a.
 // +INFINITY when d = 0.
 static inline float march_block_exit(const float o[3], const float d[3], const march_grid* g, const int first[3],
-                              const int span) {
+                                     const int span) {
   float leave = INFINITY;
   for (int a = 0; a < 3; ++a) {
     if (d[a] == 0.0f) continue;
@@ -79,14 +89,37 @@ static inline float march_block_exit(const float o[3], const float d[3], const m
   return leave;
 }
 
-// 1 when o + t d lies in an occupied cell. Otherwise 0 and *exit_t = the depth where the ray leaves the
-// empty cell (or the empty coarse block) around the point, or -INFINITY when the point lies outside the
-// box (beyond the slack), where nothing can be skipped.
+// Whether a block lies in the inner cube [-1, 1]^3 of contracted space, where contract(y) = y and the
+// straight exit of march_block_exit holds (always, without contraction). Beyond it rays bend in the
+// grid's coordinates, so nothing is jumped there: candidates are stepped over one by one.
+static inline int march_block_straight(const march_grid* g, const int first[3], const int span) {
+  if (!g->contract) return 1;
+  for (int a = 0; a < 3; ++a) {
+    const float lo = g->lo[a] + (float)first[a] * g->size[a], hi = g->lo[a] + (float)(first[a] + span) * g->size[a];
+    if (!(lo >= -1.0f && hi <= 1.0f)) return 0;
+  }
+  return 1;
+}
+
+// The point the field sees at depth t: o + t d, or contract(o + t d) in normalised space.
+static inline void march_point(const float o[3], const float d[3], const float t, const march_grid* g, float p[3]) {
+  for (int a = 0; a < 3; ++a) p[a] = o[a] + t * d[a];
+  if (!g->contract) return;
+  const float f = nerfcl_contract_factor(nerfcl_max_norm(p[0], p[1], p[2]));
+  for (int a = 0; a < 3; ++a) p[a] *= f;
+}
+
+// 1 when o + t d (normalised and contracted with g->contract) lies in an occupied cell. Otherwise 0 and
+// *exit_t = the depth where the ray leaves the empty cell (or the empty coarse block) around the point,
+// or -INFINITY when the point lies outside the box (beyond the slack) or the block is not straight,
+// where nothing can be skipped.
 static inline int march_lookup(const float o[3], const float d[3], const float t, const march_grid* g,
-                        __global const uchar* occupied, __global const uchar* coarse, float* exit_t) {
+                               __global const uchar* occupied, __global const uchar* coarse, float* exit_t) {
+  float p[3];
+  march_point(o, d, t, g, p);
   int cell[3], block[3];
   for (int a = 0; a < 3; ++a) {
-    const float u = (o[a] + t * d[a] - g->lo[a]) * g->scale[a];
+    const float u = (p[a] - g->lo[a]) * g->scale[a];
     if (!(u >= -NERFCL_MARCH_SLACK && u < (float)g->res + NERFCL_MARCH_SLACK)) {
       *exit_t = -INFINITY;
       return 0;
@@ -97,28 +130,35 @@ static inline int march_lookup(const float o[3], const float d[3], const float t
   const uint cr = g->coarse_res;
   if (!coarse[block[0] + cr * (block[1] + cr * block[2])]) {
     const int first[3] = {block[0] * (int)g->factor, block[1] * (int)g->factor, block[2] * (int)g->factor};
-    *exit_t = march_block_exit(o, d, g, first, (int)g->factor);
+    *exit_t = march_block_straight(g, first, (int)g->factor) ? march_block_exit(o, d, g, first, (int)g->factor)
+                                                             : -INFINITY;
     return 0;
   }
   if (occupied[cell[0] + g->res * (cell[1] + g->res * cell[2])]) return 1;
-  *exit_t = march_block_exit(o, d, g, cell, 1);
+  *exit_t = march_block_straight(g, cell, 1) ? march_block_exit(o, d, g, cell, 1) : -INFINITY;
   return 0;
 }
 
-// Step at depth t: dt_min, or clamp(t cone, dt_min, dt_max) when cone > 0.
-static inline float march_dt(const float t, const float dt_min, const float dt_max, const float cone) {
-  return cone > 0.0f ? clamp(t * cone, dt_min, dt_max) : dt_min;
+// Step at depth t: dt_min, or clamp(t cone, dt_min, dt_max) when cone > 0; with contraction at least
+// dt_min nerfcl_contracted_step(|o + t d|_inf) (about one contracted length per step), at most dt_max.
+static inline float march_dt(const float t, const float o[3], const float d[3], const march_grid* g,
+                             const float dt_min, const float dt_max, const float cone) {
+  const float dt = cone > 0.0f ? clamp(t * cone, dt_min, dt_max) : dt_min;
+  if (!g->contract) return dt;
+  const float r = nerfcl_max_norm(o[0] + t * d[0], o[1] + t * d[1], o[2] + t * d[2]);
+  return fmin(dt_max, fmax(dt, dt_min * nerfcl_contracted_step(r)));
 }
 
-// Writes sample index s: depth t, step length delta (world units), point o + t d, unit direction v, ray r.
-static inline void march_store(const uint s, const float t, const float delta, const float o[3], const float d[3],
-                        const float inv_norm, const uint r, __global float* out_t, __global float* out_delta,
-                        __global float* points, __global float* view_dirs, __global uint* sample_ray) {
+// Writes sample index s: depth t, step length delta (world units), the point p (the grid's coordinates),
+// unit direction v, ray r.
+static inline void march_store(const uint s, const float t, const float delta, const float p[3], const float v[3],
+                               const uint r, __global float* out_t, __global float* out_delta, __global float* points,
+                               __global float* view_dirs, __global uint* sample_ray) {
   out_t[s] = t;
   out_delta[s] = delta;
   for (int a = 0; a < 3; ++a) {
-    points[3 * s + a] = o[a] + t * d[a];
-    view_dirs[3 * s + a] = d[a] * inv_norm;
+    points[3 * s + a] = p[a];
+    view_dirs[3 * s + a] = v[a];
   }
   sample_ray[s] = r;
 }
@@ -126,33 +166,42 @@ static inline void march_store(const uint s, const float t, const float delta, c
 // Marches ray r over [t_near, t_far) (see ray_march in ray_march.h for the candidate depths) and returns
 // its sample count; when store, sample i < limit is written at index first + i. A candidate in an empty
 // cell resumes the march at the last candidate at or before the cell's exit (at least one step on): a
-// candidate past the exit is never skipped, so the emitted set equals a lookup at every candidate.
-static inline uint march_ray(const uint r, const float o[3], const float d[3], const float t_near, const float t_far,
-                      const march_grid* g, __global const uchar* occupied, __global const uchar* coarse,
-                      const float dt_min, const float dt_max, const float cone, const float u, const uint max_steps,
-                      const int store, const uint first, const uint limit, __global float* out_t,
-                      __global float* out_delta, __global float* points, __global float* view_dirs,
-                      __global uint* sample_ray) {
-  const float norm = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+// candidate past the exit is never skipped, so the emitted set equals a lookup at every candidate. With
+// contraction the ray is walked in normalised space (o - centre) unit + t d unit: the same t, and delta
+// stays the world length dt |d|.
+static inline uint march_ray(const uint r, const float o_world[3], const float d_world[3], const float t_near,
+                             const float t_far, const march_grid* g, __global const uchar* occupied,
+                             __global const uchar* coarse, const float dt_min, const float dt_max, const float cone,
+                             const float u, const uint max_steps, const int store, const uint first, const uint limit,
+                             __global float* out_t, __global float* out_delta, __global float* points,
+                             __global float* view_dirs, __global uint* sample_ray) {
+  const float norm = sqrt(d_world[0] * d_world[0] + d_world[1] * d_world[1] + d_world[2] * d_world[2]);
   const float inv_norm = safe_div(1.0f, norm, 0.0f);
+  const float v[3] = {d_world[0] * inv_norm, d_world[1] * inv_norm, d_world[2] * inv_norm};
+  float o[3], d[3], p[3];
+  for (int a = 0; a < 3; ++a) {
+    o[a] = g->contract ? (o_world[a] - g->centre[a]) * g->unit : o_world[a];
+    d[a] = g->contract ? d_world[a] * g->unit : d_world[a];
+  }
   int finite = isfinite(t_near) && isfinite(t_far);
   for (int a = 0; a < 3; ++a) finite = finite && isfinite(o[a]) && isfinite(d[a]);
   if (!finite) {  // one NaN sample, so the broken ray shows in the loss instead of rendering background
-    if (store && limit > 0) march_store(first, NAN, NAN, o, d, inv_norm, r, out_t, out_delta, points, view_dirs,
-                                        sample_ray);
+    const float nan3[3] = {NAN, NAN, NAN};
+    if (store && limit > 0) march_store(first, NAN, NAN, nan3, v, r, out_t, out_delta, points, view_dirs, sample_ray);
     return 1;
   }
   uint count = 0;
   float exit_t;
-  if (cone > 0.0f) {
+  if (cone > 0.0f || g->contract) {
     // t_{k+1} = t_k + dt(t_k): a recurrence, so skipped candidates are stepped over (arithmetic only).
-    float t = t_near + u * march_dt(t_near, dt_min, dt_max, cone);
+    float t = t_near + u * march_dt(t_near, o, d, g, dt_min, dt_max, cone);
     for (uint k = 0; k < max_steps && t < t_far;) {
-      const float dt = march_dt(t, dt_min, dt_max, cone);
+      const float dt = march_dt(t, o, d, g, dt_min, dt_max, cone);
       if (march_lookup(o, d, t, g, occupied, coarse, &exit_t)) {
-        if (store && count < limit)
-          march_store(first + count, t, dt * norm, o, d, inv_norm, r, out_t, out_delta, points, view_dirs,
-                      sample_ray);
+        if (store && count < limit) {
+          march_point(o, d, t, g, p);
+          march_store(first + count, t, dt * norm, p, v, r, out_t, out_delta, points, view_dirs, sample_ray);
+        }
         ++count;
         t += dt;
         ++k;
@@ -161,7 +210,7 @@ static inline uint march_ray(const uint r, const float o[3], const float d[3], c
       t += dt;
       ++k;
       for (; k < max_steps; ++k) {
-        const float next = t + march_dt(t, dt_min, dt_max, cone);
+        const float next = t + march_dt(t, o, d, g, dt_min, dt_max, cone);
         if (!(next < exit_t)) break;
         t = next;
       }
@@ -172,9 +221,10 @@ static inline uint march_ray(const uint r, const float o[3], const float d[3], c
       const float t = t_near + ((float)k + u) * dt_min;
       if (!(t < t_far)) break;
       if (march_lookup(o, d, t, g, occupied, coarse, &exit_t)) {
-        if (store && count < limit)
-          march_store(first + count, t, dt_min * norm, o, d, inv_norm, r, out_t, out_delta, points, view_dirs,
-                      sample_ray);
+        if (store && count < limit) {
+          march_point(o, d, t, g, p);
+          march_store(first + count, t, dt_min * norm, p, v, r, out_t, out_delta, points, view_dirs, sample_ray);
+        }
         ++count;
         ++k;
         continue;
@@ -197,11 +247,13 @@ __kernel void march_count(__global const float* origins, __global const float* d
                           const uint rays, __global const uchar* occupied, __global const uchar* coarse,
                           const uint res, const uint coarse_res, const uint factor, const float lo_x,
                           const float lo_y, const float lo_z, const float hi_x, const float hi_y, const float hi_z,
-                          const float dt_min, const float dt_max, const float cone, const int jitter,
+                          const int contract, const float centre_x, const float centre_y, const float centre_z,
+                          const float unit, const float dt_min, const float dt_max, const float cone, const int jitter,
                           const uint seed, const uint step_index, const uint max_steps, __global uint* counts) {
   const uint r = get_global_id(0);
   if (r >= rays) return;
-  const march_grid g = march_make_grid(res, coarse_res, factor, lo_x, lo_y, lo_z, hi_x, hi_y, hi_z);
+  const march_grid g = march_make_grid(res, coarse_res, factor, lo_x, lo_y, lo_z, hi_x, hi_y, hi_z, contract, centre_x,
+                                       centre_y, centre_z, unit);
   const float o[3] = {origins[3 * r], origins[3 * r + 1], origins[3 * r + 2]};
   const float d[3] = {directions[3 * r], directions[3 * r + 1], directions[3 * r + 2]};
   counts[r] = march_ray(r, o, d, t_near[r], t_far[r], &g, occupied, coarse, dt_min, dt_max, cone,
@@ -217,14 +269,16 @@ __kernel void march_write(__global const float* origins, __global const float* d
                           const uint rays, __global const uchar* occupied, __global const uchar* coarse,
                           const uint res, const uint coarse_res, const uint factor, const float lo_x,
                           const float lo_y, const float lo_z, const float hi_x, const float hi_y, const float hi_z,
-                          const float dt_min, const float dt_max, const float cone, const int jitter,
+                          const int contract, const float centre_x, const float centre_y, const float centre_z,
+                          const float unit, const float dt_min, const float dt_max, const float cone, const int jitter,
                           const uint seed, const uint step_index, const uint max_steps, __global const uint* offsets,
                           const uint capacity, __global uint* ray_offset, __global uint* ray_count,
                           __global float* t, __global float* delta, __global float* points,
                           __global float* view_dirs, __global uint* sample_ray) {
   const uint r = get_global_id(0);
   if (r >= rays) return;
-  const march_grid g = march_make_grid(res, coarse_res, factor, lo_x, lo_y, lo_z, hi_x, hi_y, hi_z);
+  const march_grid g = march_make_grid(res, coarse_res, factor, lo_x, lo_y, lo_z, hi_x, hi_y, hi_z, contract, centre_x,
+                                       centre_y, centre_z, unit);
   const float o[3] = {origins[3 * r], origins[3 * r + 1], origins[3 * r + 2]};
   const float d[3] = {directions[3 * r], directions[3 * r + 1], directions[3 * r + 2]};
   const uint first = min(offsets[r], capacity);

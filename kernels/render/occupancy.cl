@@ -54,16 +54,36 @@ __kernel void occupancy_probe_points(__global const uint* list, const int identi
   points[3 * j + 2] = lo_z + ((float)iz + nerfcl_uniform01(r.w)) * ((hi_z - lo_z) / fres);
 }
 
-// occupancy_accumulate: density[c] = max(decay density[c], act(raw_sigma[j])) for the cell c of probe j < n
-// (each cell appears at most once per update, so no two work-items share a cell). A NaN sigma leaves the
-// cell at decay * old (the NaN shows in the loss, not in the grid). Shapes: raw_sigma [n], density [cells].
+// The weight of a cell's density: 1, or in a contracted grid (box = contracted space, see
+// kernels/common/contraction.cl) the march's step there relative to its inner step,
+// nerfcl_contracted_step(r) at the normalised radius r of the cell centre's contracted radius
+// rho = max_a |centre_a|. Then density x weight is the density per inner step, and one threshold means the
+// same opacity per marching step in every cell.
+static inline float occupancy_weight(const uint c, const int contracted, const uint res, const float lo_x,
+                                     const float lo_y, const float lo_z, const float hi_x, const float hi_y,
+                                     const float hi_z) {
+  if (!contracted) return 1.0f;
+  const uint index[3] = {c % res, (c / res) % res, c / (res * res)};
+  const float lo[3] = {lo_x, lo_y, lo_z}, hi[3] = {hi_x, hi_y, hi_z};
+  float rho = 0.0f;
+  for (int a = 0; a < 3; ++a) rho = fmax(rho, fabs(lo[a] + ((float)index[a] + 0.5f) * ((hi[a] - lo[a]) / (float)res)));
+  return nerfcl_contracted_step(nerfcl_uncontract_radius(rho));
+}
+
+// occupancy_accumulate: density[c] = max(decay density[c], act(raw_sigma[j]) w_c) for the cell c of probe
+// j < n, w_c = occupancy_weight (each cell appears at most once per update, so no two work-items share a
+// cell). A NaN sigma leaves the cell at decay * old (the NaN shows in the loss, not in the grid). Shapes:
+// raw_sigma [n], density [cells].
 __kernel void occupancy_accumulate(__global const uint* list, const int identity, const uint first, const uint n,
                                    __global const float* raw_sigma, const int activation, const float decay,
+                                   const int contracted, const uint res, const float lo_x, const float lo_y,
+                                   const float lo_z, const float hi_x, const float hi_y, const float hi_z,
                                    __global float* density) {
   const uint j = get_global_id(0);
   if (j >= n) return;
   const uint c = occupancy_probe_cell(list, identity, first, j);
-  const float sigma = occupancy_sigma(raw_sigma[j], activation);
+  const float sigma = occupancy_sigma(raw_sigma[j], activation) *
+                      occupancy_weight(c, contracted, res, lo_x, lo_y, lo_z, hi_x, hi_y, hi_z);
   const float kept = decay * density[c];
   density[c] = sigma > kept ? sigma : kept;
 }

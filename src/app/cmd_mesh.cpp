@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cxxopts.hpp>
 #include <iostream>
+#include <optional>
 
 #include "command.h"
 #include "command_line.h"
@@ -67,6 +68,11 @@ int run_mesh(int argc, char** argv) {
       config.density_activation == "softplus" ? nerfcl::DensityActivation::Softplus : nerfcl::DensityActivation::Relu;
   nerfcl::Aabb box{{config.scene_box[0], config.scene_box[1], config.scene_box[2]},
                    {config.scene_box[3], config.scene_box[4], config.scene_box[5]}};
+  // A contracted model's surface is meshed over its inner cube, where contracted space is world space
+  // normalised (render/contraction.h); the vertices go back to world units below. The shell beyond is
+  // squeezed towards infinity: no mesh there.
+  const std::optional<nerfcl::ContractionFrame> contraction = nerfcl::config_contraction(config);
+  if (contraction) box = {{-1, -1, -1}, {1, 1, 1}};
   nerfcl::OccupancyMask mask;
   if (nerfcl::MarchPass* march = pipeline.march_pass()) {
     const nerfcl::OccupancyGrid& grid = march->grid();
@@ -82,6 +88,9 @@ int run_mesh(int argc, char** argv) {
     throw nerfcl::Error("no surface at density " + std::to_string(threshold) + ": try a lower --threshold");
   if (!parsed.count("no-colors"))
     mesh.colors = nerfcl::sample_colors(*ctx, field, mesh.vertices, nerfcl::vertex_normals(mesh));
+  if (contraction)  // x = centre + y / unit: a translation and a uniform scale keep the normals and winding
+    for (std::array<float, 3>& v : mesh.vertices)
+      for (int a = 0; a < 3; ++a) v[a] = contraction->centre[a] + v[a] / contraction->unit;
   nerfcl::write_mesh(out, mesh);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   std::cout << "wrote " << out << ": " << mesh.vertices.size() << " vertices, " << mesh.triangles.size()

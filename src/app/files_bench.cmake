@@ -3,7 +3,7 @@
 # every benchmark records, and the SVG plots. The testable parts and the shared benchmark bodies go
 # into the core library (the tests and the standalone benchmarks link only that).
 list(APPEND NERFCL_SOURCES src/app/bench_metadata.cpp src/app/svg_plot.cpp src/app/quality_study.cpp
-     bench/bench_step_main.cpp bench/step_roofline.cpp bench/bench_kernels_main.cpp)
+     bench/bench_step_main.cpp bench/step_roofline.cpp bench/step_dump.cpp bench/bench_kernels_main.cpp)
 list(APPEND NERFCL_APP_SOURCES src/app/bench_quality.cpp src/app/bench_suite.cpp src/app/bench_all.cpp)
 list(APPEND NERFCL_TESTS tests/app/test_svg_plot.cpp tests/app/test_quality.cpp tests/app/test_bench_merge.cpp)
 list(APPEND NERFCL_TEST_AREAS bench)

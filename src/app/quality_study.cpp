@@ -53,8 +53,11 @@ const std::vector<QualityScene>& quality_scenes() {
       {"fern", "data/fern", 3, "", ""},             // real photographs, forward-facing, no alpha (NDC by the auto rule)
       {"fern-world", "data/fern", 3, "", "world"},  // the same in world space, the path before NDC
       // Users' captures, read in their own formats from the shared data (not shipped: 26 MiB of photos).
-      {"fox", "../shared/data/captures/fox", 8, "", ""},           // transforms.json, OPENCV lens, 50 phone photos
+      // 360-degree captures: contracted by the auto rule; the -world twins are the path before contraction.
+      {"fox", "../shared/data/captures/fox", 8, "", ""},  // transforms.json, OPENCV lens, 50 phone photos
+      {"fox-world", "../shared/data/captures/fox", 8, "", "world"},
       {"beer", "../shared/data/captures/beer_colmap", 8, "", ""},  // COLMAP binary model, 71 photos around a bottle
+      {"beer-world", "../shared/data/captures/beer_colmap", 8, "", "world"},
   };
   return scenes;
 }

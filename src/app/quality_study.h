@@ -25,7 +25,7 @@ struct QualityScene {
   std::string data;         // path relative to the source tree
   int downscale = 1;        // box filter at load
   std::string background;   // "" keeps the configuration's; else "white" / "black"
-  std::string scene_space;  // "" keeps the configuration's; else "world" / "ndc"
+  std::string scene_space;  // "" keeps the configuration's; else "world" / "ndc" / "contract"
 };
 const std::vector<QualityScene>& quality_scenes();
 // The named scene, or Error listing the known names.

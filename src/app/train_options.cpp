@@ -24,8 +24,9 @@ void add_train_config_options(cxxopts::Options& options) {
     ("near", "near bound (default: the scene's)", cxxopts::value<float>())
     ("far", "far bound (default: the scene's)", cxxopts::value<float>())
     ("max-test-views", "held-out views loaded (0 = all)", cxxopts::value<int>())
-    ("scene-space", "auto (NDC for a forward-facing LLFF / COLMAP capture, else world) | world | ndc "
-     "(near/far become 0/1)", cxxopts::value<std::string>());
+    ("scene-space", "auto (NDC for a forward-facing LLFF / COLMAP capture, contract for a 360-degree "
+     "capture without alpha, else world) | world | ndc (near/far become 0/1) | contract (unbounded)",
+     cxxopts::value<std::string>());
   options.add_options("model")
     ("model", "vanilla (the seed's MLP) | hash (multiresolution hash grid + small MLPs)", cxxopts::value<std::string>())
     ("hash-levels", "hash model: resolution levels", cxxopts::value<int>())

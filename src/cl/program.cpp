@@ -9,7 +9,8 @@
 namespace nerfcl {
 
 const std::vector<std::string>& prelude_files() {
-  static const std::vector<std::string> files = {"shared/philox.h", "shared/layout.h", "common/prelude.cl"};
+  static const std::vector<std::string> files = {"shared/philox.h", "shared/layout.h", "common/prelude.cl",
+                                                 "common/contraction.cl"};
   return files;
 }
 
@@ -47,8 +48,8 @@ const cl::Program& ProgramCache::program(const std::string& file, const Defines&
   if (status != CL_SUCCESS) {
     std::string log;
     program.getBuildInfo(device_, CL_PROGRAM_BUILD_LOG, &log);
-    throw Error("building kernel file '" + file + "' with options '" + options + "' failed (" +
-                cl_status_name(status) + "). Build log:\n" + log);
+    throw Error("building kernel file '" + file + "' with options '" + options + "' failed (" + cl_status_name(status) +
+                "). Build log:\n" + log);
   }
   return programs_.emplace(key, std::move(program)).first->second;
 }

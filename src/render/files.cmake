@@ -1,7 +1,7 @@
 # render/: camera rays, NDC rays of forward-facing scenes, depth samplers, importance sampling, differentiable compositing.
 list(APPEND NERFCL_SOURCES src/render/rays.cpp src/render/samplers.cpp src/render/importance.cpp
      src/render/composite.cpp
-     src/render/ndc.cpp)
+     src/render/ndc.cpp src/render/contraction.cpp)
 list(APPEND NERFCL_KERNELS kernels/render/rays.cl kernels/render/samplers.cl kernels/render/importance.cl
      kernels/render/composite.cl kernels/render/ndc.cl)
 list(APPEND NERFCL_TESTS tests/render/reference.cpp tests/render/test_rays.cpp tests/render/test_samplers.cpp

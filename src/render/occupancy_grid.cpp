@@ -124,7 +124,8 @@ void OccupancyGrid::update_cells(std::uint64_t step, const DensityFn& fn, bool a
     fn(points_, count, raw_sigma_);
     ctx.run(ctx.kernel("render/occupancy.cl", "occupancy_accumulate"), {count, local}, cell_list_, cl_int(identity),
             static_cast<cl_uint>(first), static_cast<cl_uint>(count), raw_sigma_, activation_code(config_.activation),
-            config_.decay, density_);
+            config_.decay, cl_int(config_.contracted), static_cast<cl_uint>(config_.resolution), b.lo[0], b.lo[1],
+            b.lo[2], b.hi[0], b.hi[1], b.hi[2], density_);
   }
   const cl_int all_occupied = (warm && config_.occupied_during_warmup) ? 1 : 0;
   if (config_.threshold_at_mean) {
@@ -173,7 +174,8 @@ void OccupancyGrid::probe_shared(const DensityFn& fn, bool identity, std::size_t
   shared_raw_.upload(all.data(), probed);
   ctx.run(ctx.kernel("render/occupancy.cl", "occupancy_accumulate"), {probed, local}, cell_list_, cl_int(identity),
           cl_uint(0), static_cast<cl_uint>(probed), shared_raw_, activation_code(config_.activation), config_.decay,
-          density_);
+          cl_int(config_.contracted), static_cast<cl_uint>(config_.resolution), b.lo[0], b.lo[1], b.lo[2], b.hi[0],
+          b.hi[1], b.hi[2], density_);
 }
 
 void OccupancyGrid::rebuild_coarse() {

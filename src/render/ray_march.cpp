@@ -66,22 +66,25 @@ void ray_march(Context& context, const RayBuffers& rays_in, std::size_t rays, co
   const cl_uint coarse_res = static_cast<cl_uint>(grid.coarse_resolution());
   const cl_uint factor = static_cast<cl_uint>(kOccupancyCoarseFactor);
   const cl_int jitter = params.jitter ? 1 : 0;
+  const ContractionFrame frame = params.contraction.value_or(ContractionFrame{});
+  const cl_int contract = params.contraction ? 1 : 0;
   const Launch1D launch{rays, context.default_local_size()};
   if (rays > 0)
     context.run(context.kernel("render/march.cl", "march_count"), launch, rays_in.origins, rays_in.directions,
                 rays_in.keys, t_near, t_far, n, grid.occupancy(), grid.coarse_occupancy(), res, coarse_res, factor,
-                b.lo[0], b.lo[1], b.lo[2], b.hi[0], b.hi[1], b.hi[2], params.dt_min, dt_max, params.cone_angle, jitter,
-                params.key.seed, params.key.step, params.max_steps, out.scratch);
+                b.lo[0], b.lo[1], b.lo[2], b.hi[0], b.hi[1], b.hi[2], contract, frame.centre[0], frame.centre[1],
+                frame.centre[2], frame.unit, params.dt_min, dt_max, params.cone_angle, jitter, params.key.seed,
+                params.key.step, params.max_steps, out.scratch);
   scan_exclusive(context, out.scratch, rays, out.scratch, out.scan);
   out.requested = scan_total(out.scratch, rays);  // the one host read: sizes the MLP batch
   out.samples = std::min(out.requested, capacity);
   if (rays > 0)
     context.run(context.kernel("render/march.cl", "march_write"), launch, rays_in.origins, rays_in.directions,
                 rays_in.keys, t_near, t_far, n, grid.occupancy(), grid.coarse_occupancy(), res, coarse_res, factor,
-                b.lo[0], b.lo[1], b.lo[2], b.hi[0], b.hi[1], b.hi[2], params.dt_min, dt_max, params.cone_angle, jitter,
-                params.key.seed, params.key.step, params.max_steps, out.scratch, static_cast<cl_uint>(capacity),
-                out.layout.ray_offset, out.layout.ray_count, out.t, out.delta, out.points, out.view_dirs,
-                out.sample_ray);
+                b.lo[0], b.lo[1], b.lo[2], b.hi[0], b.hi[1], b.hi[2], contract, frame.centre[0], frame.centre[1],
+                frame.centre[2], frame.unit, params.dt_min, dt_max, params.cone_angle, jitter, params.key.seed,
+                params.key.step, params.max_steps, out.scratch, static_cast<cl_uint>(capacity), out.layout.ray_offset,
+                out.layout.ray_count, out.t, out.delta, out.points, out.view_dirs, out.sample_ray);
 }
 
 void samples_compact_visible(Context& context, const PackedSamples& in, std::size_t rays,

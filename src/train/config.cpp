@@ -16,7 +16,7 @@ namespace nerfcl {
   X(data) X(downscale) X(background) X(train_background) X(near_plane) X(far_plane) X(max_test_views) \
   X(model) X(depth) X(width) X(skip_layer) X(view_dirs) X(view_width) X(position_levels) X(direction_levels) X(include_input) \
   X(density_activation) X(hash_levels) X(hash_log2_table_size) X(hash_finest_resolution) X(hash_learning_rate) X(scene_box) \
-  X(scene_space) X(ndc_frame) \
+  X(scene_space) X(ndc_frame) X(contract_frame) \
   X(coarse_samples) X(fine_samples) X(hierarchical) X(density_noise) \
   X(skip_empty) X(occupancy_resolution) X(march_samples) X(march_budget) X(early_termination) X(occupancy_threshold) \
   X(occupancy_decay) X(occupancy_update_interval) X(occupancy_warmup) \
@@ -126,8 +126,12 @@ void TrainConfig::validate() const {
   require(position_dim() > 0, "the position encoding has no values: set position_levels > 0 or include_input");
   require(!view_dirs || direction_dim() > 0, "the direction encoding has no values: set direction_levels > 0");
   check_choice("density_activation", density_activation, {"relu", "softplus"});
-  check_choice("scene_space", scene_space, {"auto", "world", "ndc"});
+  check_choice("scene_space", scene_space, {"auto", "world", "ndc", "contract"});
   require(ndc_frame.empty() || ndc_frame.size() == 15, "option ndc_frame needs 15 values (render/ndc.h)");
+  require(contract_frame.empty() || contract_frame.size() == 4,
+          "option contract_frame needs 4 values (render/contraction.h)");
+  require(scene_space != "contract" || skip_empty,
+          "scene_space contract needs skip_empty: only the marcher places samples in contracted space");
   check_range("coarse_samples", coarse_samples, hierarchical ? 3 : 1, 4096);
   if (hierarchical) check_range("fine_samples", fine_samples, 1, 4096);
   check_range("density_noise", density_noise, 0.0f, 1e4f);

@@ -19,13 +19,22 @@ Aabb config_box(const TrainConfig& config) {
   return box;
 }
 
+std::optional<ContractionFrame> config_contraction(const TrainConfig& config) {
+  if (config.scene_space != "contract") return std::nullopt;
+  return ContractionFrame::from_values(config.contract_frame);
+}
+
 namespace {
 DensityActivation activation_of(const TrainConfig& config) {
   return config.density_activation == "softplus" ? DensityActivation::Softplus : DensityActivation::Relu;
 }
-// Marching step in t: box diagonal / march_samples (|d| ~ 1 for pinhole rays, so also a world step).
+// Marching step in t: box diagonal / march_samples (|d| ~ 1 for pinhole rays, so also a world step). A
+// contracted box is in normalised units: the step is that length in world units, / unit, inside the
+// inner cube (it grows beyond, kernels/render/march.cl).
 float march_step(const TrainConfig& config) {
-  return aabb_diagonal(config_box(config)) / static_cast<float>(config.march_samples);
+  const float step = aabb_diagonal(config_box(config)) / static_cast<float>(config.march_samples);
+  const std::optional<ContractionFrame> contraction = config_contraction(config);
+  return contraction ? step / contraction->unit : step;
 }
 }  // namespace
 
@@ -42,6 +51,7 @@ OccupancyConfig occupancy_config(const TrainConfig& config, std::size_t chunk) {
   grid.seed = config.seed;
   grid.occupied_during_warmup = false;  // nerfacc: warm-up probes every cell, the threshold applies at once
   grid.threshold_at_mean = true;
+  grid.contracted = config.scene_space == "contract";
   return grid;
 }
 
@@ -63,6 +73,7 @@ MarchPass::MarchPass(Context& ctx, const TrainConfig& config, std::size_t rays, 
       loss_(ctx, 1, "march.loss") {
   require(config.near_plane >= 0 && config.far_plane > config.near_plane, "skip_empty needs resolved near/far bounds");
   march_.dt_min = march_step(config);
+  march_.contraction = config_contraction(config);
   // One ray never emits more than the whole capacity, so a forward always completes at least one ray.
   march_.max_steps = static_cast<cl_uint>(std::min<std::size_t>(sample_capacity, UINT32_MAX));
   visibility_.activation = activation_of(config);
@@ -72,7 +83,13 @@ MarchPass::MarchPass(Context& ctx, const TrainConfig& config, std::size_t rays, 
 std::size_t MarchPass::forward(Context& ctx, const RayBuffers& rays, std::size_t n, RadianceField& field,
                                const CompositeParams& params, bool training, RandomKey key,
                                const DeviceBuffer<float>* view_directions) {
-  rays_clip_box(ctx, rays, n, grid_.box(), near_, far_, t_near_, t_far_);
+  if (march_.contraction) {
+    // Contracted space holds every point of every ray: the bounds are near and far themselves.
+    t_near_.fill(near_, 0, n);
+    t_far_.fill(far_, 0, n);
+  } else {
+    rays_clip_box(ctx, rays, n, grid_.box(), near_, far_, t_near_, t_far_);
+  }
   march_.jitter = training;
   march_.key = key;
   ray_march(ctx, rays, n, t_near_, t_far_, grid_, march_, marched_);

@@ -160,7 +160,11 @@ nlohmann::json model_cameras_json(const ModelCameras& cameras) {
                              {"fx", k.fx},
                              {"fy", k.fy},
                              {"cx", k.cx},
-                             {"cy", k.cy}});
+                             {"cy", k.cy},
+                             {"k1", k.k1},
+                             {"k2", k.k2},
+                             {"p1", k.p1},
+                             {"p2", k.p2}});
   }
   return json;
 }
@@ -199,9 +203,15 @@ std::optional<ModelCameras> read_model_cameras(const std::string& model_dir) {
       view.intrinsics.fy = item.at("fy").get<float>();
       view.intrinsics.cx = item.at("cx").get<float>();
       view.intrinsics.cy = item.at("cy").get<float>();
+      // The OpenCV lens (absent in files from before lenses: a pinhole).
+      view.intrinsics.k1 = item.value("k1", 0.0f);
+      view.intrinsics.k2 = item.value("k2", 0.0f);
+      view.intrinsics.p1 = item.value("p1", 0.0f);
+      view.intrinsics.p2 = item.value("p2", 0.0f);
       const Intrinsics& k = view.intrinsics;
       require(k.width > 0 && k.height > 0 && std::isfinite(k.fx) && k.fx > 0 && std::isfinite(k.fy) && k.fy > 0 &&
-                  std::isfinite(k.cx) && std::isfinite(k.cy),
+                  std::isfinite(k.cx) && std::isfinite(k.cy) && std::isfinite(k.k1) && std::isfinite(k.k2) &&
+                  std::isfinite(k.p1) && std::isfinite(k.p2),
               what + " has invalid intrinsics");
       validate_camera_to_world(view.camera_to_world, what);
       cameras.views.push_back(std::move(view));

@@ -5,7 +5,9 @@
 #include <cmath>
 
 #include "nerfcl/render/aabb.h"
+#include "nerfcl/render/contraction.h"
 #include "nerfcl/render/ndc.h"
+#include "nerfcl/train/model_cameras.h"
 
 namespace nerfcl {
 
@@ -33,14 +35,44 @@ std::vector<float> resolve_scene_box(const Scene& scene, float near_plane, float
   return {b.lo[0], b.lo[1], b.lo[2], b.hi[0], b.hi[1], b.hi[2]};
 }
 
+namespace {
+// "ndc", "contract" or "world" by the rule of resolve_scene_space.
+std::string automatic_scene_space(const TrainConfig& config, const Scene& scene) {
+  // LLFF and COLMAP near bounds are measured depths; Blender / transforms.json scenes are object-centred.
+  const bool measured_depths = scene.format == SceneFormat::Llff || scene.format == SceneFormat::Colmap;
+  const bool forward_facing = viewing_axis_spread_degrees(scene) <= kForwardFacingDegrees;
+  if (measured_depths && forward_facing) return "ndc";
+  const bool photographed = scene.format == SceneFormat::Llff || scene.format == SceneFormat::Colmap ||
+                            scene.format == SceneFormat::Transforms;
+  const bool has_alpha = !scene.train.empty() && !scene.train.front().alpha.empty();
+  return photographed && !forward_facing && !has_alpha && config.skip_empty ? "contract" : "world";
+}
+}  // namespace
+
 void resolve_scene_space(TrainConfig& config, const Scene& scene) {
   if (config.scene_space == "auto") {
-    // LLFF and COLMAP near bounds are measured depths; Blender / transforms.json scenes are object-centred.
-    const bool real_capture = scene.format == SceneFormat::Llff || scene.format == SceneFormat::Colmap;
-    config.scene_space = real_capture && viewing_axis_spread_degrees(scene) <= kForwardFacingDegrees ? "ndc" : "world";
+    config.scene_space = automatic_scene_space(config, scene);
     require(config.scene_space == "world" || config.scene_box.empty(),
-            "scene_box was given, and this forward-facing scene would train in NDC, where the box is in NDC units: "
-            "say --scene-space world (a world box) or ndc (an NDC box)");
+            "scene_box was given, and this scene would train in " + config.scene_space +
+                " space, where the box is in that space's units: say --scene-space world (a world box) or " +
+                config.scene_space + " (a box in its units)");
+  }
+  if (config.scene_space == "contract") {
+    if (config.contract_frame.empty()) {
+      // Centred where the training cameras look: the point nearest their optical axes (model_cameras.h).
+      std::vector<std::array<float, 16>> poses;
+      for (const View& view : scene.train) poses.push_back(view.camera_to_world);
+      require(!poses.empty(), "a contracted scene needs training views");
+      const OrbitFrame orbit = orbit_frame(poses, scene.near_plane, scene.far_plane);
+      config.contract_frame = contraction_frame_around(scene, orbit.target).to_values();
+    }
+    const ContractionFrame frame = ContractionFrame::from_values(config.contract_frame);
+    if (config.near_plane < 0) config.near_plane = scene.near_plane;
+    if (config.far_plane < 0) config.far_plane = kContractedFar / frame.unit;
+    if (config.scene_box.empty())
+      config.scene_box = {-kContractedHalfWidth, -kContractedHalfWidth, -kContractedHalfWidth,
+                          kContractedHalfWidth,  kContractedHalfWidth,  kContractedHalfWidth};
+    return;
   }
   if (config.scene_space != "ndc") return;
   if (config.ndc_frame.empty()) config.ndc_frame = ndc_space_of(scene).to_values();

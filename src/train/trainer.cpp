@@ -175,8 +175,9 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
   // Written once the device holds everything a step needs: a batch too big leaves no config behind.
   // The cameras first: a viewer that sees config.json finds the cameras beside it (train/model_cameras.h).
   if (writer) {
-    // An NDC run's near/far are NDC's 0/1; the viewer's orbit frame needs the scene's depths.
-    const bool ndc = config.scene_space == "ndc";
+    // An NDC run's near/far are NDC's 0/1 and a contracted run's far is at infinity; the viewer's orbit
+    // frame needs the scene's depths.
+    const bool ndc = config.scene_space == "ndc" || config.scene_space == "contract";
     write_model_cameras(out.string(), model_cameras_from_scene(scene, ndc ? scene.near_plane : config.near_plane,
                                                                ndc ? scene.far_plane : config.far_plane));
     write_file_atomic((out / kConfigFile).string(), config.to_json().dump(2) + "\n");

@@ -104,17 +104,25 @@ TEST_CASE("cameras.json round-trips exactly and malformed files are named", "[tr
   cameras.orbit = {{0.1f, 0.2f, 0.3f}, {0, 0, 1}, 4.0311f};
   ModelCamera view{"test/r_0", look_at({1.234567, -3.1, 2.2}, {0, 0, 0}), {}};
   view.intrinsics = {138.88778f, 138.88778f, 50, 50, 100, 100};
-  cameras.views = {view};
+  ModelCamera lens = view;  // an OpenCV lens, as the fox's
+  lens.name = "train/fox";
+  lens.intrinsics.k1 = -0.0213f, lens.intrinsics.k2 = 0.0043f, lens.intrinsics.p1 = 1.2e-4f,
+  lens.intrinsics.p2 = -7e-5f;
+  cameras.views = {view, lens};
   write_model_cameras(dir.string(), cameras);
   const auto back = read_model_cameras(dir.string());
   REQUIRE(back.has_value());
   CHECK(back->background == cameras.background);
   CHECK(back->orbit.target == cameras.orbit.target);
   CHECK(back->orbit.radius == cameras.orbit.radius);
-  REQUIRE(back->views.size() == 1);
+  REQUIRE(back->views.size() == 2);
   CHECK(back->views[0].name == "test/r_0");
   CHECK(back->views[0].camera_to_world == view.camera_to_world);  // bit-exact floats
   CHECK(back->views[0].intrinsics.fx == view.intrinsics.fx);
+  CHECK(back->views[0].intrinsics.k1 == 0.0f);
+  const Intrinsics& k = back->views[1].intrinsics;
+  CHECK((k.k1 == lens.intrinsics.k1 && k.k2 == lens.intrinsics.k2 && k.p1 == lens.intrinsics.p1 &&
+         k.p2 == lens.intrinsics.p2));
 
   const auto write = [&](const std::string& text) { std::ofstream(dir / kCamerasFile) << text; };
   write("{not json");
@@ -131,6 +139,13 @@ TEST_CASE("cameras.json round-trips exactly and malformed files are named", "[tr
             "radius": 4}, "views": [{"name": "w", "camera_to_world": [1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1],
             "width": -3, "height": 10, "fx": 5, "fy": 5, "cx": 5, "cy": 5}]})");
   CHECK_THROWS_WITH(read_model_cameras(dir.string()), Catch::Contains("invalid intrinsics"));
+  // A file from before lenses (no k1 .. p2) reads as pinhole cameras.
+  write(R"({"background": [1, 1, 1], "near": 2, "far": 6, "orbit": {"target": [0, 0, 0], "up": [0, 0, 1],
+            "radius": 4}, "views": [{"name": "w", "camera_to_world": [1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1],
+            "width": 10, "height": 10, "fx": 5, "fy": 5, "cx": 5, "cy": 5}]})");
+  const auto old = read_model_cameras(dir.string());
+  REQUIRE(old.has_value());
+  CHECK((old->views[0].intrinsics.k1 == 0.0f && old->views[0].intrinsics.p2 == 0.0f));
   fs::remove_all(dir);
 }
 

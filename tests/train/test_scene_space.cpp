@@ -1,11 +1,14 @@
 // The scene-space rule end to end: fern (LLFF, forward-facing) trains in NDC by default, its model keeps
 // the NDC frame (near plane 0.75 / 0.9 of the scene's near) and evaluates; --scene-space world keeps world
-// space; a world box with "auto" on fern is refused; the mesh command refuses an NDC model.
+// space; a world box with "auto" on fern is refused; the mesh command refuses an NDC model. A 360-degree
+// capture (beer, COLMAP, no alpha) trains contracted, evaluates, and meshes its inner cube in world units.
 #include <catch2/catch.hpp>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "nerfcl/mesh/triangle_mesh.h"
 #include "support/test_context.h"
 
 using nerfcl::testing::run_nerfcl;
@@ -67,5 +70,62 @@ TEST_CASE("fern trains in NDC by the auto rule, world space on request", "[train
   CHECK(refused.exit_code != 0);
   CHECK_THAT(refused.output, Catch::Contains("scene_box was given"));
   CHECK_FALSE(fs::exists(dir / "boxed" / "config.json"));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("a 360-degree capture trains contracted by the auto rule, evaluates, and meshes in world units",
+          "[train][contract]") {
+  const std::string beer = std::string(NERFCL_SHARED_DATA_DIR) + "/captures/beer_colmap";
+  if (!fs::exists(beer)) {
+    WARN("shared data '" << beer << "' not found; checks skipped");
+    return;
+  }
+  const fs::path dir = fs::temp_directory_path() / "nerfcl_scene_space_contract";
+  fs::remove_all(dir);
+  const std::string common =
+      " --data " + beer + " --downscale 16 --steps 60 --eval-every 0 --max-test-views 1 --no-progress";
+  const auto contracted = run_nerfcl("train" + common + " --out " + (dir / "contract").string());
+  INFO(contracted.output);
+  REQUIRE(contracted.exit_code == 0);
+  const nlohmann::json config = model_config(dir / "contract");
+  CHECK(config["scene_space"] == "contract");
+  REQUIRE(config["contract_frame"].size() == 4);
+  const double unit = config["contract_frame"][3].get<double>();
+  CHECK(unit > 0);
+  CHECK(config["scene_box"] == nlohmann::json({-2.0, -2.0, -2.0, 2.0, 2.0, 2.0}));
+  CHECK(config["far_plane"].get<double>() == Approx(1e4 / unit).epsilon(1e-5));
+  const auto eval = run_nerfcl("eval --model " + (dir / "contract").string() + " --max-views 1 --json " +
+                               (dir / "contract.json").string());
+  INFO(eval.output);
+  REQUIRE(eval.exit_code == 0);
+  std::ifstream scores(dir / "contract.json");
+  const double psnr = nlohmann::json::parse(scores)["psnr_mean"].get<double>();
+  CHECK(psnr > 12.0);  // 60 steps: well above a constant image (~9 dB here), and not NaN
+
+  // The inner cube's surface, in world units: every vertex within centre +- 1 / unit.
+  const fs::path ply = dir / "beer.ply";
+  const auto mesh = run_nerfcl("mesh --model " + (dir / "contract").string() + " --out " + ply.string() +
+                               " --resolution 48 --threshold 1 --no-colors");
+  INFO(mesh.output);
+  REQUIRE(mesh.exit_code == 0);
+  const nerfcl::TriangleMesh read = nerfcl::read_ply(ply.string());
+  REQUIRE(!read.vertices.empty());
+  const double half = 1.0 / unit;
+  for (const auto& v : read.vertices)
+    for (int a = 0; a < 3; ++a) {
+      const double centre = config["contract_frame"][a].get<double>();
+      REQUIRE(std::fabs(v[a] - centre) <= half * (1 + 1e-5));
+    }
+  bool beyond_unit_cube = false;  // world units, not the normalised ones
+  for (const auto& v : read.vertices)
+    for (int a = 0; a < 3; ++a)
+      beyond_unit_cube = beyond_unit_cube || std::fabs(v[a] - config["contract_frame"][a].get<double>()) > 1.0;
+  CHECK((half <= 1.0 || beyond_unit_cube));
+
+  const auto world = run_nerfcl("train" + common + " --scene-space world --out " + (dir / "world").string());
+  INFO(world.output);
+  REQUIRE(world.exit_code == 0);
+  CHECK(model_config(dir / "world")["scene_space"] == "world");
+  CHECK(model_config(dir / "world")["contract_frame"].empty());
   fs::remove_all(dir);
 }

@@ -39,6 +39,9 @@ struct OccupancyConfig {
                                        // warm-up only probes every cell and the threshold applies from step 0)
   bool threshold_at_mean = false;      // threshold min(sigma_threshold(), mean cell density) (nerfacc), so a
                                        // young network with small densities keeps its densest cells
+  bool contracted = false;             // the box is contracted space (render/contraction.h): each cell keeps
+                                       // sigma times the march's step scale there, so the threshold is one
+                                       // opacity per marching step everywhere (kernels/render/occupancy.cl)
 
   void validate() const;  // throws Error naming the bad field
 };
@@ -77,7 +80,8 @@ class OccupancyGrid {
   // cells (all while step < warmup_steps, else the occupied ones plus a random probe_fraction of the
   // others), one jittered point per cell: p = lo + (i + U) * cell_size, U from (seed, OCCUPANCY, step,
   // cell, 0, 0) words y, z, w (word x picks the random subset: U_x < probe_fraction). Each probed cell
-  // gets density = max(decay * density, act(raw_sigma(p))), then occupied = density > sigma_threshold()
+  // gets density = max(decay * density, act(raw_sigma(p)) w) (w = 1, or the march's step scale at the cell
+  // in a contracted grid), then occupied = density > sigma_threshold()
   // (every cell occupied while step < warmup_steps). Calls fn ceil(probed / chunk) times, in order.
   bool update(std::uint64_t step, const DensityFn& fn);
   // The same without the schedule; all_cells probes every cell (e.g. to rebuild a grid for rendering).

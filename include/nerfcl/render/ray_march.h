@@ -3,8 +3,10 @@
 #pragma once
 
 #include <cstddef>
+#include <optional>
 #include <string>
 
+#include "nerfcl/render/contraction.h"
 #include "nerfcl/render/occupancy_grid.h"
 #include "nerfcl/render/samplers.h"
 #include "nerfcl/render/scan.h"
@@ -40,6 +42,11 @@ struct MarchParams {
   bool jitter = false;           // random start offset u (training) instead of u = 0.5 (rendering)
   RandomKey key;                 // u from (seed, NERFCL_STREAM_STRATIFIED, step, ray key, 0, lane 1)
   cl_uint max_steps = 1u << 20;  // most steps (emitted or skipped) per ray, a guard against huge intervals
+  // Unbounded scenes: walk each ray in the frame's normalised space and look cells up at its contracted
+  // point (the grid's box is then contracted space, kContractedHalfWidth); the step grows as
+  // dt_min max(1, r^2) beyond the inner cube (at least the cone step, at most dt_max) and the samples'
+  // points are contracted. Absent: world space.
+  std::optional<ContractionFrame> contraction;
 };
 
 // Box diagonal / 1024 = sqrt(3) side / 1024 for a cube: the default marching step.
@@ -57,7 +64,10 @@ float march_default_step(const Aabb& box);
 // dropped deterministically (later rays first: a ray keeps min(count, capacity - offset), at least 0);
 // out.requested tells (one uint read from the device). A ray with a non-finite bound, origin or
 // direction gets one sample with NaN t and delta, so the error reaches the loss. Bounds should come from
-// rays_clip_box: candidates outside the box are stepped over one by one, not jumped.
+// rays_clip_box: candidates outside the box are stepped over one by one, not jumped. With a contraction
+// the candidates follow the recurrence with the contracted step; empty cells and blocks inside the inner
+// cube are jumped as above, those beyond it (where rays bend in contracted space) stepped over one by one;
+// points are contract((o + t d - centre) unit), delta stays dt |d| in world units; bounds are [near, far).
 // Shapes: t_near, t_far, keys [rays].
 void ray_march(Context& context, const RayBuffers& rays_in, std::size_t rays, const DeviceBuffer<float>& t_near,
                const DeviceBuffer<float>& t_far, const OccupancyGrid& grid, const MarchParams& params,

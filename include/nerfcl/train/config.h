@@ -37,10 +37,13 @@ struct TrainConfig {
   int hash_finest_resolution = 512;         // hash model: cells across the box at the finest level
   float hash_learning_rate = 1e-2f;         // hash model: Adam lr (decays by lr_decay_rate over lr_decay_steps)
   std::vector<float> scene_box;             // [lo x y z, hi x y z] world box; empty: from the dataset / cameras
-  // "auto" (NDC for a forward-facing camera layout, else world), "world" or "ndc" (render/ndc.h); a trained
-  // model stores the resolved choice, and "auto" in an older model's config means world.
+  // "auto" (train/scene_device.h: NDC for a forward-facing capture, contracted for a 360-degree one, else
+  // world), "world", "ndc" (render/ndc.h) or "contract" (render/contraction.h); a trained model stores the
+  // resolved choice, and "auto" in an older model's config means world. With ndc or contract, scene_box is
+  // in that space's units.
   std::string scene_space = "auto";
-  std::vector<float> ndc_frame;  // the resolved NDC frame (15 values, NdcSpace::to_values) when "ndc"
+  std::vector<float> ndc_frame;       // the resolved NDC frame (15 values, NdcSpace::to_values) when "ndc"
+  std::vector<float> contract_frame;  // the resolved contraction (4 values, ContractionFrame) when "contract"
 
   // --- sampling ---
   int coarse_samples = 64;     // stratified samples per ray (N_c)

@@ -5,6 +5,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <optional>
 
 #include "nerfcl/nn/field.h"
 #include "nerfcl/render/composite.h"
@@ -15,8 +16,10 @@
 
 namespace nerfcl {
 
-// The scene box of a config (its resolved scene_box field).
+// The scene box of a config (its resolved scene_box field; contracted space's units when contracted).
 Aabb config_box(const TrainConfig& config);
+// The contraction of a config whose scene_space is "contract" (its contract_frame), else none.
+std::optional<ContractionFrame> config_contraction(const TrainConfig& config);
 // The grid's schedule and threshold from a config (nerfacc's: decayed maximum, mean-clamped threshold,
 // warm-up probing every cell); chunk is the most points one density call may take.
 OccupancyConfig occupancy_config(const TrainConfig& config, std::size_t chunk);

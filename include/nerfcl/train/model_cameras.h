@@ -51,7 +51,8 @@ OrbitFrame orbit_frame(const std::vector<std::array<float, 16>>& camera_to_world
 ModelCameras model_cameras_from_scene(const Scene& scene, float near_plane, float far_plane);
 
 // The JSON form of cameras (what cameras.json holds and what the viewer's /api/info serves): background,
-// near, far, orbit {target, up, radius}, views [{name, camera_to_world, width, height, fx, fy, cx, cy}].
+// near, far, orbit {target, up, radius}, views [{name, camera_to_world, width, height, fx, fy, cx, cy, k1, k2,
+// p1, p2}] (the lens terms are read as 0 when absent).
 nlohmann::json model_cameras_json(const ModelCameras& cameras);
 // Written durably (write_file_atomic) to DIR/cameras.json; read back exactly (floats round-trip).
 void write_model_cameras(const std::string& model_dir, const ModelCameras& cameras);

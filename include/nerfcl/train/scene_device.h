@@ -20,9 +20,14 @@ nerfcl_camera camera_from_view(const std::array<float, 16>& camera_to_world, con
 // every sample of every ray for object-centric and forward-facing captures alike.
 // Returned as [lo x y z, hi x y z].
 std::vector<float> resolve_scene_box(const Scene& scene, float near_plane, float far_plane);
-// Resolves config.scene_space "auto" to "ndc" for a real forward-facing capture (an LLFF or COLMAP scene
-// whose viewing axes all lie within kForwardFacingDegrees of their mean), else "world"; for "ndc" fills the
-// NDC frame, near/far 0/1 and the NDC box. A scene_box given with "auto" that resolves to NDC is refused
+// Resolves config.scene_space "auto": "ndc" for a real forward-facing capture (an LLFF or COLMAP scene
+// whose viewing axes all lie within kForwardFacingDegrees of their mean); "contract" for a photographed
+// 360-degree capture (LLFF, COLMAP or transforms.json, not forward-facing, images without alpha: nothing
+// bounds what they show) when skip_empty is on; else "world" (an object on a background: Blender, or any
+// scene with alpha). For "ndc" fills the NDC frame, near/far 0/1 and the NDC box; for "contract" the
+// contraction frame (render/contraction.h) about the point nearest the training cameras' optical axes
+// (orbit_frame's target), the contracted cube as the box and far = kContractedFar inner
+// half widths (near stays the scene's). A scene_box given with "auto" that resolves to either is refused
 // (its units would be ambiguous). Call before near/far and the box are resolved from the scene.
 void resolve_scene_space(TrainConfig& config, const Scene& scene);
 
