@@ -88,14 +88,15 @@ __kernel void occupancy_accumulate(__global const uint* list, const int identity
   density[c] = sigma > kept ? sigma : kept;
 }
 
-// occupancy_threshold: occupied[c] = 1 if all_occupied or density[c] > sigma_threshold, else 0, where
-// sigma_threshold = -ln(1 - opacity threshold) / step size (opacity 1 - exp(-sigma step) above threshold).
-// Shapes: density, occupied [cells].
+// occupancy_threshold: occupied[c] = 1 if seen[c] and (all_occupied or density[c] > sigma_threshold), else 0,
+// where sigma_threshold = -ln(1 - opacity threshold) / step size (opacity 1 - exp(-sigma step) above
+// threshold) and seen[c] = 0 marks a cell no training camera sees (render/grid_visibility.h). Shapes:
+// density, seen, occupied [cells].
 __kernel void occupancy_threshold(__global const float* density, const uint cells, const float sigma_threshold,
-                                  const int all_occupied, __global uchar* occupied) {
+                                  const int all_occupied, __global const uchar* seen, __global uchar* occupied) {
   const uint c = get_global_id(0);
   if (c >= cells) return;
-  occupied[c] = (all_occupied || density[c] > sigma_threshold) ? 1 : 0;
+  occupied[c] = (seen[c] && (all_occupied || density[c] > sigma_threshold)) ? 1 : 0;
 }
 
 // occupancy_mean: mean[0] = (1/cells) sum_c density[c], by one work-group of NERFCL_MEAN_GROUP items
@@ -122,11 +123,12 @@ __kernel __attribute__((reqd_work_group_size(NERFCL_MEAN_GROUP, 1, 1))) void occ
 // occupancy_threshold_mean: as occupancy_threshold with the threshold min(sigma_threshold, mean[0]) (nerfacc:
 // while the network is young its densities are all small, and the mean keeps the densest cells occupied).
 __kernel void occupancy_threshold_mean(__global const float* density, const uint cells, const float sigma_threshold,
-                                       const int all_occupied, __global const float* mean, __global uchar* occupied) {
+                                       const int all_occupied, __global const float* mean, __global const uchar* seen,
+                                       __global uchar* occupied) {
   const uint c = get_global_id(0);
   if (c >= cells) return;
   const float threshold = min(sigma_threshold, mean[0]);
-  occupied[c] = (all_occupied || density[c] > threshold) ? 1 : 0;
+  occupied[c] = (seen[c] && (all_occupied || density[c] > threshold)) ? 1 : 0;
 }
 
 // occupancy_coarse: coarse[b] = 1 when any cell of block b = (bx, by, bz) is occupied, the block covering

@@ -59,6 +59,8 @@ OccupancyGrid::OccupancyGrid(Context& context, const Aabb& box, const OccupancyC
   density_ = DeviceBuffer<float>(context, n, "occupancy.density");
   occupancy_ = DeviceBuffer<cl_uchar>(context, n, "occupancy.occupied");
   coarse_ = DeviceBuffer<cl_uchar>(context, c * c * c, "occupancy.coarse");
+  seen_ = DeviceBuffer<cl_uchar>(context, n, "occupancy.seen");
+  seen_.fill(cl_uchar(1));
   density_.fill(0.0f);
   fill_occupancy(true);
 }
@@ -134,10 +136,10 @@ void OccupancyGrid::update_cells(std::uint64_t step, const DensityFn& fn, bool a
     ctx.run(ctx.kernel("render/occupancy.cl", "occupancy_mean", {{"NERFCL_MEAN_GROUP", std::to_string(group)}}),
             {group, group}, density_, n_cells, mean_);
     ctx.run(ctx.kernel("render/occupancy.cl", "occupancy_threshold_mean"), {n, local}, density_, n_cells,
-            sigma_threshold(), all_occupied, mean_, occupancy_);
+            sigma_threshold(), all_occupied, mean_, seen_, occupancy_);
   } else {
     ctx.run(ctx.kernel("render/occupancy.cl", "occupancy_threshold"), {n, local}, density_, n_cells, sigma_threshold(),
-            all_occupied, occupancy_);
+            all_occupied, seen_, occupancy_);
   }
   rebuild_coarse();
   if (split_.agree) {
@@ -199,6 +201,18 @@ void OccupancyGrid::set_occupancy(const std::vector<std::uint8_t>& occupied) {
   std::vector<cl_uchar> bytes(occupied.size());
   for (std::size_t i = 0; i < occupied.size(); ++i) bytes[i] = occupied[i] != 0 ? 1 : 0;
   occupancy_.upload(bytes);
+  rebuild_coarse();
+}
+
+void OccupancyGrid::set_seen(const std::vector<std::uint8_t>& seen) {
+  require(seen.size() == cells(), "OccupancyGrid::set_seen: got " + std::to_string(seen.size()) + " values for " +
+                                      std::to_string(cells()) + " cells");
+  std::vector<cl_uchar> bytes(seen.size());
+  for (std::size_t i = 0; i < seen.size(); ++i) bytes[i] = seen[i] != 0 ? 1 : 0;
+  seen_.upload(bytes);
+  std::vector<cl_uchar> occupied = occupancy_.download();
+  for (std::size_t i = 0; i < occupied.size(); ++i) occupied[i] = occupied[i] && bytes[i];
+  occupancy_.upload(occupied);
   rebuild_coarse();
 }
 

@@ -13,6 +13,7 @@
 #include "nerfcl/data/image_io.h"
 #include "nerfcl/data/scene.h"
 #include "nerfcl/nn/loss.h"
+#include "nerfcl/render/grid_visibility.h"
 #include "nerfcl/train/evaluate.h"
 #include "nerfcl/train/image_metrics.h"
 #include "nerfcl/train/metrics_log.h"
@@ -171,6 +172,13 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
 
   const std::unique_ptr<NerfPipeline> owned_pipeline = make_training_pipeline(ctx, config, batch, scene.background);
   NerfPipeline& pipeline = *owned_pipeline;
+  if (MarchPass* march = pipeline.march_pass(); march && config.scene_space == "contract") {
+    // A contracted capture's grid spans all of space, most of it behind or beside every camera: those
+    // cells never get a training ray, so they stay empty instead of holding unconstrained fog.
+    OccupancyGrid& grid = march->grid();
+    grid.set_seen(
+        cells_seen(scene.train, grid.box(), grid.resolution(), config.near_plane, config_contraction(config)));
+  }
   pipeline.set_data_parallel(&parallel);
   // Written once the device holds everything a step needs: a batch too big leaves no config behind.
   // The cameras first: a viewer that sees config.json finds the cameras beside it (train/model_cameras.h).

@@ -7,9 +7,11 @@
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <random>
 
 #include "nerfcl/render/contraction.h"
+#include "nerfcl/render/grid_visibility.h"
 #include "nerfcl/render/ray_march.h"
 #include "nerfcl/shared/philox.h"
 #include "render/reference.h"
@@ -344,4 +346,69 @@ TEST_CASE("the contraction frame: the training cameras' widest offset from the c
   CHECK(back.unit == frame.unit);
   CHECK_THROWS_WITH(ContractionFrame::from_values({0, 0, 0, 0}), Catch::Contains("unit must be > 0"));
   CHECK_THROWS_WITH(ContractionFrame::from_values({0, 0, 1}), Catch::Contains("4 values"));
+}
+
+TEST_CASE("cells no training camera sees stay empty (world and contracted grids)", "[occupancy][contract]") {
+  // One camera inside the grid, looking down -z from (0, 0, 1): 100 x 100 pixels, f = 50, so with the
+  // 5% margin it sees the cone |x|, |y| <= 1.1 depth, depth = 1 - z > near.
+  View camera;
+  camera.camera_to_world = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 1, 0, 0, 0, 1};
+  camera.intrinsics = {50, 50, 50, 50, 100, 100};
+  const double near = 0.1;
+  const auto in_cone = [&](double x, double y, double z) {
+    const double depth = 1 - z;
+    return depth > near && std::fabs(x) <= 1.1 * depth && std::fabs(y) <= 1.1 * depth;
+  };
+  const int res = 8;
+  for (const bool contracted : {false, true}) {
+    INFO("contracted " << contracted);
+    const Aabb box = contracted ? kContractedBox : Aabb{{-2, -2, -2}, {2, 2, 2}};
+    std::optional<ContractionFrame> frame;
+    if (contracted) frame = ContractionFrame{{0, 0, 0}, 1};
+    const std::vector<std::uint8_t> seen = cells_seen({camera}, box, res, float(near), frame);
+    REQUIRE(seen.size() == std::size_t(res * res * res));
+    std::size_t count = 0;
+    for (int k = 0; k < res; ++k)
+      for (int j = 0; j < res; ++j)
+        for (int i = 0; i < res; ++i) {
+          // The rule from its statement: a corner or the centre in the cone, points back in world units.
+          bool expected = false;
+          for (int c = 0; c < 9 && !expected; ++c) {
+            const double f[3] = {c < 8 ? double(c & 1) : 0.5, c < 8 ? double((c >> 1) & 1) : 0.5,
+                                 c < 8 ? double(c >> 2) : 0.5};
+            const int index[3] = {i, j, k};
+            double p[3], rho = 0;
+            for (int a = 0; a < 3; ++a) {
+              p[a] = -2 + 0.5 * (index[a] + f[a]);
+              rho = std::max(rho, std::fabs(p[a]));
+            }
+            if (contracted && rho > 1) {
+              const double r = 1 / (2 - std::min(rho, 2 - 1e-4));
+              for (double& v : p) v *= r / rho;
+            }
+            expected = in_cone(p[0], p[1], p[2]);
+          }
+          INFO("cell " << i << " " << j << " " << k);
+          REQUIRE(seen[i + res * (j + res * k)] == (expected ? 1 : 0));
+          count += expected;
+        }
+    CHECK(count > 0);
+    CHECK(count < seen.size() * 3 / 4);  // not the cells behind the camera (z > 1) nor those beside its cone
+  }
+
+  // The grid keeps unseen cells empty through updates, however dense the network is there.
+  Context& ctx = test_context();
+  OccupancyConfig config;
+  config.resolution = res;
+  config.warmup_steps = 0;
+  config.occupied_during_warmup = false;
+  OccupancyGrid grid(ctx, kContractedBox, config);
+  const std::vector<std::uint8_t> seen = cells_seen({camera}, kContractedBox, res, float(near), ContractionFrame{});
+  grid.set_seen(seen);
+  std::vector<cl_uchar> occupied = grid.occupancy().download();
+  for (std::size_t c = 0; c < seen.size(); ++c) REQUIRE(occupied[c] == seen[c]);  // applied at once
+  grid.update_cells(
+      8, [](const DeviceBuffer<float>&, std::size_t n, DeviceBuffer<float>& out) { out.fill(1e6f, 0, n); }, true);
+  occupied = grid.occupancy().download();
+  for (std::size_t c = 0; c < seen.size(); ++c) REQUIRE(occupied[c] == seen[c]);
 }

@@ -107,6 +107,9 @@ class OccupancyGrid {
   void set_occupancy(const std::vector<std::uint8_t>& occupied);
   // Marks every cell occupied (or empty).
   void fill_occupancy(bool occupied);
+  // Cells no training camera sees (seen[c] = 0, render/grid_visibility.h): empty now and after every
+  // later update, whatever their density. Every cell counts as seen until this is called.
+  void set_seen(const std::vector<std::uint8_t>& seen);
 
   // Bytes of the grid (header with resolution and box, density, occupancy), and the inverse, which throws
   // Error when the bytes are malformed or their resolution or box differ from this grid's.
@@ -126,6 +129,7 @@ class OccupancyGrid {
   OccupancyConfig config_;
   DeviceBuffer<float> density_;
   DeviceBuffer<cl_uchar> occupancy_, coarse_;
+  DeviceBuffer<cl_uchar> seen_;                        // [cells] 0 where no training camera looks (set_seen), else 1
   DeviceBuffer<cl_uint> flags_, offsets_, cell_list_;  // probe picks [cells], their scan [cells + 1], picked cells
   DeviceBuffer<float> points_, raw_sigma_;             // one chunk of probe points and their raw density
   DeviceBuffer<float> mean_;                           // [1] mean cell density (threshold_at_mean)
