@@ -89,7 +89,12 @@ NdcSpace ndc_space_of(const Scene& scene) {
 
 double viewing_axis_spread_degrees(const Scene& scene) {
   const std::vector<const View*> views = frame_views(scene);
-  const Vec3 z = mean_axis(views, 2);
+  Vec3 sum{0, 0, 0};
+  for (const View* view : views)
+    for (int r = 0; r < 3; ++r) sum[r] += view->camera_to_world[static_cast<std::size_t>(r * 4 + 2)];
+  // Axes that cancel out (cameras all around a sphere) have no mean: as wide as a layout can be.
+  if (std::sqrt(sum[0] * sum[0] + sum[1] * sum[1] + sum[2] * sum[2]) <= 1e-9 * views.size()) return 180.0;
+  const Vec3 z = normalized(sum);
   double widest = 0;
   for (const View* view : views) {
     const Vec3 axis = normalized({view->camera_to_world[2], view->camera_to_world[6], view->camera_to_world[10]});

@@ -38,14 +38,16 @@ std::vector<float> resolve_scene_box(const Scene& scene, float near_plane, float
 namespace {
 // "ndc", "contract" or "world" by the rule of resolve_scene_space.
 std::string automatic_scene_space(const TrainConfig& config, const Scene& scene) {
-  // LLFF and COLMAP near bounds are measured depths; Blender / transforms.json scenes are object-centred.
+  // Blender and the Tiny NeRF npz are synthetic objects in a box; LLFF, COLMAP and transforms.json hold
+  // photographs, and LLFF and COLMAP near bounds are measured depths.
+  const bool photographed = scene.format == SceneFormat::Llff || scene.format == SceneFormat::Colmap ||
+                            scene.format == SceneFormat::Transforms;
+  if (!photographed) return "world";
   const bool measured_depths = scene.format == SceneFormat::Llff || scene.format == SceneFormat::Colmap;
   const bool forward_facing = viewing_axis_spread_degrees(scene) <= kForwardFacingDegrees;
   if (measured_depths && forward_facing) return "ndc";
-  const bool photographed = scene.format == SceneFormat::Llff || scene.format == SceneFormat::Colmap ||
-                            scene.format == SceneFormat::Transforms;
   const bool has_alpha = !scene.train.empty() && !scene.train.front().alpha.empty();
-  return photographed && !forward_facing && !has_alpha && config.skip_empty ? "contract" : "world";
+  return !forward_facing && !has_alpha && config.skip_empty ? "contract" : "world";
 }
 }  // namespace
 

@@ -148,8 +148,8 @@ TEST_CASE("the forward-facing test: a 360-degree ring is not, a tilted rig is", 
     view.intrinsics = Intrinsics{60, 60, 40, 30, 80, 60};
     ring.train.push_back(view);
   }
-  CHECK_THROWS_WITH(viewing_axis_spread_degrees(ring), Catch::Contains("cancel out"));
-  ring.train.resize(3);  // three cameras 0, 45, 90 degrees: spread 45
+  CHECK(viewing_axis_spread_degrees(ring) == 180.0);  // the eight axes cancel out: no mean, as wide as can be
+  ring.train.resize(3);                               // three cameras 0, 45, 90 degrees: spread 45
   CHECK(viewing_axis_spread_degrees(ring) == Approx(45.0).margin(1e-3));
   const NdcSpace s = NdcSpace::from_values(ndc_space_of(forward_facing_scene(4, 0.1)).to_values());
   CHECK(s.near > 0);

@@ -36,7 +36,8 @@ constexpr float kNdcBoxHalfWidth = 1.5f;
 // Both from the training views (all views when there are none), so the held-out views a run loads do not
 // change them.
 NdcSpace ndc_space_of(const Scene& scene);
-// The largest angle (degrees) between a camera's viewing axis and the mean viewing axis.
+// The largest angle (degrees) between a camera's viewing axis and the mean viewing axis; 180 when the axes
+// cancel out (no mean: cameras all around).
 double viewing_axis_spread_degrees(const Scene& scene);
 
 // NDC rays of world rays, out of place (in and out may not alias). For the ray o + s d in the average
