@@ -14,6 +14,7 @@
 #include "nerfcl/render/grid_visibility.h"
 #include "nerfcl/render/ray_march.h"
 #include "nerfcl/shared/philox.h"
+#include "render/packed_samples_util.h"
 #include "render/reference.h"
 
 using namespace nerfcl;
@@ -122,32 +123,6 @@ double point_tolerance(const RefPoint& p) {
 // Relative error bound of the kernel's contracted step at a point (see the march test).
 double step_error(const RefPoint& p) { return 2 * (4 * kU * p.spread + kU * p.r) / std::max(p.r, 1.0) + 2 * kU; }
 
-struct Packed {
-  std::vector<cl_uint> offset, count, ray;
-  std::vector<float> t, delta, points, dirs;
-  explicit Packed(const PackedSamples& p)
-      : offset(p.layout.ray_offset.download()),
-        count(p.layout.ray_count.download()),
-        ray(p.sample_ray.download()),
-        t(p.t.download()),
-        delta(p.delta.download()),
-        points(p.points.download()),
-        dirs(p.view_dirs.download()) {}
-};
-
-PackedSamples poisoned(Context& ctx, std::size_t rays, std::size_t capacity) {
-  PackedSamples p;
-  p.layout.ray_offset = poisoned_uints(ctx, rays, "test.ray_offset");
-  p.layout.ray_count = poisoned_uints(ctx, rays, "test.ray_count");
-  p.t = poisoned_floats(ctx, capacity, "test.t");
-  p.delta = poisoned_floats(ctx, capacity, "test.delta");
-  p.points = poisoned_floats(ctx, capacity * 3, "test.points");
-  p.view_dirs = poisoned_floats(ctx, capacity * 3, "test.view_dirs");
-  p.sample_ray = poisoned_uints(ctx, capacity, "test.sample_ray");
-  p.scratch = DeviceBuffer<cl_uint>(ctx, rays + 1, "test.scratch");
-  return p;
-}
-
 const Aabb kContractedBox{{-2, -2, -2}, {2, 2, 2}};
 
 }  // namespace
@@ -176,10 +151,10 @@ TEST_CASE("contracted ray_march against a double reference of mip-NeRF 360's map
   params.key = RandomKey{3, 9};
   params.contraction = frame;
   const std::size_t capacity = rays * 400;
-  PackedSamples full = poisoned(ctx, rays, capacity);
+  PackedSamples full = poisoned_packed(ctx, rays, capacity);
   ray_march(ctx, dev, rays, t_near, t_far, grid, params, full);
   REQUIRE(full.samples == full.requested);
-  const Packed f(full);
+  const HostPacked f(full);
   CHECK(guard_damage(f.t, full.samples) == 0);
   CHECK(guard_damage(f.points, 3 * full.samples) == 0);
   std::size_t outer = 0, reached = 0, marched = 0, next = 0;
@@ -253,9 +228,9 @@ TEST_CASE("contracted ray_march against a double reference of mip-NeRF 360's map
           if ((x / 8 + y / 8 + z / 8) % 2 == 0) occupancy[x + std::size_t(res) * (y + std::size_t(res) * z)] = 0;
     grid.set_occupancy(occupancy);
     const std::vector<cl_uchar> occupied = grid.occupancy().download();
-    PackedSamples sparse = poisoned(ctx, rays, capacity);
+    PackedSamples sparse = poisoned_packed(ctx, rays, capacity);
     ray_march(ctx, dev, rays, t_near, t_far, grid, params, sparse);
-    const Packed h(sparse);
+    const HostPacked h(sparse);
     std::size_t emitted = 0, ambiguous = 0;
     for (std::size_t r = 0; r + 1 < rays; ++r) {
       INFO("ray " << r << " occupancy " << p_occupied);

@@ -11,6 +11,7 @@
 #include "nerfcl/render/composite.h"
 #include "nerfcl/render/ray_march.h"
 #include "nerfcl/shared/philox.h"
+#include "render/packed_samples_util.h"
 #include "render/reference.h"
 
 using namespace nerfcl;
@@ -223,33 +224,6 @@ std::vector<Candidate> reference_candidates(const float* o, const float* d, doub
   }
   return out;
 }
-
-// PackedSamples whose every buffer is poisoned, kGuard elements longer than needed.
-PackedSamples poisoned_packed(Context& ctx, std::size_t rays, std::size_t capacity) {
-  PackedSamples p;
-  p.layout.ray_offset = poisoned_uints(ctx, rays, "test.ray_offset");
-  p.layout.ray_count = poisoned_uints(ctx, rays, "test.ray_count");
-  p.t = poisoned_floats(ctx, capacity, "test.t");
-  p.delta = poisoned_floats(ctx, capacity, "test.delta");
-  p.points = poisoned_floats(ctx, capacity * 3, "test.points");
-  p.view_dirs = poisoned_floats(ctx, capacity * 3, "test.view_dirs");
-  p.sample_ray = poisoned_uints(ctx, capacity, "test.sample_ray");
-  p.scratch = DeviceBuffer<cl_uint>(ctx, rays + 1, "test.scratch");
-  return p;
-}
-
-struct HostPacked {
-  std::vector<cl_uint> offset, count, ray;
-  std::vector<float> t, delta, points, dirs;
-  explicit HostPacked(const PackedSamples& p)
-      : offset(p.layout.ray_offset.download()),
-        count(p.layout.ray_count.download()),
-        ray(p.sample_ray.download()),
-        t(p.t.download()),
-        delta(p.delta.download()),
-        points(p.points.download()),
-        dirs(p.view_dirs.download()) {}
-};
 
 // Layout invariants: rays packed in order, contiguous, covering exactly [0, samples); nothing written
 // after the samples or after the rays.
