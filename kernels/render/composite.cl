@@ -19,9 +19,6 @@
 // Last-sample delta (1e10 |d|, at most 1e30) is finite and tau = 0 whenever sigma = 0 or delta = 0,
 // so tau is never inf * 0; tau = inf (huge density) gives alpha = 1, T = 0 downstream, no NaN.
 
-#define NERFCL_ACTIVATION_RELU 0
-#define NERFCL_ACTIVATION_SOFTPLUS 1
-
 // Gaussian noise on raw density: std * N(0,1) by Box-Muller from (seed, DENSITY_NOISE, step, key, index, 0);
 // u1 in (0, 1] so log never sees 0, cospi(2 u2) keeps the angle exact.
 static inline float composite_noise(const float std, const uint seed, const uint step_index, const uint key, const uint index) {
@@ -31,19 +28,8 @@ static inline float composite_noise(const float std, const uint seed, const uint
   return std * sqrt(-2.0f * log(u1)) * cospi(2.0f * u2);
 }
 
-// sigma = relu(x) = max(x, 0) (NaN stays NaN), or softplus(x) = max(x, 0) + log1p(exp(-|x|)) (no overflow).
-static inline float density_activation(const float x, const int activation) {
-  if (activation == NERFCL_ACTIVATION_SOFTPLUS) return isnan(x) ? x : fmax(x, 0.0f) + log1p(exp(-fabs(x)));
-  return x < 0.0f ? 0.0f : x;
-}
-// dsigma/dx: relu' = [x > 0]; softplus' = sigmoid(x), in the form that never overflows.
-static inline float density_activation_derivative(const float x, const int activation) {
-  if (activation == NERFCL_ACTIVATION_SOFTPLUS) {
-    const float e = exp(-fabs(x));
-    return x >= 0.0f ? 1.0f / (1.0f + e) : e / (1.0f + e);
-  }
-  return x > 0.0f ? 1.0f : 0.0f;
-}
+// act and act' (relu, softplus, exp) are density_activation / density_activation_derivative of
+// kernels/common/density.cl, in every program's prelude.
 
 // tau = sigma delta, 0 when either is 0 (so inf * 0 never happens) or delta < 0; NaN propagates.
 static inline float optical_depth(const float sigma, const float delta) {

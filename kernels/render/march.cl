@@ -6,9 +6,6 @@
 #define NERFCL_MARCH_SLACK 1e-3f /* cells: points this far outside the box still belong to its edge cells */
 #endif
 
-#define NERFCL_ACTIVATION_RELU 0
-#define NERFCL_ACTIVATION_SOFTPLUS 1
-
 // rays_clip_box: slab method. For each axis a with d_a != 0, t0_a = (lo_a - o_a) / d_a, t1_a = (hi_a - o_a) / d_a;
 // an axis with d_a = 0 bounds nothing when lo_a <= o_a <= hi_a and empties the interval otherwise (the
 // guarded division of axis-parallel rays). t_near = max(near, max_a min(t0_a, t1_a)), t_far = min(far,
@@ -291,12 +288,8 @@ __kernel void march_write(__global const float* origins, __global const float* d
   ray_count[r] = min(count, limit);
 }
 
-// sigma = relu(x) or softplus(x), as the compositor applies them; tau = sigma delta with the compositor's
-// guards (0 when sigma = 0 or delta <= 0, NaN propagates).
-static inline float visible_sigma(const float x, const int activation) {
-  if (activation == NERFCL_ACTIVATION_SOFTPLUS) return isnan(x) ? x : fmax(x, 0.0f) + log1p(exp(-fabs(x)));
-  return x < 0.0f ? 0.0f : x;
-}
+// sigma = density_activation(x) as the compositor applies it (kernels/common/density.cl); tau = sigma delta
+// with the compositor's guards (0 when sigma = 0 or delta <= 0, NaN propagates).
 static inline float visible_tau(const float sigma, const float delta) {
   if (isnan(sigma) || isnan(delta)) return sigma + delta;
   return (sigma == 0.0f || delta <= 0.0f) ? 0.0f : sigma * delta;
@@ -316,7 +309,7 @@ static inline uint visible_ray(const uint first, const uint count, __global cons
   for (uint i = 0; i < count; ++i) {
     const uint s = first + i;
     if (exp(-optical) < t_eps) break;  // T only decreases: every later sample is dropped too
-    const float tau = visible_tau(visible_sigma(raw_sigma[s], activation), delta[s]);
+    const float tau = visible_tau(density_activation(raw_sigma[s], activation), delta[s]);
     optical += tau;
     if (!(-expm1(-tau) >= alpha_min) && !isnan(tau)) continue;
     if (store) {

@@ -2,14 +2,7 @@
 // point per cell, fold the network's density into a decayed running maximum, threshold it into
 // occupied/empty bytes and derive the coarse level. Cell (ix, iy, iz) of an R^3 grid is ix + R (iy + R iz).
 
-#define NERFCL_ACTIVATION_RELU 0
-#define NERFCL_ACTIVATION_SOFTPLUS 1
-
-// sigma = relu(x) or softplus(x) = max(x, 0) + log1p(exp(-|x|)), as the compositor applies them.
-static inline float occupancy_sigma(const float x, const int activation) {
-  if (activation == NERFCL_ACTIVATION_SOFTPLUS) return isnan(x) ? x : fmax(x, 0.0f) + log1p(exp(-fabs(x)));
-  return x < 0.0f ? 0.0f : x;
-}
+// Densities are the compositor's: sigma = density_activation(raw) (kernels/common/density.cl).
 
 // occupancy_select: flags[c] = 1 when all_cells, or occupied[c], or U_c < fraction, with
 // U_c = uniform01(word x of nerfcl_random4(seed, OCCUPANCY, step, c, 0, 0)); else 0. Shapes: [cells].
@@ -82,7 +75,7 @@ __kernel void occupancy_accumulate(__global const uint* list, const int identity
   const uint j = get_global_id(0);
   if (j >= n) return;
   const uint c = occupancy_probe_cell(list, identity, first, j);
-  const float sigma = occupancy_sigma(raw_sigma[j], activation) *
+  const float sigma = density_activation(raw_sigma[j], activation) *
                       occupancy_weight(c, contracted, res, lo_x, lo_y, lo_z, hi_x, hi_y, hi_z);
   const float kept = decay * density[c];
   density[c] = sigma > kept ? sigma : kept;

@@ -39,12 +39,13 @@ static inline void rays_undistort(__global const nerfcl_camera* cam, float* x, f
   *y = v;
 }
 
-// Ray of pixel (row, col) of camera cam; units: o in world units, d in world units per unit depth
-// (t measured along the camera's -z axis). A camera with all four distortion coefficients 0 takes the
-// pinhole path unchanged.
-static inline void rays_pixel(__global const nerfcl_camera* cam, const uint row, const uint col, float3* o, float3* d) {
-  float x = ((float)col + 0.5f - cam->cx) / cam->fx;
-  float y_down = ((float)row + 0.5f - cam->cy) / cam->fy;
+// Ray through the image point (u, v) of camera cam, in pixels from the image's top-left corner (pixel
+// (row, col) spans [col, col + 1) x [row, row + 1); its centre is (col + 0.5, row + 0.5)); units: o in
+// world units, d in world units per unit depth (t measured along the camera's -z axis). A camera with all
+// four distortion coefficients 0 takes the pinhole path unchanged.
+static inline void rays_point(__global const nerfcl_camera* cam, const float u, const float v, float3* o, float3* d) {
+  float x = (u - cam->cx) / cam->fx;
+  float y_down = (v - cam->cy) / cam->fy;
   if (cam->k1 != 0.0f || cam->k2 != 0.0f || cam->p1 != 0.0f || cam->p2 != 0.0f) rays_undistort(cam, &x, &y_down);
   const float y = -y_down;
   const float z = -1.0f;
@@ -53,24 +54,58 @@ static inline void rays_pixel(__global const nerfcl_camera* cam, const uint row,
   *o = (float3)(cam->origin[0], cam->origin[1], cam->origin[2]);
 }
 
-// rays_generate: ray i for global pixel id p = pixel_ids[i] = image*(W*H) + row*W + col, W and H those of
-// cameras[0]. Shapes: cameras [n_cameras], pixel_ids [rays]; origins, directions [rays*3]; keys [rays] = p.
+// Ray through the centre of pixel (row, col).
+static inline void rays_pixel(__global const nerfcl_camera* cam, const uint row, const uint col, float3* o, float3* d) {
+  rays_point(cam, (float)col + 0.5f, (float)row + 0.5f, o, d);
+}
+
+// Global pixel id p = image*(W*H) + row*W + col (W, H those of cameras[0]) into its image, row and column;
+// 0 when p lies past the last image (or the cameras have no pixels).
+static inline int rays_decode_pixel(__global const nerfcl_camera* cameras, const uint n_cameras, const uint p,
+                                    uint* image, uint* row, uint* col) {
+  const uint width = (uint)max(cameras[0].width, 0);
+  const uint per_image = width * (uint)max(cameras[0].height, 0);
+  if (per_image == 0 || p / per_image >= n_cameras) return 0;
+  *image = p / per_image;
+  *row = (p % per_image) / width;
+  *col = (p % per_image) % width;
+  return 1;
+}
+
+// rays_generate: ray i for global pixel id p = pixel_ids[i], through the pixel's centre. Shapes: cameras
+// [n_cameras], pixel_ids [rays]; origins, directions [rays*3]; keys [rays] = p.
 __kernel void rays_generate(__global const nerfcl_camera* cameras, const uint n_cameras, __global const uint* pixel_ids,
                             const uint rays, __global float* origins, __global float* directions, __global uint* keys) {
   const uint i = get_global_id(0);
   if (i >= rays) return;
   const uint p = pixel_ids[i];
-  const uint width = (uint)max(cameras[0].width, 0);
-  const uint height = (uint)max(cameras[0].height, 0);
-  const uint per_image = width * height;
   keys[i] = p;
-  if (per_image == 0 || p / per_image >= n_cameras) {
-    rays_write(origins, directions, i, (float3)(NAN), (float3)(NAN));
-    return;
+  uint image, row, col;
+  float3 o = (float3)(NAN), d = (float3)(NAN);
+  if (rays_decode_pixel(cameras, n_cameras, p, &image, &row, &col)) rays_pixel(&cameras[image], row, col, &o, &d);
+  rays_write(origins, directions, i, o, d);
+}
+
+// rays_generate_jittered: rays_generate through a uniformly random point of each pixel instead of its centre:
+//   (u, v) = (col + j_x, row + j_y),  (j_x, j_y) = U[0, 1)^2 from Philox (seed, NERFCL_STREAM_PIXEL_JITTER,
+//   step, first_ray + i, 0, 0): keyed by the ray's index in the step's global batch, as the random background.
+// A pixel's stored colour is the mean over its footprint (the box filter of a render or a sensor's area), so
+// rays spread over the footprint fit that mean, where centre rays alone leave the field between them
+// unconstrained (Instant-NGP trains this way). Shapes as rays_generate.
+__kernel void rays_generate_jittered(__global const nerfcl_camera* cameras, const uint n_cameras,
+                                     __global const uint* pixel_ids, const uint rays, const uint first_ray,
+                                     const uint seed, const uint step_index, __global float* origins,
+                                     __global float* directions, __global uint* keys) {
+  const uint i = get_global_id(0);
+  if (i >= rays) return;
+  const uint p = pixel_ids[i];
+  keys[i] = p;
+  uint image, row, col;
+  float3 o = (float3)(NAN), d = (float3)(NAN);
+  if (rays_decode_pixel(cameras, n_cameras, p, &image, &row, &col)) {
+    const nerfcl_u32x4 bits = nerfcl_random4(seed, NERFCL_STREAM_PIXEL_JITTER, step_index, first_ray + i, 0u, 0u);
+    rays_point(&cameras[image], (float)col + nerfcl_uniform01(bits.x), (float)row + nerfcl_uniform01(bits.y), &o, &d);
   }
-  const uint image = p / per_image, pixel = p % per_image;
-  float3 o, d;
-  rays_pixel(&cameras[image], pixel / width, pixel % width, &o, &d);
   rays_write(origins, directions, i, o, d);
 }
 

@@ -64,8 +64,7 @@ int run_mesh(int argc, char** argv) {
   nerfcl::NerfPipeline& pipeline = *model.pipeline;
   // The fine network when there is one: it is the one trained on the samples near surfaces.
   nerfcl::RadianceField& field = pipeline.fine_field() ? *pipeline.fine_field() : pipeline.coarse_field();
-  const nerfcl::DensityActivation activation =
-      config.density_activation == "softplus" ? nerfcl::DensityActivation::Softplus : nerfcl::DensityActivation::Relu;
+  const nerfcl::DensityActivation activation = nerfcl::density_activation_named(config.density_activation);
   nerfcl::Aabb box{{config.scene_box[0], config.scene_box[1], config.scene_box[2]},
                    {config.scene_box[3], config.scene_box[4], config.scene_box[5]}};
   // A contracted model's surface is meshed over its inner cube, where contracted space is world space

@@ -108,7 +108,11 @@ int run_train(int argc, char** argv) {
   say << "training '" << config.data << "' into " << train_options.out_dir << " (" << config.model << ", ";
   if (config.skip_empty)
     say << "empty-space skipping: " << config.occupancy_resolution << "^3 grid, step = box diagonal / "
-        << config.march_samples << ", budget " << config.march_budget << " samples/ray, ";
+        << config.march_samples
+        << (config.march_refined_samples > 0 ? " (/ " + std::to_string(config.march_refined_samples) + " from step " +
+                                                   std::to_string(config.march_refine_after) + ")"
+                                             : std::string())
+        << ", budget " << config.march_budget << " samples/ray, ";
   else
     say << (config.hierarchical ? "coarse + fine, " : "coarse only, ") << config.coarse_samples
         << (config.hierarchical ? "+" + std::to_string(config.fine_samples) : std::string()) << " samples/ray, ";

@@ -21,6 +21,8 @@ void add_train_config_options(cxxopts::Options& options) {
     ("background", "auto | white | black (for RGBA images)", cxxopts::value<std::string>())
     ("train-background", "RGBA images: fixed (train over --background) | random (a random colour per ray)",
      cxxopts::value<std::string>())
+    ("pixel-jitter", "training rays through a random point of each pixel (evaluation keeps the centres)")
+    ("no-pixel-jitter", "training rays through the pixel centres")
     ("near", "near bound (default: the scene's)", cxxopts::value<float>())
     ("far", "far bound (default: the scene's)", cxxopts::value<float>())
     ("max-test-views", "held-out views loaded (0 = all)", cxxopts::value<int>())
@@ -41,7 +43,7 @@ void add_train_config_options(cxxopts::Options& options) {
     ("position-levels", "frequencies L of gamma(x)", cxxopts::value<int>())
     ("direction-levels", "frequencies L of gamma(d)", cxxopts::value<int>())
     ("no-include-input", "leave the raw input out of the encodings")
-    ("density-activation", "relu | softplus", cxxopts::value<std::string>());
+    ("density-activation", "relu | softplus | exp (truncated, Instant-NGP's)", cxxopts::value<std::string>());
   options.add_options("sampling")
     ("samples", "coarse (stratified) samples per ray", cxxopts::value<int>())
     ("fine-samples", "importance samples per ray", cxxopts::value<int>())
@@ -54,6 +56,8 @@ void add_train_config_options(cxxopts::Options& options) {
     ("occupancy-resolution", "occupancy grid cells per axis", cxxopts::value<int>())
     ("march-samples", "marching step = scene box diagonal / this", cxxopts::value<int>())
     ("march-budget", "marched samples per ray a step allocates", cxxopts::value<int>())
+    ("march-refine-after", "from this training step on, march with --march-refined-samples", cxxopts::value<int>())
+    ("march-refined-samples", "the finer step: box diagonal / this (0: keep --march-samples)", cxxopts::value<int>())
     ("early-termination", "stop a ray once transmittance < this (0: off)", cxxopts::value<float>())
     ("occupancy-threshold", "opacity over one step above which a cell is occupied", cxxopts::value<float>())
     ("occupancy-update-interval", "grid update every N steps", cxxopts::value<int>())
@@ -99,6 +103,10 @@ void apply_train_config_options(const cxxopts::ParseResult& p, TrainConfig& c) {
   set("width", c.width);
   set("skip-layer", c.skip_layer);
   if (p.count("no-view-dirs")) c.view_dirs = false;
+  if (p.count("pixel-jitter") && p.count("no-pixel-jitter"))
+    throw Error("--pixel-jitter and --no-pixel-jitter contradict each other");
+  if (p.count("pixel-jitter")) c.pixel_jitter = true;
+  if (p.count("no-pixel-jitter")) c.pixel_jitter = false;
   set("view-width", c.view_width);
   set("position-levels", c.position_levels);
   set("direction-levels", c.direction_levels);
@@ -121,6 +129,8 @@ void apply_train_config_options(const cxxopts::ParseResult& p, TrainConfig& c) {
   set("occupancy-resolution", c.occupancy_resolution);
   set("march-samples", c.march_samples);
   set("march-budget", c.march_budget);
+  set("march-refine-after", c.march_refine_after);
+  set("march-refined-samples", c.march_refined_samples);
   set("early-termination", c.early_termination);
   set("occupancy-threshold", c.occupancy_threshold);
   set("occupancy-update-interval", c.occupancy_update_interval);

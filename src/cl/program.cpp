@@ -10,7 +10,7 @@ namespace nerfcl {
 
 const std::vector<std::string>& prelude_files() {
   static const std::vector<std::string> files = {"shared/philox.h", "shared/layout.h", "common/prelude.cl",
-                                                 "common/contraction.cl"};
+                                                 "common/density.cl", "common/contraction.cl"};
   return files;
 }
 

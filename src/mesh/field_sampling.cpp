@@ -10,13 +10,6 @@
 namespace nerfcl {
 namespace {
 
-// The host form of the compositor's activation (composite.cl): relu, or softplus written so it never
-// overflows.
-float activate(float raw, DensityActivation activation) {
-  if (activation == DensityActivation::Softplus) return std::max(raw, 0.0f) + std::log1p(std::exp(-std::fabs(raw)));
-  return std::max(raw, 0.0f);
-}
-
 // Whether the cell holding p, or one of its 26 neighbours, is occupied.
 bool near_occupied(const OccupancyMask& mask, const std::array<double, 3>& p) {
   const int r = mask.resolution;
@@ -75,7 +68,8 @@ DensityLattice sample_density(Context& ctx, RadianceField& field, DensityActivat
     points.upload(std::vector<float>(host_points.begin(), host_points.begin() + 3 * n));
     field.density(points, n, raw);
     const std::vector<float> values = raw.download();
-    for (std::size_t q = 0; q < n; ++q) lattice.sigma[wanted[first + q]] = activate(values[q], activation);
+    for (std::size_t q = 0; q < n; ++q)
+      lattice.sigma[wanted[first + q]] = density_activation_host(values[q], activation);
   }
   if (stats) {
     stats->evaluated = wanted.size();

@@ -44,9 +44,32 @@ const DeviceBuffer<float>& ray_background_arg(const char* routine, const Composi
   return *params.ray_background;
 }
 
-cl_int activation_code(DensityActivation activation) { return activation == DensityActivation::Softplus ? 1 : 0; }
-
 }  // namespace
+
+cl_int density_activation_code(DensityActivation activation) {
+  switch (activation) {
+    case DensityActivation::Softplus:
+      return 1;
+    case DensityActivation::Exp:
+      return 2;
+    default:
+      return 0;
+  }
+}
+
+DensityActivation density_activation_named(const std::string& name) {
+  if (name == "relu") return DensityActivation::Relu;
+  if (name == "softplus") return DensityActivation::Softplus;
+  if (name == "exp") return DensityActivation::Exp;
+  throw Error("unknown density activation '" + name + "' (relu, softplus or exp)");
+}
+
+float density_activation_host(float x, DensityActivation activation) {
+  if (std::isnan(x)) return x;
+  if (activation == DensityActivation::Softplus) return std::max(x, 0.0f) + std::log1p(std::exp(-std::fabs(x)));
+  if (activation == DensityActivation::Exp) return std::exp(std::min(x, kExpDensityMax));
+  return std::max(x, 0.0f);
+}
 
 void composite_forward(Context& context, const SampleLayout& layout, const RayBuffers& rays_in, std::size_t rays,
                        const DeviceBuffer<float>& raw_sigma, const DeviceBuffer<float>& rgb,
@@ -61,7 +84,7 @@ void composite_forward(Context& context, const SampleLayout& layout, const RayBu
   detail::require_size(routine, out.acc, rays);
   context.run(context.kernel("render/composite.cl", "composite_forward"), {rays, context.default_local_size()},
               layout.ray_offset, layout.ray_count, rays_in.keys, static_cast<cl_uint>(rays),
-              static_cast<cl_uint>(samples), raw_sigma, rgb, delta, t, activation_code(params.activation),
+              static_cast<cl_uint>(samples), raw_sigma, rgb, delta, t, density_activation_code(params.activation),
               params.noise_std, params.key.seed, params.key.step, params.background[0], params.background[1],
               params.background[2], ray_background_arg(routine, params, rays, out.rgb),
               cl_int(params.ray_background ? 1 : 0), params.termination_threshold, out.rgb, out.depth, out.acc,
@@ -86,7 +109,7 @@ void composite_backward(Context& context, const SampleLayout& layout, const RayB
   const DeviceBuffer<float>& acc_arg = grad_acc ? *grad_acc : grad_rgb;
   context.run(context.kernel("render/composite.cl", "composite_backward"), {rays, context.default_local_size()},
               layout.ray_offset, layout.ray_count, rays_in.keys, static_cast<cl_uint>(rays),
-              static_cast<cl_uint>(samples), raw_sigma, rgb, delta, t, activation_code(params.activation),
+              static_cast<cl_uint>(samples), raw_sigma, rgb, delta, t, density_activation_code(params.activation),
               params.noise_std, params.key.seed, params.key.step, params.background[0], params.background[1],
               params.background[2], ray_background_arg(routine, params, rays, grad_rgb),
               cl_int(params.ray_background ? 1 : 0), params.termination_threshold, grad_rgb, depth_arg,

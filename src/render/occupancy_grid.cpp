@@ -20,8 +20,6 @@ namespace {
 constexpr char kMagic[8] = {'N', 'C', 'L', 'O', 'C', 'C', 'G', '1'};  // serialised grid, format 1
 constexpr int kMaxResolution = 1024;                                  // R^3 cell indices stay below 2^32
 
-cl_int activation_code(DensityActivation activation) { return activation == DensityActivation::Softplus ? 1 : 0; }
-
 template <typename T>
 void append_bytes(std::vector<std::uint8_t>& out, const T* values, std::size_t count) {
   const auto* bytes = reinterpret_cast<const std::uint8_t*>(values);
@@ -125,9 +123,9 @@ void OccupancyGrid::update_cells(std::uint64_t step, const DensityFn& fn, bool a
             b.lo[1], b.lo[2], b.hi[0], b.hi[1], b.hi[2], cl_uint(config_.seed), step32, points_);
     fn(points_, count, raw_sigma_);
     ctx.run(ctx.kernel("render/occupancy.cl", "occupancy_accumulate"), {count, local}, cell_list_, cl_int(identity),
-            static_cast<cl_uint>(first), static_cast<cl_uint>(count), raw_sigma_, activation_code(config_.activation),
-            config_.decay, cl_int(config_.contracted), static_cast<cl_uint>(config_.resolution), b.lo[0], b.lo[1],
-            b.lo[2], b.hi[0], b.hi[1], b.hi[2], density_);
+            static_cast<cl_uint>(first), static_cast<cl_uint>(count), raw_sigma_,
+            density_activation_code(config_.activation), config_.decay, cl_int(config_.contracted),
+            static_cast<cl_uint>(config_.resolution), b.lo[0], b.lo[1], b.lo[2], b.hi[0], b.hi[1], b.hi[2], density_);
   }
   const cl_int all_occupied = (warm && config_.occupied_during_warmup) ? 1 : 0;
   if (config_.threshold_at_mean) {
@@ -175,9 +173,9 @@ void OccupancyGrid::probe_shared(const DensityFn& fn, bool identity, std::size_t
   if (shared_raw_.size() < probed) shared_raw_ = DeviceBuffer<float>(ctx, cells(), "occupancy.shared_raw");
   shared_raw_.upload(all.data(), probed);
   ctx.run(ctx.kernel("render/occupancy.cl", "occupancy_accumulate"), {probed, local}, cell_list_, cl_int(identity),
-          cl_uint(0), static_cast<cl_uint>(probed), shared_raw_, activation_code(config_.activation), config_.decay,
-          cl_int(config_.contracted), static_cast<cl_uint>(config_.resolution), b.lo[0], b.lo[1], b.lo[2], b.hi[0],
-          b.hi[1], b.hi[2], density_);
+          cl_uint(0), static_cast<cl_uint>(probed), shared_raw_, density_activation_code(config_.activation),
+          config_.decay, cl_int(config_.contracted), static_cast<cl_uint>(config_.resolution), b.lo[0], b.lo[1],
+          b.lo[2], b.hi[0], b.hi[1], b.hi[2], density_);
 }
 
 void OccupancyGrid::rebuild_coarse() {

@@ -33,8 +33,6 @@ float march_default_step(const Aabb& box) { return aabb_diagonal(box) / 1024.0f;
 
 namespace {
 
-cl_int activation_code(DensityActivation activation) { return activation == DensityActivation::Softplus ? 1 : 0; }
-
 void check_packed(const char* routine, const PackedSamples& out, std::size_t rays) {
   require(out.ray_capacity() >= rays, std::string(routine) + ": packed samples hold " +
                                           std::to_string(out.ray_capacity()) + " rays, need " + std::to_string(rays));
@@ -104,7 +102,7 @@ void samples_compact_visible(Context& context, const PackedSamples& in, std::siz
                                                    std::to_string(out.sample_capacity()) + " samples, input has " +
                                                    std::to_string(in.samples));
   const cl_uint n_samples = static_cast<cl_uint>(in.samples);
-  const cl_int activation = activation_code(params.activation);
+  const cl_int activation = density_activation_code(params.activation);
   const Launch1D launch{rays, context.default_local_size()};
   if (rays > 0)
     context.run(context.kernel("render/march.cl", "march_visible_count"), launch, in.layout.ray_offset,

@@ -34,6 +34,19 @@ void rays_generate(Context& context, const DeviceBuffer<nerfcl_camera>& cameras,
               n_cameras, pixel_ids, n, out.origins, out.directions, out.keys);
 }
 
+void rays_generate_jittered(Context& context, const DeviceBuffer<nerfcl_camera>& cameras,
+                            const DeviceBuffer<cl_uint>& pixel_ids, std::size_t rays, cl_uint first_ray, cl_uint seed,
+                            cl_uint step, RayBuffers& out) {
+  const char* routine = "rays_generate_jittered";
+  const cl_uint n = detail::to_uint(routine, "rays", rays);
+  require(!cameras.empty(), std::string(routine) + ": buffer '" + cameras.name() + "' holds no camera");
+  detail::require_size(routine, pixel_ids, rays);
+  check_ray_outputs(routine, out, rays);
+  const cl_uint n_cameras = detail::to_uint(routine, "cameras", cameras.size());
+  context.run(context.kernel("render/rays.cl", "rays_generate_jittered"), {rays, context.default_local_size()}, cameras,
+              n_cameras, pixel_ids, n, first_ray, seed, step, out.origins, out.directions, out.keys);
+}
+
 void rays_generate_range(Context& context, const DeviceBuffer<nerfcl_camera>& cameras, cl_uint camera_index,
                          cl_uint first_pixel, std::size_t rays, RayBuffers& out) {
   const char* routine = "rays_generate_range";

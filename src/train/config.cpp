@@ -13,12 +13,12 @@ namespace nerfcl {
 // TrainConfig per line (clang-format reflows macro continuations differently on every pass).
 // clang-format off
 #define NERFCL_TRAIN_CONFIG_FIELDS(X) \
-  X(data) X(downscale) X(background) X(train_background) X(near_plane) X(far_plane) X(max_test_views) \
+  X(data) X(downscale) X(background) X(train_background) X(pixel_jitter) X(near_plane) X(far_plane) X(max_test_views) \
   X(model) X(depth) X(width) X(skip_layer) X(view_dirs) X(view_width) X(position_levels) X(direction_levels) X(include_input) \
   X(density_activation) X(hash_levels) X(hash_log2_table_size) X(hash_finest_resolution) X(hash_learning_rate) X(scene_box) \
   X(scene_space) X(ndc_frame) X(contract_frame) \
   X(coarse_samples) X(fine_samples) X(hierarchical) X(density_noise) \
-  X(skip_empty) X(occupancy_resolution) X(march_samples) X(march_budget) X(early_termination) X(occupancy_threshold) \
+  X(skip_empty) X(occupancy_resolution) X(march_samples) X(march_refine_after) X(march_refined_samples) X(march_budget) X(early_termination) X(occupancy_threshold) \
   X(occupancy_decay) X(occupancy_update_interval) X(occupancy_warmup) \
   X(batch_rays) X(batching) X(learning_rate) X(lr_decay_rate) X(lr_decay_steps) X(adam_epsilon) X(steps) X(epochs) X(time_budget) X(seed) \
   X(eval_every) X(eval_every_seconds) X(eval_views) X(checkpoint_every) X(log_every) X(device)
@@ -125,7 +125,7 @@ void TrainConfig::validate() const {
   check_range("direction_levels", direction_levels, 0, 24);
   require(position_dim() > 0, "the position encoding has no values: set position_levels > 0 or include_input");
   require(!view_dirs || direction_dim() > 0, "the direction encoding has no values: set direction_levels > 0");
-  check_choice("density_activation", density_activation, {"relu", "softplus"});
+  check_choice("density_activation", density_activation, {"relu", "softplus", "exp"});
   check_choice("scene_space", scene_space, {"auto", "world", "ndc", "contract"});
   require(ndc_frame.empty() || ndc_frame.size() == 15, "option ndc_frame needs 15 values (render/ndc.h)");
   require(contract_frame.empty() || contract_frame.size() == 4,
@@ -140,6 +140,8 @@ void TrainConfig::validate() const {
   check_range("occupancy_resolution", occupancy_resolution, 8, 512);
   check_range("march_samples", march_samples, 8, 1 << 16);
   check_range("march_budget", march_budget, 1, 1 << 16);
+  check_range("march_refine_after", march_refine_after, 0, 1 << 30);
+  if (march_refined_samples != 0) check_range("march_refined_samples", march_refined_samples, 8, 1 << 16);
   check_range("early_termination", early_termination, 0.0f, 0.5f);
   check_range("occupancy_threshold", occupancy_threshold, 1e-6f, 0.999f);
   check_range("occupancy_decay", occupancy_decay, 0.0f, 1.0f);

@@ -26,24 +26,33 @@ std::optional<ContractionFrame> config_contraction(const TrainConfig& config) {
 
 namespace {
 DensityActivation activation_of(const TrainConfig& config) {
-  return config.density_activation == "softplus" ? DensityActivation::Softplus : DensityActivation::Relu;
+  return density_activation_named(config.density_activation);
 }
 // Marching step in t: box diagonal / march_samples (|d| ~ 1 for pinhole rays, so also a world step). A
 // contracted box is in normalised units: the step is that length in world units, / unit, inside the
 // inner cube (it grows beyond, kernels/render/march.cl).
-float march_step(const TrainConfig& config) {
-  const float step = aabb_diagonal(config_box(config)) / static_cast<float>(config.march_samples);
+float march_step_for(const TrainConfig& config, int samples) {
+  const float step = aabb_diagonal(config_box(config)) / static_cast<float>(samples);
   const std::optional<ContractionFrame> contraction = config_contraction(config);
   return contraction ? step / contraction->unit : step;
 }
+float march_step(const TrainConfig& config) { return march_step_for(config, config.march_samples); }
 }  // namespace
+
+float march_step_at(const TrainConfig& config, std::uint64_t step) {
+  const bool refined =
+      config.march_refined_samples > 0 && step >= static_cast<std::uint64_t>(config.march_refine_after);
+  return march_step_for(config, refined ? config.march_refined_samples : config.march_samples);
+}
 
 OccupancyConfig occupancy_config(const TrainConfig& config, std::size_t chunk) {
   OccupancyConfig grid;
   grid.resolution = config.occupancy_resolution;
   grid.decay = config.occupancy_decay;
   grid.opacity_threshold = config.occupancy_threshold;
-  grid.step_size = march_step(config);  // the opacity threshold refers to one marching step
+  // The opacity threshold refers to one step of the initial march (a density threshold that a refined
+  // step leaves unchanged, so refining does not empty cells).
+  grid.step_size = march_step(config);
   grid.update_interval = static_cast<std::uint32_t>(config.occupancy_update_interval);
   grid.warmup_steps = static_cast<std::uint32_t>(config.occupancy_warmup);
   grid.chunk = std::max<std::size_t>(1, std::min<std::size_t>(65536, chunk));
@@ -70,7 +79,8 @@ MarchPass::MarchPass(Context& ctx, const TrainConfig& config, std::size_t rays, 
       grad_ray_rgb_(ctx, rays * 3, "march.grad_ray_rgb"),
       grad_raw_sigma_(ctx, sample_capacity, "march.grad_raw_sigma"),
       grad_sample_rgb_(ctx, sample_capacity * 3, "march.grad_sample_rgb"),
-      loss_(ctx, 1, "march.loss") {
+      loss_(ctx, 1, "march.loss"),
+      config_(config) {
   require(config.near_plane >= 0 && config.far_plane > config.near_plane, "skip_empty needs resolved near/far bounds");
   march_.dt_min = march_step(config);
   march_.contraction = config_contraction(config);
@@ -79,6 +89,8 @@ MarchPass::MarchPass(Context& ctx, const TrainConfig& config, std::size_t rays, 
   visibility_.activation = activation_of(config);
   visibility_.transmittance_threshold = config.early_termination;
 }
+
+void MarchPass::set_step(std::uint64_t step) { march_.dt_min = march_step_at(config_, step); }
 
 std::size_t MarchPass::forward(Context& ctx, const RayBuffers& rays, std::size_t n, RadianceField& field,
                                const CompositeParams& params, bool training, RandomKey key,

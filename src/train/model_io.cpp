@@ -62,6 +62,7 @@ TrainingProgress restore_checkpoint(const Checkpoint& checkpoint, NerfPipeline& 
     }
     TrainingProgress progress;
     progress.step = checkpoint.meta.at("step").get<std::int64_t>();
+    if (pipeline.march_pass()) pipeline.march_pass()->set_step(static_cast<std::uint64_t>(progress.step));
     progress.elapsed_seconds = checkpoint.meta.at("elapsed_seconds").get<double>();
     return progress;
   } catch (const nlohmann::json::exception& error) {

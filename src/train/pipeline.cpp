@@ -48,8 +48,7 @@ NerfPipeline::NerfPipeline(Context& ctx, const TrainConfig& config, std::size_t 
     ndc_ = NdcSpace::from_values(config.ndc_frame);
     ndc_rays_ = RayBuffers(ctx, capacity_rays, "ndc_rays");
   }
-  composite_params_.activation =
-      config.density_activation == "softplus" ? DensityActivation::Softplus : DensityActivation::Relu;
+  composite_params_.activation = density_activation_named(config.density_activation);
   composite_params_.background = background;
   if (config.skip_empty)
     march_ = std::make_unique<MarchPass>(ctx, config, capacity_rays, capacity_rays * samples_per_ray_capacity(config));
@@ -86,6 +85,7 @@ void NerfPipeline::run_pass(PassBuffers& pass, RadianceField& field, std::size_t
 
 void NerfPipeline::update_occupancy(std::uint64_t step) {
   if (!march_) return;
+  march_->set_step(step);
   RadianceField& field = *coarse_field_;
   const bool updated =
       march_->grid().update(step, [&field](const DeviceBuffer<float>& points, std::size_t n, DeviceBuffer<float>& raw) {

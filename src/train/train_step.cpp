@@ -67,7 +67,11 @@ void enqueue_train_step(Context& ctx, NerfPipeline& pipeline, const DeviceSplit&
                         TrainStepBuffers& buffers, std::int64_t step, std::uint32_t seed) {
   const std::size_t batch = batches.batch();
   batches.draw(step, buffers.pixel_ids);
-  rays_generate(ctx, split.cameras, buffers.pixel_ids, batch, pipeline.rays());
+  if (pipeline.config().pixel_jitter)
+    rays_generate_jittered(ctx, split.cameras, buffers.pixel_ids, batch, static_cast<cl_uint>(batches.first_ray()),
+                           seed, static_cast<cl_uint>(step), pipeline.rays());
+  else
+    rays_generate(ctx, split.cameras, buffers.pixel_ids, batch, pipeline.rays());
   // Random backgrounds need the images' alpha; scenes without it train over their pixels as stored.
   const bool random_background = pipeline.config().train_background == "random" && split.has_alpha();
   if (random_background)

@@ -67,12 +67,15 @@ double density_noise_unit(std::uint32_t seed, std::uint32_t step, std::uint32_t 
 }
 
 namespace {
-double activate(double x, bool softplus) {
-  if (softplus) return x > 30 ? x + std::log1p(std::exp(-x)) : std::log1p(std::exp(x));
+// density.cl's activations in double: relu, softplus, exp truncated at kExpDensityMax (slope 0 above it).
+double activate(double x, DensityActivation activation) {
+  if (activation == DensityActivation::Softplus) return x > 30 ? x + std::log1p(std::exp(-x)) : std::log1p(std::exp(x));
+  if (activation == DensityActivation::Exp) return std::exp(std::min(x, double(kExpDensityMax)));
   return x > 0 ? x : 0;
 }
-double activate_slope(double x, bool softplus) {
-  if (softplus) return 1.0 / (1.0 + std::exp(-x));
+double activate_slope(double x, DensityActivation activation) {
+  if (activation == DensityActivation::Softplus) return 1.0 / (1.0 + std::exp(-x));
+  if (activation == DensityActivation::Exp) return x < kExpDensityMax ? std::exp(x) : 0;
   return x > 0 ? 1 : 0;
 }
 }  // namespace
@@ -92,12 +95,12 @@ void ray_eval(const PackedRays& p, const CompositeSettings& s, std::size_t r, do
     const double noise =
         s.noise_std == 0 ? 0.0 : s.noise_std * density_noise_unit(s.seed, s.step, p.keys[r], cl_uint(i));
     const double x = p.raw_sigma[k] + noise;
-    const double sigma = activate(x, s.softplus);
+    const double sigma = activate(x, s.activation);
     const double tau = sigma * p.delta[k];
     weights[i] = transmittance * (1.0 - std::exp(-tau));
     optical += tau;
     next_t[i] = std::exp(-optical);
-    slope[i] = p.delta[k] * activate_slope(x, s.softplus);
+    slope[i] = p.delta[k] * activate_slope(x, s.activation);
     acc += weights[i];
     depth += weights[i] * p.t[k];
     for (int c = 0; c < 3; ++c) colour[c] += weights[i] * p.rgb[3 * k + c];
@@ -231,7 +234,7 @@ DevicePacked upload_packed(Context& ctx, const ref::PackedRays& p) {
 
 CompositeParams composite_params(const ref::CompositeSettings& s) {
   CompositeParams params;
-  params.activation = s.softplus ? DensityActivation::Softplus : DensityActivation::Relu;
+  params.activation = s.activation;
   params.noise_std = static_cast<float>(s.noise_std);
   params.key = RandomKey{s.seed, s.step};
   for (int c = 0; c < 3; ++c) params.background[c] = static_cast<float>(s.background[c]);

@@ -50,7 +50,7 @@ struct PackedRays {
 };
 
 struct CompositeSettings {
-  bool softplus = false;
+  DensityActivation activation = DensityActivation::Relu;
   double noise_std = 0;
   std::uint32_t seed = 0, step = 0;
   double background[3] = {1, 1, 1};

@@ -44,25 +44,26 @@ TEST_CASE("composite_forward matches the reference on random packed rays", "[ren
   Context& ctx = test_context();
   struct Case {
     std::size_t rays, max_count;
-    bool softplus;
+    DensityActivation activation;
     double noise, termination;
   };
-  const Case cases[] = {{1, 1, false, 0, 0},       {1, 100, false, 0, 0},    {63, 40, false, 0, 0},
-                        {257, 64, true, 0, 0},     {300, 64, false, 1.0, 0}, {129, 64, true, 1.0, 0},
-                        {200, 96, false, 0, 1e-3}, {65, 32, true, 0.5, 1e-2}};
+  constexpr DensityActivation R = DensityActivation::Relu, S = DensityActivation::Softplus, E = DensityActivation::Exp;
+  const Case cases[] = {{1, 1, R, 0, 0},      {1, 100, R, 0, 0},    {63, 40, R, 0, 0},     {257, 64, S, 0, 0},
+                        {300, 64, R, 1.0, 0}, {129, 64, S, 1.0, 0}, {200, 96, R, 0, 1e-3}, {65, 32, S, 0.5, 1e-2},
+                        {257, 64, E, 0, 0},   {129, 64, E, 1.0, 0}, {65, 32, E, 0.5, 1e-2}};
   std::uint32_t seed = 1;
   for (const Case& c : cases) {
-    INFO("rays " << c.rays << " max_count " << c.max_count << " softplus " << c.softplus << " noise " << c.noise
-                 << " termination " << c.termination);
+    INFO("rays " << c.rays << " max_count " << c.max_count << " activation " << int(c.activation) << " noise "
+                 << c.noise << " termination " << c.termination);
     ref::RandomPackedSpec spec;
     spec.rays = c.rays;
     spec.max_count = c.max_count;
     spec.min_count = c.rays == 1 ? c.max_count : 0;
-    spec.raw_lo = c.softplus ? -6 : -2;
+    spec.raw_lo = c.activation == R ? -2 : -6;
     spec.last_delta = (seed % 2) ? 1e10 : 0;
     const ref::PackedRays p = ref::random_packed(spec, seed++);
     ref::CompositeSettings s;
-    s.softplus = c.softplus;
+    s.activation = c.activation;
     s.noise_std = c.noise;
     s.seed = 31;
     s.step = 4;
@@ -130,17 +131,19 @@ TEST_CASE("compositing closed forms: opaque sample, empty space, uniform medium"
     CHECK(got.weights[4] == Approx(0.0).margin(m));
   }
   SECTION("empty space gives the background, zero depth and acc") {
-    for (bool softplus : {false, true}) {
+    for (DensityActivation activation :
+         {DensityActivation::Relu, DensityActivation::Softplus, DensityActivation::Exp}) {
+      const bool smooth = activation != DensityActivation::Relu;
       ref::RandomPackedSpec spec;
       spec.rays = 20;
-      spec.raw_lo = softplus ? -200 : -5;
-      spec.raw_hi = softplus ? -150 : 0;  // softplus(-150) = e^-150 underflows to 0 in fp32
-      s.softplus = softplus;
+      spec.raw_lo = smooth ? -200 : -5;
+      spec.raw_hi = smooth ? -150 : 0;  // softplus(-150) = exp(-150) = e^-150 underflows to 0 in fp32
+      s.activation = activation;
       const ref::PackedRays p = ref::random_packed(spec, 77);
       const ForwardRun got = run_forward(ctx, p, s);
       // ReLU: tau = 0, so every w is exactly 0 (exp(-0) = 1, expm1(-0) = -0: Annex F edge cases, OpenCL 1.2 s7.5).
-      // Softplus: exp(-150) is 0 only if correctly rounded; its 3-ulp allowance admits denormals (w <= ~1e-44), so
-      // depth and acc get a 1e-30 margin. rgb stays exact either way: 1 - acc = 1 and bg + ~1e-44 rounds to bg.
+      // Softplus and exp: exp(-150) is 0 only if correctly rounded; its 3-ulp allowance admits denormals (w <= ~1e-44),
+      // so depth and acc get a 1e-30 margin. rgb stays exact either way: 1 - acc = 1 and bg + ~1e-44 rounds to bg.
       for (std::size_t r = 0; r < p.rays(); ++r) {
         for (int c = 0; c < 3; ++c) REQUIRE(got.rgb[3 * r + c] == static_cast<float>(s.background[c]));
         REQUIRE(got.depth[r] == Approx(0.0).margin(1e-30));

@@ -67,29 +67,30 @@ double raw_sigma_difference(const ref::PackedRays& p, const ref::CompositeSettin
 TEST_CASE("composite_backward matches central finite differences per sample", "[render][composite][grad]") {
   Context& ctx = test_context();
   struct Case {
-    bool softplus;
+    DensityActivation activation;
     double noise;
     bool depth_acc;
     double termination;
     std::size_t rays;
   };
-  const Case cases[] = {{false, 0, true, 0, 23}, {true, 0, true, 0, 23},   {false, 1, true, 0, 23},
-                        {true, 1, true, 0, 23},  {false, 0, false, 0, 23}, {true, 0.5, true, 1e-2, 23},
-                        {false, 1, true, 0, 1}};
+  constexpr DensityActivation R = DensityActivation::Relu, S = DensityActivation::Softplus, E = DensityActivation::Exp;
+  const Case cases[] = {{R, 0, true, 0, 23},  {S, 0, true, 0, 23},      {R, 1, true, 0, 23}, {S, 1, true, 0, 23},
+                        {R, 0, false, 0, 23}, {S, 0.5, true, 1e-2, 23}, {R, 1, true, 0, 1},  {E, 0, true, 0, 23},
+                        {E, 1, true, 0, 23},  {E, 0.5, true, 1e-2, 23}};
   std::uint32_t seed = 100;
   for (const Case& c : cases) {
-    INFO("softplus " << c.softplus << " noise " << c.noise << " depth+acc " << c.depth_acc << " termination "
-                     << c.termination << " rays " << c.rays);
+    INFO("activation " << int(c.activation) << " noise " << c.noise << " depth+acc " << c.depth_acc << " termination "
+                       << c.termination << " rays " << c.rays);
     ref::RandomPackedSpec spec;
     spec.rays = c.rays;
     spec.max_count = c.rays == 1 ? 64 : 24;
     spec.min_count = c.rays == 1 ? 64 : 0;
-    spec.raw_lo = c.softplus ? -6 : -2;
-    spec.raw_hi = 6;
+    spec.raw_lo = c.activation == R ? -2 : -6;
+    spec.raw_hi = c.activation == E ? 4 : 6;
     spec.last_delta = (seed % 2) ? 1e10 : 0;
     ref::PackedRays p = ref::random_packed(spec, seed);
     ref::CompositeSettings s;
-    s.softplus = c.softplus;
+    s.activation = c.activation;
     s.noise_std = c.noise;
     s.seed = 3;
     s.step = seed;
@@ -109,7 +110,7 @@ TEST_CASE("composite_backward matches central finite differences per sample", "[
         const std::size_t k = p.offset[r] + i;
         INFO("ray " << r << " sample " << i << " raw " << p.raw_sigma[k] << " delta " << p.delta[k]);
         const double x = p.raw_sigma[k] + s.noise_std * ref::density_noise_unit(s.seed, s.step, p.keys[r], cl_uint(i));
-        if (!c.softplus && std::fabs(x) < 1e-3) continue;  // ReLU kink
+        if (c.activation == R && std::fabs(x) < 1e-3) continue;  // ReLU kink
         const double fd = raw_sigma_difference(p, s, r, k, u);
         ref::PackedRays q = p;
         // Kernel: fp32 sums of <= 64 terms (S_i, optical depth: n u = 3.8e-6, u = 2^-24) and exp, expm1, softplus'
@@ -139,8 +140,10 @@ TEST_CASE("composite_backward directional derivative at the seed's sizes", "[ren
   Context& ctx = test_context();
   const std::size_t rays = lane_size(4096, 16);  // the simulator: the same checks on fewer rays
   for (std::size_t n : {std::size_t(64), std::size_t(192)}) {
-    for (bool softplus : {false, true}) {
-      INFO("samples " << n << " softplus " << softplus);
+    for (DensityActivation activation :
+         {DensityActivation::Relu, DensityActivation::Softplus, DensityActivation::Exp}) {
+      const bool smooth = activation != DensityActivation::Relu;  // no kink to avoid, no noise
+      INFO("samples " << n << " activation " << int(activation));
       // Dense rays like the seed's: stratified depths in [2, 6], deltas from the spacing, last 1e10.
       ref::PackedRays p;
       p.samples = rays * n;
@@ -162,8 +165,8 @@ TEST_CASE("composite_backward directional derivative at the seed's sizes", "[ren
           p.delta[r * n + k] = k + 1 < n ? float(p.t[r * n + k + 1] - p.t[r * n + k]) : 1e10f;
       }
       ref::CompositeSettings s;
-      s.softplus = softplus;
-      s.noise_std = softplus ? 0.0 : 1.0;
+      s.activation = activation;
+      s.noise_std = smooth ? 0.0 : 1.0;
       s.seed = 11;
       s.step = 2;
       // Upstream like an MSE gradient 2 (pred - target) / (3R), plus depth and acc terms.
@@ -176,7 +179,7 @@ TEST_CASE("composite_backward directional derivative at the seed's sizes", "[ren
       // ReLU: samples whose noisy input x = raw + noise lies within 1e-4 of the kink do not move. The
       // device's fp32 noise differs from the reference's double noise by ~1e-7, so such a sample may sit
       // on the other side of the kink there, which changes its term by O(1) and no tolerance covers.
-      if (!softplus)
+      if (!smooth)
         for (std::size_t r = 0; r < rays; ++r)
           for (std::size_t k = 0; k < n; ++k) {
             const double x =
@@ -236,7 +239,7 @@ TEST_CASE("a per-ray background composites and differentiates as that ray's own 
     const ref::PackedRays p = ref::random_packed(spec, softplus ? 501 : 502);
     const std::vector<float> backgrounds = random_floats(3 * p.rays(), 0.0f, 1.0f, 503);
     ref::CompositeSettings s;
-    s.softplus = softplus;
+    s.activation = softplus ? DensityActivation::Softplus : DensityActivation::Relu;
     s.background[0] = s.background[1] = s.background[2] = 0.5;  // the shared colour, which must be ignored
     DevicePacked d = upload_packed(ctx, p);
     DeviceBuffer<float> ray_background(ctx, backgrounds, "test.ray_background");

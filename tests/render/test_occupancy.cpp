@@ -42,6 +42,7 @@ struct Bump {
 
 double softplus(double x) { return std::max(x, 0.0) + std::log1p(std::exp(-std::fabs(x))); }
 double activate(double x, DensityActivation a) {
+  if (a == DensityActivation::Exp) return std::exp(std::min(x, double(kExpDensityMax)));
   return a == DensityActivation::Softplus ? softplus(x) : std::max(x, 0.0);
 }
 
@@ -104,13 +105,20 @@ ExpectedUpdate reference_update(const OccupancyConfig& cfg, const Aabb& box, std
       p[a] = box.lo[a] + (index[a] + double(u[a])) * (double(box.hi[a]) - box.lo[a]) / r;
       e.points.push_back(p[a]);
     }
-    const double sigma = activate(bump.raw(p), cfg.activation);
+    const double raw = bump.raw(p);
+    const double sigma = activate(raw, cfg.activation);
     const double kept = cfg.decay * double(density[c]);
     e.density[c] = std::max(kept, sigma);
     // The field sees the kernel's fp32 probe point, off p by <= 6.5e-7 per axis (point check below), 8.7e-7 in the
     // blender box at R = 16: raw moves by <= sqrt(3) 8.7e-7 |grad| = 1.5e-6 |grad|. 2e-7 density + 1e-7: raw's float
     // rounding, decay * old, and softplus (exp 3 + log1p 2 ulp) where |grad| is small (centre: sigma ~ x; tail ~ 0.05).
-    e.tolerance[c] = 1.5e-6 * bump.gradient_norm(p) + 2e-7 * e.density[c] + 1e-7;
+    // A raw error dx moves sigma by slope dx: relu and softplus have slope <= 1; exp has slope sigma (0 past its
+    // bound, where sigma is exact), so its raw errors count relative to sigma, float rounding of raw (6e-8 |raw|)
+    // included.
+    const bool exp_below_bound = cfg.activation == DensityActivation::Exp && raw < kExpDensityMax;
+    const double raw_error = 1.5e-6 * bump.gradient_norm(p) + (exp_below_bound ? 6e-8 * std::fabs(raw) : 0.0);
+    const double slope = exp_below_bound ? sigma : (cfg.activation == DensityActivation::Exp ? 0.0 : 1.0);
+    e.tolerance[c] = slope * raw_error + 2e-7 * e.density[c] + 1e-7;
   }
   e.occupied.assign(n, 1);
   if (!warm) {
@@ -145,7 +153,7 @@ TEST_CASE("occupancy grid updates match a host reference: warm-up, decayed max, 
   Aabb box;
   box.lo = {-1.0f, -0.75f, -1.25f};
   box.hi = {1.0f, 1.25f, 0.5f};  // not a cube: cells differ per axis
-  for (DensityActivation activation : {DensityActivation::Relu, DensityActivation::Softplus}) {
+  for (DensityActivation activation : {DensityActivation::Relu, DensityActivation::Softplus, DensityActivation::Exp}) {
     OccupancyConfig cfg;
     cfg.resolution = 12;  // not a multiple of the coarse factor: a partial coarse block per axis
     cfg.warmup_steps = 40;
@@ -379,7 +387,7 @@ TEST_CASE("samples_compact_visible drops at most the termination threshold of we
   keys_only.keys = DeviceBuffer<cl_uint>(ctx, rays, "test.keys");
   keys_only.keys.fill(0u);
 
-  for (DensityActivation activation : {DensityActivation::Relu, DensityActivation::Softplus}) {
+  for (DensityActivation activation : {DensityActivation::Relu, DensityActivation::Softplus, DensityActivation::Exp}) {
     for (float eps : {1e-4f, 1e-2f}) {
       for (float alpha_min : {0.0f, 0.02f}) {
         INFO("activation " << int(activation) << " threshold " << eps << " alpha " << alpha_min);

@@ -1,4 +1,4 @@
-// rays_generate / rays_generate_range against a double-precision pinhole reference.
+// rays_generate / rays_generate_jittered / rays_generate_range against a double-precision pinhole reference.
 #include <algorithm>
 #include <catch2/catch.hpp>
 #include <cmath>
@@ -8,6 +8,7 @@
 #include "nerfcl/data/conventions.h"
 #include "nerfcl/data/scene.h"
 #include "nerfcl/render/rays.h"
+#include "nerfcl/shared/philox.h"
 #include "render/reference.h"
 
 using namespace nerfcl;
@@ -83,6 +84,56 @@ TEST_CASE("rays_generate matches the pinhole reference for random pixels of rand
     CHECK(guard_damage(d, 3 * n) == 0);
     CHECK(guard_damage(keys, n) == 0);
   }
+}
+
+TEST_CASE("rays_generate_jittered passes through the Philox point of each pixel, on any batch split",
+          "[render][rays]") {
+  // Ray i goes through (col + j_x, row + j_y), (j_x, j_y) = uniform01 of Philox (seed, PIXEL_JITTER, step,
+  // first_ray + i): the reference computes the same point in double. The offsets are exact 24-bit fractions
+  // and col + j_x (< 38) rounds by <= 2^-19 px, 1e-8 of a ray direction: check_ray's bound holds unchanged.
+  Context& ctx = test_context();
+  const int width = 37, height = 23;
+  const std::vector<nerfcl_camera> cameras = random_cameras(4, width, height, 13);
+  DeviceBuffer<nerfcl_camera> cameras_dev(ctx, cameras, "test.cameras");
+  const std::size_t n = 3001;
+  const cl_uint seed = 9, step = 41, split = 1234;
+  std::mt19937 gen(3);
+  std::uniform_int_distribution<cl_uint> pick(0, 4 * width * height - 1);
+  std::vector<cl_uint> ids(n);
+  for (cl_uint& p : ids) p = pick(gen);
+  DeviceBuffer<cl_uint> ids_dev(ctx, ids, "test.pixel_ids");
+  RayBuffers whole = poisoned_rays(ctx, n);
+  rays_generate_jittered(ctx, cameras_dev, ids_dev, n, 0, seed, step, whole);
+  const std::vector<float> o = whole.origins.download(), d = whole.directions.download();
+  const std::vector<cl_uint> keys = whole.keys.download();
+  double lo = 1, hi = 0, mean = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const nerfcl_u32x4 bits = nerfcl_random4(seed, NERFCL_STREAM_PIXEL_JITTER, step, cl_uint(i), 0, 0);
+    const double jx = nerfcl_uniform01(bits.x), jy = nerfcl_uniform01(bits.y);
+    const cl_uint image = ids[i] / (width * height), pixel = ids[i] % (width * height);
+    double ro[3], rd[3];
+    ref::camera_ray(cameras[image], pixel / width + jy - 0.5, pixel % width + jx - 0.5, ro, rd);
+    check_ray(o, d, i, ro, rd);
+    REQUIRE(keys[i] == ids[i]);
+    lo = std::min({lo, jx, jy});
+    hi = std::max({hi, jx, jy});
+    mean += (jx + jy) / (2.0 * n);
+  }
+  // The points cover the pixel, not its centre: 6002 uniform draws reach within 0.01 of both edges.
+  CHECK(lo < 0.01);
+  CHECK(hi > 0.99);
+  CHECK(std::fabs(mean - 0.5) < 0.02);  // 4.4 sigma of a uniform mean over 6002 draws (sigma 0.0037)
+  CHECK(guard_damage(o, 3 * n) == 0);
+  CHECK(guard_damage(d, 3 * n) == 0);
+
+  // A rank that holds rays [split, n) of the same step (first_ray = split) draws the same points, bit for bit.
+  const std::vector<cl_uint> tail_ids(ids.begin() + split, ids.end());
+  DeviceBuffer<cl_uint> tail_dev(ctx, tail_ids, "test.tail_ids");
+  RayBuffers tail = poisoned_rays(ctx, n - split);
+  rays_generate_jittered(ctx, cameras_dev, tail_dev, n - split, split, seed, step, tail);
+  const std::vector<float> to = tail.origins.download(), td = tail.directions.download();
+  REQUIRE(std::equal(td.begin(), td.end(), d.begin() + 3 * split));
+  REQUIRE(std::equal(to.begin(), to.end(), o.begin() + 3 * split));
 }
 
 TEST_CASE("rays_generate_range covers contiguous pixels of one camera", "[render][rays]") {

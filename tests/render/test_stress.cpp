@@ -90,13 +90,13 @@ ref::PackedRays dense_rays(std::size_t rays, std::size_t n, double raw, double d
 
 TEST_CASE("compositing survives extreme densities and deltas", "[render][stress]") {
   Context& ctx = test_context();
-  for (bool softplus : {false, true}) {
+  for (DensityActivation activation : {DensityActivation::Relu, DensityActivation::Softplus, DensityActivation::Exp}) {
     for (double noise : {0.0, 1.0}) {
       ref::CompositeSettings s;
-      s.softplus = softplus;
+      s.activation = activation;
       s.noise_std = noise;
       s.background[1] = 0.0;
-      INFO("softplus " << softplus << " noise " << noise);
+      INFO("activation " << int(activation) << " noise " << noise);
       SECTION("zero, huge and negative densities") {
         for (double raw : {0.0, 1e6, 1e30, -1e30, -5.0, 3e38}) {
           INFO("raw " << raw);

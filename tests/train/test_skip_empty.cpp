@@ -5,10 +5,12 @@
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <filesystem>
+#include <functional>
 
 #include "nerfcl/render/aabb.h"
 #include "nerfcl/train/checkpoint.h"
 #include "nerfcl/train/evaluate.h"
+#include "nerfcl/train/march_pass.h"
 #include "nerfcl/train/model_io.h"
 #include "nerfcl/train/pipeline.h"
 #include "nerfcl/train/scene_device.h"
@@ -82,6 +84,38 @@ fs::path fresh_dir(const std::string& name) {
   const fs::path dir = fs::temp_directory_path() / ("nerfcl_skip_" + name);
   fs::remove_all(dir);
   return dir;
+}
+
+// A 12-step skipping run small enough to train three times in a test.
+TrainConfig small_resume_config() {
+  TrainConfig c = lego_skip_config(2, 32, 0, 16);
+  c.occupancy_resolution = 16;
+  c.march_samples = 64;
+  c.march_budget = 24;
+  c.occupancy_update_interval = 4;  // updates at steps 0, 4, 8: one after the resume point
+  c.occupancy_warmup = 4;           // and the random-subset probing from step 4 on
+  c.batch_rays = 128;
+  c.steps = 12;
+  c.eval_views = 0;
+  c.seed = 9;
+  return c;
+}
+
+// Trains c straight into `straight`, and into `resumed` interrupted after step 6 (then runs `between`)
+// and resumed to the end.
+void train_straight_and_resumed(Context& ctx, const TrainConfig& c, const fs::path& straight, const fs::path& resumed,
+                                const std::function<void()>& between) {
+  TrainOptions options;
+  options.progress_bar = false;
+  options.out_dir = straight.string();
+  REQUIRE(train(ctx, c, options).status == TrainStatus::Finished);
+  options.out_dir = resumed.string();
+  options.interrupt_after = 6;
+  REQUIRE(train(ctx, c, options).status == TrainStatus::Interrupted);
+  between();
+  options.interrupt_after = -1;
+  options.resume = true;
+  REQUIRE(train(ctx, read_model_config(resumed.string()), options).status == TrainStatus::Finished);
 }
 }  // namespace
 
@@ -272,28 +306,10 @@ TEST_CASE("skipping trains the lego past a measured PSNR with few samples per ra
 }
 
 TEST_CASE("a skipping run resumed after an interruption ends bit-exact, occupancy grid included", "[skip][resume]") {
-  TrainConfig c = lego_skip_config(2, 32, 0, 16);
-  c.occupancy_resolution = 16;
-  c.march_samples = 64;
-  c.march_budget = 24;
-  c.occupancy_update_interval = 4;  // updates at steps 0, 4, 8: one after the resume point
-  c.occupancy_warmup = 4;           // and the random-subset probing from step 4 on
-  c.batch_rays = 128;
-  c.steps = 12;
-  c.eval_views = 0;
-  c.seed = 9;
+  const TrainConfig c = small_resume_config();
   Context& ctx = testing::test_context();
   const fs::path straight = fresh_dir("straight"), resumed = fresh_dir("resumed");
-  TrainOptions options;
-  options.progress_bar = false;
-  options.out_dir = straight.string();
-  REQUIRE(train(ctx, c, options).status == TrainStatus::Finished);
-  options.out_dir = resumed.string();
-  options.interrupt_after = 6;
-  REQUIRE(train(ctx, c, options).status == TrainStatus::Interrupted);
-  options.interrupt_after = -1;
-  options.resume = true;
-  REQUIRE(train(ctx, read_model_config(resumed.string()), options).status == TrainStatus::Finished);
+  train_straight_and_resumed(ctx, c, straight, resumed, [] {});
   const Checkpoint a = load_checkpoint((straight / kCheckpointFile).string());
   const Checkpoint b = load_checkpoint((resumed / kCheckpointFile).string());
   // Bit-exact, because it is one deterministic run compared with itself on one device: no float atomics, grid
@@ -306,4 +322,51 @@ TEST_CASE("a skipping run resumed after an interruption ends bit-exact, occupanc
   REQUIRE(a.bytes.count("occupancy_grid") == 1);
   REQUIRE(b.bytes.count("occupancy_grid") == 1);
   CHECK(a.bytes.at("occupancy_grid") == b.bytes.at("occupancy_grid"));
+}
+
+TEST_CASE("a refined march step applies from its step on, across a resume, and in the model it leaves",
+          "[skip][resume]") {
+  TrainConfig c = small_resume_config();
+  c.march_refine_after = 8;  // after the interruption at 6: the resumed part crosses it
+  c.march_refined_samples = 128;
+  Context& ctx = testing::test_context();
+  {  // The rule itself: box diagonal / march_samples before step 8, / march_refined_samples from it on.
+    TrainConfig resolved = c;
+    resolved.scene_box = {-1, -2, -1, 1, 2, 3};
+    const double diagonal = std::sqrt(4.0 + 16.0 + 16.0);
+    CHECK(march_step_at(resolved, 0) == Approx(diagonal / 64).epsilon(1e-6));
+    CHECK(march_step_at(resolved, 7) == Approx(diagonal / 64).epsilon(1e-6));
+    CHECK(march_step_at(resolved, 8) == Approx(diagonal / 128).epsilon(1e-6));
+    resolved.march_refined_samples = 0;  // no refinement
+    CHECK(march_step_at(resolved, 100) == Approx(diagonal / 64).epsilon(1e-6));
+  }
+  const fs::path straight = fresh_dir("refine_straight"), resumed = fresh_dir("refine_resumed"),
+                 unrefined = fresh_dir("refine_none");
+  train_straight_and_resumed(ctx, c, straight, resumed, [&] {
+    // The interrupted model (step 6) still renders with the initial step.
+    LoadedModel model = load_model(ctx, resumed.string(), {1, 1, 1});
+    REQUIRE(model.pipeline->march_pass() != nullptr);
+    CHECK(model.pipeline->march_pass()->step_size() == march_step_at(model.config, 0));
+  });
+  const Checkpoint a = load_checkpoint((straight / kCheckpointFile).string());
+  const Checkpoint b = load_checkpoint((resumed / kCheckpointFile).string());
+  for (const auto& [name, values] : a.arrays) {
+    INFO(name);
+    CHECK(values == b.array(name));  // bit-exact, as the plain resume test argues
+  }
+  LoadedModel model = load_model(ctx, straight.string(), {1, 1, 1});
+  REQUIRE(model.pipeline->march_pass() != nullptr);
+  CHECK(model.pipeline->march_pass()->step_size() == march_step_at(model.config, 8));
+  CHECK(march_step_at(model.config, 8) < 0.51f * march_step_at(model.config, 0));
+  // The refinement changes what is trained: the same run without it ends elsewhere.
+  TrainConfig plain = c;
+  plain.march_refined_samples = 0;
+  TrainOptions options;
+  options.progress_bar = false;
+  options.out_dir = unrefined.string();
+  REQUIRE(train(ctx, plain, options).status == TrainStatus::Finished);
+  const Checkpoint u = load_checkpoint((unrefined / kCheckpointFile).string());
+  bool differs = false;
+  for (const auto& [name, values] : a.arrays) differs = differs || values != u.array(name);
+  CHECK(differs);
 }

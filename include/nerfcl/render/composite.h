@@ -10,8 +10,16 @@
 
 namespace nerfcl {
 
-// sigma = activation(raw + noise).
-enum class DensityActivation { Relu, Softplus };
+// sigma = activation(raw + noise): relu, softplus or Instant-NGP's truncated exp (kernels/common/density.cl
+// states each with its derivative).
+enum class DensityActivation { Relu, Softplus, Exp };
+constexpr float kExpDensityMax = 15.0f;  // exp's raw bound, NERFCL_EXP_DENSITY_MAX of density.cl
+// The kernels' code of an activation (NERFCL_ACTIVATION_*).
+cl_int density_activation_code(DensityActivation activation);
+// "relu" | "softplus" | "exp" (a config's density_activation); throws Error on any other name.
+DensityActivation density_activation_named(const std::string& name);
+// The kernels' sigma = act(x) on the host, in float (for the mesh lattice).
+float density_activation_host(float x, DensityActivation activation);
 
 struct CompositeParams {
   DensityActivation activation = DensityActivation::Relu;  // the seed uses ReLU

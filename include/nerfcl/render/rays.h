@@ -29,6 +29,13 @@ struct RayBuffers {
 void rays_generate(Context& context, const DeviceBuffer<nerfcl_camera>& cameras, const DeviceBuffer<cl_uint>& pixel_ids,
                    std::size_t rays, RayBuffers& out);
 
+// rays_generate through a uniformly random point of each pixel (kernels/render/rays.cl): the offset is
+// Philox (seed, NERFCL_STREAM_PIXEL_JITTER, step, first_ray + i), so ray i of a step's global batch gets
+// the same point on any device, batch split or rank.
+void rays_generate_jittered(Context& context, const DeviceBuffer<nerfcl_camera>& cameras,
+                            const DeviceBuffer<cl_uint>& pixel_ids, std::size_t rays, cl_uint first_ray, cl_uint seed,
+                            cl_uint step, RayBuffers& out);
+
 // Rays of the contiguous pixels first_pixel .. first_pixel+rays-1 (row-major) of one camera, for
 // rendering a full image in chunks. keys = camera_index*W*H + pixel. Pixels past W*H give NaN rays.
 void rays_generate_range(Context& context, const DeviceBuffer<nerfcl_camera>& cameras, cl_uint camera_index,

@@ -16,13 +16,14 @@ typedef std::uint32_t nerfcl_uint;
 #endif
 
 /* Streams keep the purposes of random numbers independent: same (seed, step, ray, sample), different stream. */
-#define NERFCL_STREAM_STRATIFIED 1u /* per-bin jitter of stratified depths */
-#define NERFCL_STREAM_IMPORTANCE 2u /* uniform u of inverse-transform sampling */
+#define NERFCL_STREAM_STRATIFIED 1u    /* per-bin jitter of stratified depths */
+#define NERFCL_STREAM_IMPORTANCE 2u    /* uniform u of inverse-transform sampling */
 #define NERFCL_STREAM_DENSITY_NOISE 3u /* Gaussian noise on raw density */
-#define NERFCL_STREAM_RAY_SHUFFLE 4u /* ray batch permutation */
-#define NERFCL_STREAM_INIT 5u /* network initialisation */
-#define NERFCL_STREAM_OCCUPANCY 6u /* occupancy-grid probe points */
-#define NERFCL_STREAM_BACKGROUND 7u /* random background colour of a training ray */
+#define NERFCL_STREAM_RAY_SHUFFLE 4u   /* ray batch permutation */
+#define NERFCL_STREAM_INIT 5u          /* network initialisation */
+#define NERFCL_STREAM_OCCUPANCY 6u     /* occupancy-grid probe points */
+#define NERFCL_STREAM_BACKGROUND 7u    /* random background colour of a training ray */
+#define NERFCL_STREAM_PIXEL_JITTER 8u  /* sub-pixel position of a training ray */
 
 typedef struct {
   nerfcl_uint x, y, z, w;
@@ -63,8 +64,6 @@ NERFCL_FN nerfcl_u32x4 nerfcl_random4(nerfcl_uint seed, nerfcl_uint stream, nerf
 NERFCL_FN float nerfcl_uniform01(nerfcl_uint bits) { return (float)(bits >> 8) * (1.0f / 16777216.0f); }
 
 /* Uniform in (0, 1]: for logarithms (Box-Muller) that must never see 0. */
-NERFCL_FN float nerfcl_uniform01_open0(nerfcl_uint bits) {
-  return ((float)(bits >> 8) + 1.0f) * (1.0f / 16777216.0f);
-}
+NERFCL_FN float nerfcl_uniform01_open0(nerfcl_uint bits) { return ((float)(bits >> 8) + 1.0f) * (1.0f / 16777216.0f); }
 
 #endif /* NERFCL_SHARED_PHILOX_H */

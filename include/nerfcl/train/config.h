@@ -20,6 +20,8 @@ struct TrainConfig {
   int max_test_views = 0;                  // held-out views decoded (0 = all)
   std::string train_background = "fixed";  // RGBA scenes: "fixed" (train over `background`) or "random" (a
                                            // random colour behind each training ray; evaluation keeps `background`)
+  bool pixel_jitter = false;               // training rays through a random point of their pixel, not its centre
+                                           // (evaluation keeps the centres)
 
   // --- model ---
   std::string model = "vanilla";            // "vanilla": the seed's MLP; "hash": hash grid + small MLPs
@@ -31,7 +33,7 @@ struct TrainConfig {
   int position_levels = 10;                 // L of gamma(x): 2*3*L values (+3 with the raw input)
   int direction_levels = 4;                 // L of gamma(d)
   bool include_input = true;                // put the raw input in front of gamma (63 / 27 values)
-  std::string density_activation = "relu";  // "relu" (the seed) or "softplus" (use it with "hash")
+  std::string density_activation = "relu";  // "relu" (the seed), "softplus" or "exp" (truncated; for "hash")
   int hash_levels = 16;                     // hash model: resolution levels L
   int hash_log2_table_size = 19;            // hash model: log2 of entries per level T
   int hash_finest_resolution = 512;         // hash model: cells across the box at the finest level
@@ -55,6 +57,9 @@ struct TrainConfig {
   bool skip_empty = false;             // march an occupancy grid instead of stratified samples
   int occupancy_resolution = 128;      // grid cells per axis over the scene box
   int march_samples = 512;             // marching step = box diagonal / this (candidates across the box)
+  int march_refine_after = 0;          // from this training step on, the step is box diagonal /
+  int march_refined_samples = 0;       // this instead (0: never): a coarse step while the young grid is
+                                       // mostly occupied, a finer one once it holds the object
   int march_budget = 64;               // samples per ray a step allocates (batch_rays * this in all); rays
                                        // whose marched samples do not fit are left for a later chunk
   float early_termination = 1e-4f;     // drop samples once transmittance < this (0 = off)

@@ -23,6 +23,9 @@ std::optional<ContractionFrame> config_contraction(const TrainConfig& config);
 // The grid's schedule and threshold from a config (nerfacc's: decayed maximum, mean-clamped threshold,
 // warm-up probing every cell); chunk is the most points one density call may take.
 OccupancyConfig occupancy_config(const TrainConfig& config, std::size_t chunk);
+// The marching step (t units) of training step `step`: box diagonal / march_samples, or / march_refined_samples
+// from step march_refine_after on (when set).
+float march_step_at(const TrainConfig& config, std::uint64_t step);
 
 // Samples, densities and gradients of one skipping pass over up to `rays` rays of budget samples each.
 class MarchPass {
@@ -31,6 +34,10 @@ class MarchPass {
 
   OccupancyGrid& grid() { return grid_; }
   const OccupancyGrid& grid() const { return grid_; }
+  // Marches with the step of training step `step` (march_step_at) from now on: the trainer calls it every
+  // step, a loaded model at its checkpoint's step, so evaluation renders with the step it trained with.
+  void set_step(std::uint64_t step);
+  float step_size() const { return march_.dt_min; }
 
   // Renders rays [0, n): returns how many of them (a prefix, >= 1 when n >= 1) had all their marched
   // samples fit the sample capacity; only those have outputs. training jitters the march. view_directions,
@@ -79,6 +86,7 @@ class MarchPass {
   DeviceBuffer<float> grad_ray_rgb_, grad_raw_sigma_, grad_sample_rgb_, loss_;
   std::size_t rays_done_ = 0, marched_samples_ = 0;
   std::uint64_t probes_ = 0;
+  TrainConfig config_;
 };
 
 }  // namespace nerfcl
