@@ -3,9 +3,10 @@
 //   relu:     sigma = max(x, 0),                          sigma' = [x > 0]                  (the seed)
 //   softplus: sigma = max(x, 0) + log1p(exp(-|x|)),       sigma' = sigmoid(x)               (never overflows)
 //   exp:      sigma = exp(min(x, NERFCL_EXP_DENSITY_MAX)), sigma' = sigma for x < that bound, else 0
-// exp is Instant-NGP's truncated exponential: a density grows by a factor per unit of x, so opaque
-// surfaces (sigma delta >> 1 for small steps delta) are a few units of x away instead of hundreds. The
-// bound keeps sigma finite (e^15 = 3.3e6: at any step delta >= 1e-5 that is already an opacity of
+// exp is a truncated exponential after Instant-NGP's (which bounds only the gradient, exp(clamp(x, ., 15));
+// here the forward value is bounded too, so the derivative above is exact and 0 past the bound): a density
+// grows by a factor per unit of x, so opaque surfaces (sigma delta >> 1 for small steps delta) are a few
+// units of x away instead of hundreds. The bound keeps sigma finite (e^15 = 3.3e6: at any step delta >= 1e-5 that is already an opacity of
 // 1 - e^-33); min alone would turn NaN into the bound, so NaN is tested first and propagates in all three.
 
 #ifndef NERFCL_DENSITY_CL

@@ -43,7 +43,7 @@ void add_train_config_options(cxxopts::Options& options) {
     ("position-levels", "frequencies L of gamma(x)", cxxopts::value<int>())
     ("direction-levels", "frequencies L of gamma(d)", cxxopts::value<int>())
     ("no-include-input", "leave the raw input out of the encodings")
-    ("density-activation", "relu | softplus | exp (truncated, Instant-NGP's)", cxxopts::value<std::string>());
+    ("density-activation", "relu | softplus | exp (exp(min(x, 15)))", cxxopts::value<std::string>());
   options.add_options("sampling")
     ("samples", "coarse (stratified) samples per ray", cxxopts::value<int>())
     ("fine-samples", "importance samples per ray", cxxopts::value<int>())

@@ -286,3 +286,40 @@ TEST_CASE("a per-ray background composites and differentiates as that ray's own 
     CHECK(checked > 100u);  // sanity floor: ~12 samples x 37 rays are expected
   }
 }
+
+TEST_CASE("exp density: slope exp(x) below its bound, exactly 0 at and past it, NaN through",
+          "[render][composite][grad]") {
+  // One sample per ray with tiny deltas, so tau = sigma delta stays far from saturation (e^15 * 1e-9 = 3.3e-3):
+  // below the bound the gradient is that of the reference (central differences above cover it); at or past
+  // x = 15, sigma is the constant e^15 and the kernel's raw-density gradient must be exactly 0 (not the
+  // e^x a smooth exp would give); a NaN raw density gives a NaN gradient, never a silent 0.
+  Context& ctx = test_context();
+  ref::PackedRays p;
+  const double raws[] = {14.0, 14.999, double(kExpDensityMax), 15.001, 20.0, 80.0, std::nan("")};
+  const std::size_t rays = sizeof(raws) / sizeof(raws[0]);
+  p.samples = rays;
+  for (std::size_t r = 0; r < rays; ++r) {
+    p.offset.push_back(cl_uint(r));
+    p.count.push_back(1);
+    p.keys.push_back(cl_uint(r));
+    p.raw_sigma.push_back(raws[r]);
+    p.delta.push_back(1e-9);
+    p.t.push_back(1.0);
+    for (int c = 0; c < 3; ++c) p.rgb.push_back(0.25 * (c + 1));
+  }
+  ref::CompositeSettings s;
+  s.activation = DensityActivation::Exp;
+  s.background[0] = s.background[1] = s.background[2] = 1.0;
+  const Upstream u = random_upstream(rays, true, 77);
+  const BackwardRun got = run_backward(ctx, p, s, u, true);
+  for (std::size_t r = 0; r + 1 < rays; ++r) {
+    INFO("raw " << raws[r]);
+    if (raws[r] < kExpDensityMax) {
+      REQUIRE(got.grad_raw[r] != 0.0f);  // slope exp(x) ~ 1e6: far from 0
+      REQUIRE(std::isfinite(got.grad_raw[r]));
+    } else {
+      REQUIRE(got.grad_raw[r] == 0.0f);
+    }
+  }
+  REQUIRE(std::isnan(got.grad_raw[rays - 1]));
+}

@@ -10,8 +10,8 @@
 
 namespace nerfcl {
 
-// sigma = activation(raw + noise): relu, softplus or Instant-NGP's truncated exp (kernels/common/density.cl
-// states each with its derivative).
+// sigma = activation(raw + noise): relu, softplus or exp(min(x, 15)), a truncated exp after Instant-NGP's
+// (kernels/common/density.cl states each with its derivative).
 enum class DensityActivation { Relu, Softplus, Exp };
 constexpr float kExpDensityMax = 15.0f;  // exp's raw bound, NERFCL_EXP_DENSITY_MAX of density.cl
 // The kernels' code of an activation (NERFCL_ACTIVATION_*).
