@@ -46,10 +46,11 @@ TEST_CASE("the default preset learns a thin object instead of sitting at the con
   REQUIRE(!result.evaluations.empty());
   const EvalPoint& last = result.evaluations.back();
   INFO("held-out PSNR " << last.psnr << " dB; the background alone scores " << last.background_psnr << " dB");
-  // Measured on PoCL (README): 31.15 dB over 3 views, where the plain background scores 15.99 dB (the
+  // Measured on PoCL with session 8's default (softplus; README): 31.15 dB over 3 views, where the plain background scores 15.99 dB (the
   // fixed-background run below, stuck at it): 15.2 dB above it. A model stuck at "everything transparent"
   // scores the background's PSNR exactly, so the 8 dB bar leaves 7.2 dB for another device's rounding (which
-  // changes the whole training trajectory) and 8 dB over the trivial predictor. NaN fails the >.
+  // changes the whole training trajectory) and 8 dB over the trivial predictor. NaN fails the >. Session 9's
+  // default (exp density, refined step) passes it too (suite runs); its value was not recorded.
   CHECK_FALSE(last.constant_image);
   CHECK(last.psnr > last.background_psnr + 8.0);
 }
