@@ -64,11 +64,12 @@ struct StepTiming {
   double step_ms = 0.0;
   StepCounts counts;  // per-step means
 
-  nlohmann::json to_json(const TrainConfig& config) const {
+  nlohmann::json to_json() const {
     nlohmann::json json;
     for (const std::string& phase : phases) json["phases_ms"][phase] = ms.at(phase);
     json["step_ms"] = step_ms;
-    json["rays_per_second"] = config.batch_rays / (step_ms * 1e-3);
+    json["rays_per_second"] = counts.rays / (step_ms * 1e-3);  // rays trained (a sample cap trains fewer)
+    json["rays_per_step"] = counts.rays;
     return json;
   }
 };
@@ -217,10 +218,11 @@ int bench_step_main(int argc, char** argv) {
       bench.next_step = restore_checkpoint(read_model_checkpoint(model_dir), bench.pipeline, true).step;
     if (config.skip_empty)
       std::printf(
-          "device: %s (driver %s, CLBlast %s)\npreset: %s, %d rays/step, empty-space skipping (%d^3 grid, "
+          "device: %s (driver %s, CLBlast %s)\npreset: %s, %s, empty-space skipping (%d^3 grid, "
           "budget %d samples/ray), from step %lld\n",
-          meta.device.c_str(), meta.driver.c_str(), meta.clblast.c_str(), preset.c_str(), config.batch_rays,
-          config.occupancy_resolution, config.march_budget, static_cast<long long>(bench.next_step));
+          meta.device.c_str(), meta.driver.c_str(), meta.clblast.c_str(), preset.c_str(),
+          config.batch_description().c_str(), config.occupancy_resolution, config.march_budget,
+          static_cast<long long>(bench.next_step));
     else
       std::printf("device: %s (driver %s, CLBlast %s)\npreset: %s, %d rays/step, %d+%d samples/ray, %s\n",
                   meta.device.c_str(), meta.driver.c_str(), meta.clblast.c_str(), preset.c_str(), config.batch_rays,
@@ -239,13 +241,13 @@ int bench_step_main(int argc, char** argv) {
       // warm-up steps, so each measurement excludes those builds.
       restore_default_gemm_parameters(*ctx);
       const StepTiming untuned = bench.time(warmup, steps);
-      json["runs"].push_back(untuned.to_json(config));
+      json["runs"].push_back(untuned.to_json());
       json["runs"].back()["gemm"] = "untuned";
       last = untuned;
       if (have_tuning) {
         apply_gemm_tuning(*ctx, nullptr);
         const StepTiming tuned = bench.time(warmup, steps);
-        json["runs"].push_back(tuned.to_json(config));
+        json["runs"].push_back(tuned.to_json());
         json["runs"].back()["gemm"] = "tuned";
         json["speedup"] = untuned.step_ms / tuned.step_ms;
         print_comparison(untuned, tuned);
@@ -286,7 +288,7 @@ int bench_step_main(int argc, char** argv) {
     json["roofline"] = roofline_json(rows, limits);
     // Top level: the last configuration timed (the saved tuning where there is one).
     json["gemm_tuned"] = have_tuning && (!compare_untuned || json["runs"].size() == 2);
-    json.update(last.to_json(config));
+    json.update(last.to_json());
     if (!json_path.empty()) {
       write_file_atomic(json_path, json.dump(2) + "\n");
       std::printf("wrote %s\n", json_path.c_str());

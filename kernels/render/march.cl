@@ -274,17 +274,23 @@ __kernel void march_write(__global const float* origins, __global const float* d
                           __global float* view_dirs, __global uint* sample_ray) {
   const uint r = get_global_id(0);
   if (r >= rays) return;
+  const uint first = min(offsets[r], capacity);
+  // The slot pass 1 reserved, cut at the capacity: pass 2 never writes past it.
+  const uint limit = min(offsets[r + 1] - offsets[r], capacity - first);
+  ray_offset[r] = first;
+  // A ray with no room (wholly past a capped batch's capacity, or with no samples) stores nothing: its
+  // count min(count, 0) = 0 needs no walk.
+  if (limit == 0) {
+    ray_count[r] = 0;
+    return;
+  }
   const march_grid g = march_make_grid(res, coarse_res, factor, lo_x, lo_y, lo_z, hi_x, hi_y, hi_z, contract, centre_x,
                                        centre_y, centre_z, unit);
   const float o[3] = {origins[3 * r], origins[3 * r + 1], origins[3 * r + 2]};
   const float d[3] = {directions[3 * r], directions[3 * r + 1], directions[3 * r + 2]};
-  const uint first = min(offsets[r], capacity);
-  // The slot pass 1 reserved, cut at the capacity: pass 2 never writes past it.
-  const uint limit = min(offsets[r + 1] - offsets[r], capacity - first);
   const uint count = march_ray(r, o, d, t_near[r], t_far[r], &g, occupied, coarse, dt_min, dt_max, cone,
                                march_u(jitter, seed, step_index, keys[r]), max_steps, 1, first, limit, t, delta, points,
                                view_dirs, sample_ray);
-  ray_offset[r] = first;
   ray_count[r] = min(count, limit);
 }
 

@@ -72,30 +72,19 @@ static inline int rays_decode_pixel(__global const nerfcl_camera* cameras, const
   return 1;
 }
 
-// rays_generate: ray i for global pixel id p = pixel_ids[i], through the pixel's centre. Shapes: cameras
-// [n_cameras], pixel_ids [rays]; origins, directions [rays*3]; keys [rays] = p.
-__kernel void rays_generate(__global const nerfcl_camera* cameras, const uint n_cameras, __global const uint* pixel_ids,
-                            const uint rays, __global float* origins, __global float* directions, __global uint* keys) {
-  const uint i = get_global_id(0);
-  if (i >= rays) return;
-  const uint p = pixel_ids[i];
-  keys[i] = p;
-  uint image, row, col;
-  float3 o = (float3)(NAN), d = (float3)(NAN);
-  if (rays_decode_pixel(cameras, n_cameras, p, &image, &row, &col)) rays_pixel(&cameras[image], row, col, &o, &d);
-  rays_write(origins, directions, i, o, d);
-}
-
-// rays_generate_jittered: rays_generate through a uniformly random point of each pixel instead of its centre:
+// rays_generate: ray i for global pixel id p = pixel_ids[i], through the pixel's centre (jitter = 0) or,
+// with jitter = 1, through a uniformly random point of the pixel:
 //   (u, v) = (col + j_x, row + j_y),  (j_x, j_y) = U[0, 1)^2 from Philox (seed, NERFCL_STREAM_PIXEL_JITTER,
-//   step, first_ray + i, 0, 0): keyed by the ray's index in the step's global batch, as the random background.
+//   step, first_ray + i, 0, 0): keyed by the ray's index in the step's global batch, as the random background
+//   (seed, step_index and first_ray are unused without jitter).
 // A pixel's stored colour is the mean over its footprint (the box filter of a render or a sensor's area), so
 // rays spread over the footprint fit that mean, where centre rays alone leave the field between them
-// unconstrained (Instant-NGP trains this way). Shapes as rays_generate.
-__kernel void rays_generate_jittered(__global const nerfcl_camera* cameras, const uint n_cameras,
-                                     __global const uint* pixel_ids, const uint rays, const uint first_ray,
-                                     const uint seed, const uint step_index, __global float* origins,
-                                     __global float* directions, __global uint* keys) {
+// unconstrained (Instant-NGP trains this way). A pixel id past the last image gives NaN origin and direction.
+// Shapes: cameras [n_cameras], pixel_ids [rays]; origins, directions [rays*3]; keys [rays] = p.
+__kernel void rays_generate(__global const nerfcl_camera* cameras, const uint n_cameras, __global const uint* pixel_ids,
+                            const uint rays, const int jitter, const uint first_ray, const uint seed,
+                            const uint step_index, __global float* origins, __global float* directions,
+                            __global uint* keys) {
   const uint i = get_global_id(0);
   if (i >= rays) return;
   const uint p = pixel_ids[i];
@@ -103,8 +92,12 @@ __kernel void rays_generate_jittered(__global const nerfcl_camera* cameras, cons
   uint image, row, col;
   float3 o = (float3)(NAN), d = (float3)(NAN);
   if (rays_decode_pixel(cameras, n_cameras, p, &image, &row, &col)) {
-    const nerfcl_u32x4 bits = nerfcl_random4(seed, NERFCL_STREAM_PIXEL_JITTER, step_index, first_ray + i, 0u, 0u);
-    rays_point(&cameras[image], (float)col + nerfcl_uniform01(bits.x), (float)row + nerfcl_uniform01(bits.y), &o, &d);
+    if (jitter) {
+      const nerfcl_u32x4 bits = nerfcl_random4(seed, NERFCL_STREAM_PIXEL_JITTER, step_index, first_ray + i, 0u, 0u);
+      rays_point(&cameras[image], (float)col + nerfcl_uniform01(bits.x), (float)row + nerfcl_uniform01(bits.y), &o, &d);
+    } else {
+      rays_pixel(&cameras[image], row, col, &o, &d);
+    }
   }
   rays_write(origins, directions, i, o, d);
 }

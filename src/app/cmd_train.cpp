@@ -116,7 +116,7 @@ int run_train(int argc, char** argv) {
   else
     say << (config.hierarchical ? "coarse + fine, " : "coarse only, ") << config.coarse_samples
         << (config.hierarchical ? "+" + std::to_string(config.fine_samples) : std::string()) << " samples/ray, ";
-  say << config.batch_rays << " rays/step)\n";
+  say << config.batch_description() << ")\n";
   const nerfcl::TrainResult result = nerfcl::train(*ctx, config, train_options);
   say << result.message << "\n";
   if (parsed.count("run-stats") && ranks.writer())

@@ -264,8 +264,12 @@ QualityResult run_quality_study(Context& ctx, const QualityStudy& study) {
     const TrainConfig config = quality_train_config(entry.config, budgets.back());
     if (log)
       *log << "[" << i + 1 << "/" << study.entries.size() << "] " << entry.label << ": " << config.model << ", "
-           << config.coarse_samples << (config.hierarchical ? "+" + std::to_string(config.fine_samples) : std::string())
-           << " samples/ray, " << config.batch_rays << " rays/step, " << budgets.back() << " s into " << options.out_dir
+           << (config.skip_empty
+                   ? std::string("empty-space skipping")
+                   : std::to_string(config.coarse_samples) +
+                         (config.hierarchical ? "+" + std::to_string(config.fine_samples) : std::string()) +
+                         " samples/ray")
+           << ", " << config.batch_description() << ", " << budgets.back() << " s into " << options.out_dir
            << std::endl;
     const TrainResult run = train(ctx, config, options);
     for (const EvalPoint& e : run.evaluations)

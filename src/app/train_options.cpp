@@ -56,6 +56,8 @@ void add_train_config_options(cxxopts::Options& options) {
     ("occupancy-resolution", "occupancy grid cells per axis", cxxopts::value<int>())
     ("march-samples", "marching step = scene box diagonal / this", cxxopts::value<int>())
     ("march-budget", "marched samples per ray a step allocates", cxxopts::value<int>())
+    ("batch-samples", "samples per training step: rays past it sit the epoch out (0: rays x budget)",
+     cxxopts::value<int>())
     ("march-refine-after", "from this training step on, march with --march-refined-samples", cxxopts::value<int>())
     ("march-refined-samples", "the finer step: box diagonal / this (0: keep --march-samples)", cxxopts::value<int>())
     ("early-termination", "stop a ray once transmittance < this (0: off)", cxxopts::value<float>())
@@ -129,6 +131,7 @@ void apply_train_config_options(const cxxopts::ParseResult& p, TrainConfig& c) {
   set("occupancy-resolution", c.occupancy_resolution);
   set("march-samples", c.march_samples);
   set("march-budget", c.march_budget);
+  set("batch-samples", c.batch_samples);
   set("march-refine-after", c.march_refine_after);
   set("march-refined-samples", c.march_refined_samples);
   set("early-termination", c.early_termination);

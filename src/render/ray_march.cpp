@@ -31,6 +31,11 @@ std::size_t PackedSamples::sample_capacity() const {
 
 float march_default_step(const Aabb& box) { return aabb_diagonal(box) / 1024.0f; }
 
+std::size_t march_sample_limit(const MarchParams& params, const PackedSamples& out) {
+  const std::size_t capacity = out.sample_capacity();
+  return params.sample_limit > 0 ? std::min(params.sample_limit, capacity) : capacity;
+}
+
 namespace {
 
 void check_packed(const char* routine, const PackedSamples& out, std::size_t rays) {
@@ -58,7 +63,7 @@ void ray_march(Context& context, const RayBuffers& rays_in, std::size_t rays, co
   detail::require_size(routine, t_near, rays);
   detail::require_size(routine, t_far, rays);
   check_packed(routine, out, rays);
-  const std::size_t capacity = out.sample_capacity();
+  const std::size_t capacity = march_sample_limit(params, out);
   const Aabb& b = grid.box();
   const cl_uint res = static_cast<cl_uint>(grid.resolution());
   const cl_uint coarse_res = static_cast<cl_uint>(grid.coarse_resolution());

@@ -22,29 +22,31 @@ void check_ray_outputs(const char* routine, const RayBuffers& out, std::size_t r
 }
 }  // namespace
 
-void rays_generate(Context& context, const DeviceBuffer<nerfcl_camera>& cameras, const DeviceBuffer<cl_uint>& pixel_ids,
-                   std::size_t rays, RayBuffers& out) {
-  const char* routine = "rays_generate";
+namespace {
+// Both pixel launchers: one kernel, centre or jittered points.
+void generate(const char* routine, Context& context, const DeviceBuffer<nerfcl_camera>& cameras,
+              const DeviceBuffer<cl_uint>& pixel_ids, std::size_t rays, bool jitter, cl_uint first_ray, cl_uint seed,
+              cl_uint step, RayBuffers& out) {
   const cl_uint n = detail::to_uint(routine, "rays", rays);
   require(!cameras.empty(), std::string(routine) + ": buffer '" + cameras.name() + "' holds no camera");
   detail::require_size(routine, pixel_ids, rays);
   check_ray_outputs(routine, out, rays);
   const cl_uint n_cameras = detail::to_uint(routine, "cameras", cameras.size());
   context.run(context.kernel("render/rays.cl", "rays_generate"), {rays, context.default_local_size()}, cameras,
-              n_cameras, pixel_ids, n, out.origins, out.directions, out.keys);
+              n_cameras, pixel_ids, n, cl_int(jitter ? 1 : 0), first_ray, seed, step, out.origins, out.directions,
+              out.keys);
+}
+}  // namespace
+
+void rays_generate(Context& context, const DeviceBuffer<nerfcl_camera>& cameras, const DeviceBuffer<cl_uint>& pixel_ids,
+                   std::size_t rays, RayBuffers& out) {
+  generate("rays_generate", context, cameras, pixel_ids, rays, false, 0, 0, 0, out);
 }
 
 void rays_generate_jittered(Context& context, const DeviceBuffer<nerfcl_camera>& cameras,
                             const DeviceBuffer<cl_uint>& pixel_ids, std::size_t rays, cl_uint first_ray, cl_uint seed,
                             cl_uint step, RayBuffers& out) {
-  const char* routine = "rays_generate_jittered";
-  const cl_uint n = detail::to_uint(routine, "rays", rays);
-  require(!cameras.empty(), std::string(routine) + ": buffer '" + cameras.name() + "' holds no camera");
-  detail::require_size(routine, pixel_ids, rays);
-  check_ray_outputs(routine, out, rays);
-  const cl_uint n_cameras = detail::to_uint(routine, "cameras", cameras.size());
-  context.run(context.kernel("render/rays.cl", "rays_generate_jittered"), {rays, context.default_local_size()}, cameras,
-              n_cameras, pixel_ids, n, first_ray, seed, step, out.origins, out.directions, out.keys);
+  generate("rays_generate_jittered", context, cameras, pixel_ids, rays, true, first_ray, seed, step, out);
 }
 
 void rays_generate_range(Context& context, const DeviceBuffer<nerfcl_camera>& cameras, cl_uint camera_index,

@@ -18,11 +18,17 @@ namespace nerfcl {
   X(density_activation) X(hash_levels) X(hash_log2_table_size) X(hash_finest_resolution) X(hash_learning_rate) X(scene_box) \
   X(scene_space) X(ndc_frame) X(contract_frame) \
   X(coarse_samples) X(fine_samples) X(hierarchical) X(density_noise) \
-  X(skip_empty) X(occupancy_resolution) X(march_samples) X(march_refine_after) X(march_refined_samples) X(march_budget) X(early_termination) X(occupancy_threshold) \
+  X(skip_empty) X(occupancy_resolution) X(march_samples) X(march_refine_after) X(march_refined_samples) X(march_budget) X(batch_samples) X(early_termination) X(occupancy_threshold) \
   X(occupancy_decay) X(occupancy_update_interval) X(occupancy_warmup) \
   X(batch_rays) X(batching) X(learning_rate) X(lr_decay_rate) X(lr_decay_steps) X(adam_epsilon) X(steps) X(epochs) X(time_budget) X(seed) \
   X(eval_every) X(eval_every_seconds) X(eval_views) X(checkpoint_every) X(log_every) X(device)
 // clang-format on
+
+std::string TrainConfig::batch_description() const {
+  if (skip_empty && batch_samples > 0)
+    return std::to_string(batch_samples) + " samples/step from " + std::to_string(batch_rays) + " rays";
+  return std::to_string(batch_rays) + " rays/step";
+}
 
 nlohmann::json TrainConfig::to_json() const {
   nlohmann::json json;
@@ -140,6 +146,7 @@ void TrainConfig::validate() const {
   check_range("occupancy_resolution", occupancy_resolution, 8, 512);
   check_range("march_samples", march_samples, 8, 1 << 16);
   check_range("march_budget", march_budget, 1, 1 << 16);
+  check_range("batch_samples", batch_samples, 0, 1 << 30);
   check_range("march_refine_after", march_refine_after, 0, 1 << 30);
   if (march_refined_samples != 0) check_range("march_refined_samples", march_refined_samples, 8, 1 << 16);
   check_range("early_termination", early_termination, 0.0f, 0.5f);

@@ -45,6 +45,13 @@ float march_step_at(const TrainConfig& config, std::uint64_t step) {
   return march_step_for(config, refined ? config.march_refined_samples : config.march_samples);
 }
 
+namespace {
+// The step after refinement as march_step_at gives it for every step from march_refine_after on.
+float refined_step(const TrainConfig& config) {
+  return config.march_refined_samples > 0 ? march_step_for(config, config.march_refined_samples) : march_step(config);
+}
+}  // namespace
+
 OccupancyConfig occupancy_config(const TrainConfig& config, std::size_t chunk) {
   OccupancyConfig grid;
   grid.resolution = config.occupancy_resolution;
@@ -80,17 +87,21 @@ MarchPass::MarchPass(Context& ctx, const TrainConfig& config, std::size_t rays, 
       grad_raw_sigma_(ctx, sample_capacity, "march.grad_raw_sigma"),
       grad_sample_rgb_(ctx, sample_capacity * 3, "march.grad_sample_rgb"),
       loss_(ctx, 1, "march.loss"),
-      config_(config) {
+      initial_step_(march_step(config)),
+      refined_step_(refined_step(config)),
+      refine_after_(static_cast<std::uint64_t>(config.march_refine_after)),
+      batch_samples_(static_cast<std::uint64_t>(config.batch_samples)),
+      batch_rays_(static_cast<std::uint64_t>(std::max(1, config.batch_rays))) {
   require(config.near_plane >= 0 && config.far_plane > config.near_plane, "skip_empty needs resolved near/far bounds");
   march_.dt_min = march_step(config);
   march_.contraction = config_contraction(config);
-  // One ray never emits more than the whole capacity, so a forward always completes at least one ray.
-  march_.max_steps = static_cast<cl_uint>(std::min<std::size_t>(sample_capacity, UINT32_MAX));
   visibility_.activation = activation_of(config);
   visibility_.transmittance_threshold = config.early_termination;
 }
 
-void MarchPass::set_step(std::uint64_t step) { march_.dt_min = march_step_at(config_, step); }
+void MarchPass::set_step(std::uint64_t step) {
+  march_.dt_min = step >= refine_after_ ? refined_step_ : initial_step_;  // = march_step_at(config, step)
+}
 
 std::size_t MarchPass::forward(Context& ctx, const RayBuffers& rays, std::size_t n, RadianceField& field,
                                const CompositeParams& params, bool training, RandomKey key,
@@ -104,6 +115,15 @@ std::size_t MarchPass::forward(Context& ctx, const RayBuffers& rays, std::size_t
   }
   march_.jitter = training;
   march_.key = key;
+  // Training: the share of the step's sample target that n of its batch_rays rays carry (all of it for one
+  // rank: n = batch_rays), at least 1; integers, so every rank rounds the same way on any device.
+  march_.sample_limit = training && batch_samples_ > 0
+                            ? static_cast<std::size_t>(std::max<std::uint64_t>(1, batch_samples_ * n / batch_rays_))
+                            : 0;
+  // One ray never emits more than the samples a forward may hold (the limit, else the capacity), so a
+  // forward always completes at least one ray (rays march a few hundred steps: only a target below that
+  // cuts one short).
+  march_.max_steps = static_cast<cl_uint>(march_sample_limit(march_, marched_));
   ray_march(ctx, rays, n, t_near_, t_far_, grid_, march_, marched_);
   rays_done_ = n;
   if (marched_.truncated()) {
@@ -111,7 +131,7 @@ std::size_t MarchPass::forward(Context& ctx, const RayBuffers& rays, std::size_t
     // scratch[r + 1] = end of ray r). One small read, only when the batch overflowed.
     std::vector<cl_uint> ends(n + 1);
     marched_.scratch.download(ends.data(), n + 1);
-    const std::size_t capacity = marched_.sample_capacity();
+    const std::size_t capacity = march_sample_limit(march_, marched_);
     rays_done_ = static_cast<std::size_t>(
         std::upper_bound(ends.begin() + 1, ends.end(), static_cast<cl_uint>(capacity)) - (ends.begin() + 1));
     require(rays_done_ > 0 || n == 0, "ray marching: the first ray alone exceeds the sample capacity");

@@ -97,14 +97,15 @@ TEST_CASE("two ranks train the run one process trains at the same global batch",
     double weight_bound;  // relative L2 of the weights after two steps (see below)
   };
   // The hash preset (grid updates split over the ranks; test_mpi_collectives proves them bit-identical
-  // after warm-up too) with a march budget no ray can exceed: a batch whose samples overflow the budget
+  // after warm-up too) with a march budget no ray can exceed and no sample target (batch_samples cuts each
+  // rank's share of the batch, as the budget does): a batch whose samples overflow the budget
   // drops rays, and ranks drop the tail of their own share where one device drops the tail of the whole
   // batch (README: "Past one device"). The vanilla preset: coarse + fine, two gradient sums per step.
   // The PSNR check stops before the hash model takes off (~150 steps at this batch): from there on any
   // two roundings of a training drift apart (1 process / 2 / 3 ranks at 800 steps: 27.15 / 27.02 dB,
   // README), and 0.05 dB would be a coin toss, not a test.
   const std::vector<Case> cases = {
-      {"hash-skip", "--preset cpu-hash-skip --batch-rays 1024 --march-budget 130", 100, 1e-4},
+      {"hash-skip", "--preset cpu-hash-skip --batch-rays 1024 --march-budget 130 --batch-samples 0", 100, 1e-4},
       {"vanilla", "--preset cpu --batch-rays 256 --samples 16 --fine-samples 16", 40, 1e-5},
   };
   for (const Case& c : cases) {

@@ -730,6 +730,27 @@ TEST_CASE("ray_march truncates past the sample capacity deterministically; empty
   }
   CHECK(total == capacity);
 
+  // A sample limit in a roomy buffer cuts exactly where that capacity did, and writes nothing past it (every
+  // buffer poisoned beyond the limit stays poisoned); a limit above the capacity is the capacity.
+  MarchParams limited_params = params;
+  limited_params.sample_limit = capacity;
+  PackedSamples limited = poisoned_packed(ctx, rays, rays * 400);
+  REQUIRE(march_sample_limit(limited_params, limited) == capacity);
+  ray_march(ctx, rays_dev, rays, t_near, t_far, grid, limited_params, limited);
+  CHECK(limited.truncated());
+  CHECK(limited.requested == full.samples);
+  REQUIRE(limited.samples == capacity);
+  const HostPacked l(limited);
+  check_layout(l, rays, capacity);
+  for (std::size_t r = 0; r < rays; ++r) {
+    INFO("ray " << r);
+    REQUIRE(l.offset[r] == c.offset[r]);
+    REQUIRE(l.count[r] == c.count[r]);
+    for (cl_uint i = 0; i < l.count[r]; ++i) REQUIRE(l.t[l.offset[r] + i] == c.t[c.offset[r] + i]);
+  }
+  limited_params.sample_limit = limited.sample_capacity() + 1;
+  CHECK(march_sample_limit(limited_params, limited) == limited.sample_capacity());
+
   // Empty intervals and no rays at all.
   std::vector<float> same(rays, 1.0f);
   DeviceBuffer<float> same_dev(ctx, same, "test.same");

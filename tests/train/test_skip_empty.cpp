@@ -209,16 +209,25 @@ TEST_CASE("skipping with every cell occupied and no termination equals the dense
   }
 }
 
-TEST_CASE("skipping renders rays that overflow the sample budget in later chunks, never dropping one",
-          "[skip][chunks]") {
-  Context& ctx = testing::test_context();
-  const std::size_t rays = 40;
+namespace {
+// The tiny network skipping through a fully occupied 16^3 grid over a 3-unit cube, no termination: every
+// ray of make_rays marches far more samples than a few, for the chunk and sample-cap tests.
+TrainConfig chunk_test_config() {
   TrainConfig skip = tiny_network();
   skip.skip_empty = true;
   skip.early_termination = 0;
   skip.occupancy_resolution = 16;
   skip.march_samples = 64;
   skip.scene_box = {-1.5f, -1.5f, -1.5f, 1.5f, 1.5f, 1.5f};
+  return skip;
+}
+}  // namespace
+
+TEST_CASE("skipping renders rays that overflow the sample budget in later chunks, never dropping one",
+          "[skip][chunks]") {
+  Context& ctx = testing::test_context();
+  const std::size_t rays = 40;
+  TrainConfig skip = chunk_test_config();
   const HostRays host = make_rays(rays);
   // One pass with room for everything...
   skip.march_budget = 128;
@@ -249,6 +258,54 @@ TEST_CASE("skipping renders rays that overflow the sample budget in later chunks
   // same per-ray march and composite; only the field's GEMM row counts differ, which may switch CLBlast's kernel
   // and its k-summation order: a few ulp per layer, ~1e-6 at the colour; 1e-5 leaves ~10x.
   for (std::size_t i = 0; i < rays * 3; ++i) CHECK(rgb[i] == Approx(expected[i]).margin(1e-5));
+}
+
+TEST_CASE("batch_samples caps a training step's samples at its share of the target; rendering keeps the capacity",
+          "[skip][chunks]") {
+  Context& ctx = testing::test_context();
+  const std::size_t rays = 40;
+  TrainConfig skip = chunk_test_config();
+  skip.march_budget = 128;  // room for every ray's samples through the fully occupied grid
+  skip.batch_rays = int(rays);
+  skip.batch_samples = 150;  // a few rays' worth
+  const HostRays host = make_rays(rays);
+  NerfPipeline pipeline(ctx, skip, rays, {1, 1, 1});
+  upload_rays(host, 0, rays, pipeline.rays());
+  const MarchPass& march = *pipeline.march_pass();
+  // Rendering: every ray in one pass (the capacity, 128 x 40, holds them).
+  REQUIRE(pipeline.forward(rays, false, RandomKey{}) == rays);
+  const std::size_t all_samples = march.marched_samples();
+  REQUIRE(all_samples > 150);
+  // Training: the prefix of rays whose samples fit 150, nothing packed past it.
+  const std::size_t done = pipeline.forward(rays, true, RandomKey{3, 7});
+  REQUIRE(done >= 1);
+  CHECK(done < rays);
+  CHECK(march.marched_samples() <= 150);
+  const std::vector<cl_uint> offset = march.kept().layout.ray_offset.download(),
+                             count = march.kept().layout.ray_count.download();
+  CHECK(offset[done - 1] + count[done - 1] == march.marched_samples());
+  // A rank holding 20 of the 40 rays gets half the target: 75 samples (integer share, exact).
+  upload_rays(host, 0, rays / 2, pipeline.rays());
+  const std::size_t half = pipeline.forward(rays / 2, true, RandomKey{3, 7});
+  CHECK(march.marched_samples() <= 75);
+  CHECK(half >= 1);
+  CHECK(half <= done);  // the same rays, jittered alike (keys by ray), in half the room
+  // A target below one ray's samples trains that ray alone, cut at the target (never an error).
+  TrainConfig tiny_target = skip;
+  tiny_target.batch_samples = 5;
+  NerfPipeline tiny_pipeline(ctx, tiny_target, rays, {1, 1, 1});
+  upload_rays(host, 0, rays, tiny_pipeline.rays());
+  CHECK(tiny_pipeline.forward(rays, true, RandomKey{3, 7}) == 1);
+  CHECK(tiny_pipeline.march_pass()->marched_samples() == 5);
+  // A target above what the buffers hold is the capacity: every ray again.
+  TrainConfig roomy = skip;
+  roomy.batch_samples = int(rays) * 128 + 1;
+  NerfPipeline roomy_pipeline(ctx, roomy, rays, {1, 1, 1});
+  upload_rays(host, 0, rays, roomy_pipeline.rays());
+  CHECK(roomy_pipeline.forward(rays, true, RandomKey{3, 7}) == rays);
+  // Negative targets are refused.
+  skip.batch_samples = -1;
+  CHECK_THROWS_WITH(skip.validate(), Catch::Contains("batch_samples"));
 }
 
 TEST_CASE("skipping trains the lego past a measured PSNR with few samples per ray; its grid is saved", "[skip][e2e]") {

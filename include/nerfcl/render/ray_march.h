@@ -42,6 +42,7 @@ struct MarchParams {
   bool jitter = false;           // random start offset u (training) instead of u = 0.5 (rendering)
   RandomKey key;                 // u from (seed, NERFCL_STREAM_STRATIFIED, step, ray key, 0, lane 1)
   cl_uint max_steps = 1u << 20;  // most steps (emitted or skipped) per ray, a guard against huge intervals
+  std::size_t sample_limit = 0;  // most samples written (0: out.sample_capacity(); larger is capped by it)
   // Unbounded scenes: walk each ray in the frame's normalised space and look cells up at its contracted
   // point (the grid's box is then contracted space, kContractedHalfWidth); the step grows as
   // dt_min max(1, r^2) beyond the inner cube (at least the cone step, at most dt_max) and the samples'
@@ -51,6 +52,8 @@ struct MarchParams {
 
 // Box diagonal / 1024 = sqrt(3) side / 1024 for a cube: the default marching step.
 float march_default_step(const Aabb& box);
+// The samples a march into `out` may write: out.sample_capacity(), or params.sample_limit when smaller.
+std::size_t march_sample_limit(const MarchParams& params, const PackedSamples& out);
 
 // ray_march: per ray r with bounds [t_near[r], t_far[r]) (rays_clip_box), candidate depths
 //   constant step:  t_k = t_near + (k + u) dt_min,              delta_k = dt_min |d|
@@ -60,7 +63,7 @@ float march_default_step(const Aabb& box);
 // a 1e-3-cell slack for rounding, count as empty). Empty cells, and empty coarse blocks, are crossed
 // without lookups: the march resumes at the last candidate before the cell's exit, so it emits exactly
 // what a lookup at every candidate would. Pass 1 counts per ray, a device scan makes offsets, pass 2
-// writes t, delta, points, view_dirs, sample_ray and the layout. Samples past out.sample_capacity() are
+// writes t, delta, points, view_dirs, sample_ray and the layout. Samples past march_sample_limit() are
 // dropped deterministically (later rays first: a ray keeps min(count, capacity - offset), at least 0);
 // out.requested tells (one uint read from the device). A ray with a non-finite bound, origin or
 // direction gets one sample with NaN t and delta, so the error reaches the loss. Bounds should come from

@@ -40,7 +40,8 @@ class MarchPass {
   float step_size() const { return march_.dt_min; }
 
   // Renders rays [0, n): returns how many of them (a prefix, >= 1 when n >= 1) had all their marched
-  // samples fit the sample capacity; only those have outputs. training jitters the march. view_directions,
+  // samples fit the sample capacity (training: batch_samples * n / batch_rays when set, so a rank's share
+  // of the batch gets its share of the target); only those have outputs. training jitters the march. view_directions,
   // when given, are the rays' directions the field sees as view directions (an NDC scene's world rays).
   std::size_t forward(Context& ctx, const RayBuffers& rays, std::size_t n, RadianceField& field,
                       const CompositeParams& params, bool training, RandomKey key,
@@ -86,7 +87,11 @@ class MarchPass {
   DeviceBuffer<float> grad_ray_rgb_, grad_raw_sigma_, grad_sample_rgb_, loss_;
   std::size_t rays_done_ = 0, marched_samples_ = 0;
   std::uint64_t probes_ = 0;
-  TrainConfig config_;
+  // The step schedule (march_step_at's two steps and the switch) and the training sample target of the
+  // global batch (batch_samples of batch_rays rays; 0: the capacity): all a forward needs of the config.
+  float initial_step_ = 0, refined_step_ = 0;
+  std::uint64_t refine_after_ = 0;
+  std::uint64_t batch_samples_ = 0, batch_rays_ = 1;
 };
 
 }  // namespace nerfcl
