@@ -95,6 +95,8 @@ MarchPass::MarchPass(Context& ctx, const TrainConfig& config, std::size_t rays, 
   require(config.near_plane >= 0 && config.far_plane > config.near_plane, "skip_empty needs resolved near/far bounds");
   march_.dt_min = march_step(config);
   march_.contraction = config_contraction(config);
+  // One ray never emits more than the whole capacity, so a forward always completes at least one ray.
+  march_.max_steps = static_cast<cl_uint>(std::min<std::size_t>(sample_capacity, UINT32_MAX));
   visibility_.activation = activation_of(config);
   visibility_.transmittance_threshold = config.early_termination;
 }
@@ -120,10 +122,6 @@ std::size_t MarchPass::forward(Context& ctx, const RayBuffers& rays, std::size_t
   march_.sample_limit = training && batch_samples_ > 0
                             ? static_cast<std::size_t>(std::max<std::uint64_t>(1, batch_samples_ * n / batch_rays_))
                             : 0;
-  // One ray never emits more than the samples a forward may hold (the limit, else the capacity), so a
-  // forward always completes at least one ray (rays march a few hundred steps: only a target below that
-  // cuts one short).
-  march_.max_steps = static_cast<cl_uint>(march_sample_limit(march_, marched_));
   ray_march(ctx, rays, n, t_near_, t_far_, grid_, march_, marched_);
   rays_done_ = n;
   if (marched_.truncated()) {
@@ -131,9 +129,17 @@ std::size_t MarchPass::forward(Context& ctx, const RayBuffers& rays, std::size_t
     // scratch[r + 1] = end of ray r). One small read, only when the batch overflowed.
     std::vector<cl_uint> ends(n + 1);
     marched_.scratch.download(ends.data(), n + 1);
-    const std::size_t capacity = march_sample_limit(march_, marched_);
-    rays_done_ = static_cast<std::size_t>(
-        std::upper_bound(ends.begin() + 1, ends.end(), static_cast<cl_uint>(capacity)) - (ends.begin() + 1));
+    const std::size_t limit = march_sample_limit(march_, marched_);
+    rays_done_ = static_cast<std::size_t>(std::upper_bound(ends.begin() + 1, ends.end(), static_cast<cl_uint>(limit)) -
+                                          (ends.begin() + 1));
+    if (rays_done_ == 0 && n > 0 && march_.sample_limit > 0) {
+      // The first ray alone marches more samples than the training cap: march again with room for exactly
+      // its samples (the capacity holds them: max_steps) and train it alone, whole, never cut short. The
+      // same key gives the same counts, so ends stay valid.
+      march_.sample_limit = ends[1];
+      ray_march(ctx, rays, n, t_near_, t_far_, grid_, march_, marched_);
+      rays_done_ = 1;
+    }
     require(rays_done_ > 0 || n == 0, "ray marching: the first ray alone exceeds the sample capacity");
     marched_.samples = ends[rays_done_];  // drop the cut ray's partial samples: nothing else reads them
   }

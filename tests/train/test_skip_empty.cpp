@@ -290,13 +290,26 @@ TEST_CASE("batch_samples caps a training step's samples at its share of the targ
   CHECK(march.marched_samples() <= 75);
   CHECK(half >= 1);
   CHECK(half <= done);  // the same rays, jittered alike (keys by ray), in half the room
-  // A target below one ray's samples trains that ray alone, cut at the target (never an error).
+  // Rendering after training forwards still renders every ray in one pass: the cap is the training step's.
+  upload_rays(host, 0, rays, pipeline.rays());
+  CHECK(pipeline.forward(rays, false, RandomKey{}) == rays);
+  CHECK(march.marched_samples() == all_samples);
+  // A target below one ray's samples trains that ray alone and whole (never cut short, never an error):
+  // as many samples as the same ray marches uncapped under the same key.
+  TrainConfig uncapped = skip;
+  uncapped.batch_samples = 0;
+  NerfPipeline uncapped_pipeline(ctx, uncapped, rays, {1, 1, 1});
+  upload_rays(host, 0, rays, uncapped_pipeline.rays());
+  REQUIRE(uncapped_pipeline.forward(rays, true, RandomKey{3, 7}) == rays);
+  const cl_uint first_ray_samples = uncapped_pipeline.march_pass()->kept().layout.ray_count.download()[0];
+  REQUIRE(first_ray_samples > 5);
   TrainConfig tiny_target = skip;
   tiny_target.batch_samples = 5;
   NerfPipeline tiny_pipeline(ctx, tiny_target, rays, {1, 1, 1});
   upload_rays(host, 0, rays, tiny_pipeline.rays());
   CHECK(tiny_pipeline.forward(rays, true, RandomKey{3, 7}) == 1);
-  CHECK(tiny_pipeline.march_pass()->marched_samples() == 5);
+  CHECK(tiny_pipeline.march_pass()->marched_samples() == first_ray_samples);
+  CHECK(tiny_pipeline.march_pass()->kept().layout.ray_count.download()[0] == first_ray_samples);
   // A target above what the buffers hold is the capacity: every ray again.
   TrainConfig roomy = skip;
   roomy.batch_samples = int(rays) * 128 + 1;

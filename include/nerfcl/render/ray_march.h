@@ -24,7 +24,7 @@ struct PackedSamples {
   DeviceBuffer<cl_uint> sample_ray;  // [S] index of the ray that owns the sample
   DeviceBuffer<cl_uint> scratch;     // [R+1] per-ray counts, scanned in place into offsets
   ScanWorkspace scan;
-  std::size_t samples = 0;    // packed samples written: min(requested, sample_capacity())
+  std::size_t samples = 0;    // packed samples written: min(requested, march_sample_limit())
   std::size_t requested = 0;  // samples the rays asked for (more than samples when truncated)
 
   PackedSamples() = default;
@@ -64,7 +64,7 @@ std::size_t march_sample_limit(const MarchParams& params, const PackedSamples& o
 // without lookups: the march resumes at the last candidate before the cell's exit, so it emits exactly
 // what a lookup at every candidate would. Pass 1 counts per ray, a device scan makes offsets, pass 2
 // writes t, delta, points, view_dirs, sample_ray and the layout. Samples past march_sample_limit() are
-// dropped deterministically (later rays first: a ray keeps min(count, capacity - offset), at least 0);
+// dropped deterministically (later rays first: a ray keeps min(count, limit - offset), at least 0);
 // out.requested tells (one uint read from the device). A ray with a non-finite bound, origin or
 // direction gets one sample with NaN t and delta, so the error reaches the loss. Bounds should come from
 // rays_clip_box: candidates outside the box are stepped over one by one, not jumped. With a contraction

@@ -62,11 +62,11 @@ struct TrainConfig {
                                        // mostly occupied, a finer one once it holds the object
   int march_budget = 64;               // samples per ray a step allocates (batch_rays * this in all); rays
                                        // whose marched samples do not fit are left for a later chunk
-  int batch_samples = 0;               // samples per training step (nerfacc's target sample batch): a step
-                                       // trains the prefix of its shuffled rays whose marched samples fit
-                                       // (a rank its share); the rest sit this epoch out. 0, or more than
-                                       // the capacity batch_rays * march_budget: that capacity. Rendering
-                                       // always uses the capacity.
+  int batch_samples = 0;               // skipping: samples per training step (nerfacc's target sample
+                                       // batch): a step trains the prefix of its shuffled rays whose marched
+                                       // samples fit (a rank its share; a first ray above it alone, whole);
+                                       // the rest are not trained this step. 0, or more than the capacity
+                                       // batch_rays * march_budget: that capacity. Rendering uses the capacity.
   float early_termination = 1e-4f;     // drop samples once transmittance < this (0 = off)
   float occupancy_threshold = 0.01f;   // a cell is occupied when its opacity over one step exceeds this
   float occupancy_decay = 0.95f;       // decayed running maximum of each cell's density
