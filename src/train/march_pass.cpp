@@ -45,13 +45,6 @@ float march_step_at(const TrainConfig& config, std::uint64_t step) {
   return march_step_for(config, refined ? config.march_refined_samples : config.march_samples);
 }
 
-namespace {
-// The step after refinement as march_step_at gives it for every step from march_refine_after on.
-float refined_step(const TrainConfig& config) {
-  return config.march_refined_samples > 0 ? march_step_for(config, config.march_refined_samples) : march_step(config);
-}
-}  // namespace
-
 OccupancyConfig occupancy_config(const TrainConfig& config, std::size_t chunk) {
   OccupancyConfig grid;
   grid.resolution = config.occupancy_resolution;
@@ -88,7 +81,7 @@ MarchPass::MarchPass(Context& ctx, const TrainConfig& config, std::size_t rays, 
       grad_sample_rgb_(ctx, sample_capacity * 3, "march.grad_sample_rgb"),
       loss_(ctx, 1, "march.loss"),
       initial_step_(march_step(config)),
-      refined_step_(refined_step(config)),
+      refined_step_(march_step_at(config, UINT64_MAX)),  // the initial step when nothing is refined
       refine_after_(static_cast<std::uint64_t>(config.march_refine_after)),
       batch_samples_(static_cast<std::uint64_t>(config.batch_samples)),
       batch_rays_(static_cast<std::uint64_t>(std::max(1, config.batch_rays))) {
