@@ -8,6 +8,7 @@
 #include <iostream>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -31,7 +32,7 @@ namespace {
 
 const char* kUsage =
     " [--preset cpu|seed|FILE | --model DIR] [--batch-rays N] [--steps N] [--warmup N] [--compare-untuned] "
-    "[--device SEL] [--json FILE] [--dump DIR]\n"
+    "[--gemm-engine E] [--device SEL] [--json FILE] [--dump DIR]\n"
     "  --preset           configs/<NAME>.json or a config file (default cpu)\n"
     "  --model DIR        time the steps of a trained model instead (its config, weights, Adam state and\n"
     "                     occupancy grid, from its step on): a skipping preset's step as it runs after\n"
@@ -39,6 +40,7 @@ const char* kUsage =
     "  --batch-rays N     rays per step (default: the preset's)\n"
     "  --steps N          timed steps (default 5); --warmup N untimed steps before them (default 2)\n"
     "  --compare-untuned  time the steps with CLBlast's default GEMM parameters and with the saved tuning\n"
+    "  --gemm-engine E    clblast | nerfcl: run every GEMM through that engine (default: the tuning's routing)\n"
     "  --device SEL       OpenCL device: index or name substring\n"
     "  --json FILE        also write the results (with device, driver, CLBlast, PoCL, git, date)\n"
     "  --dump DIR         instead of timing, run the first --steps steps from the initialisation and write\n"
@@ -158,6 +160,7 @@ int bench_step_main(int argc, char** argv) {
     std::string preset = "cpu", model_dir, device, json_path, dump_dir;
     int steps = 5, warmup = 2, batch_rays = 0;
     bool compare_untuned = false;
+    std::optional<GemmEngine> engine;
     for (int i = 1; i < argc; ++i) {
       const std::string a = argv[i];
       if (a == "--preset")
@@ -172,6 +175,8 @@ int bench_step_main(int argc, char** argv) {
         warmup = std::stoi(arg_value(i, argc, argv));
       else if (a == "--compare-untuned")
         compare_untuned = true;
+      else if (a == "--gemm-engine")
+        engine = parse_gemm_engine(arg_value(i, argc, argv));
       else if (a == "--device")
         device = arg_value(i, argc, argv);
       else if (a == "--json")
@@ -207,6 +212,7 @@ int bench_step_main(int argc, char** argv) {
     const app::BenchMetadata meta = app::bench_metadata(ctx->info());
     const GemmTuningStatus tuning = apply_gemm_tuning(*ctx);
     const bool have_tuning = tuning == GemmTuningStatus::Applied;
+    if (engine) set_gemm_routing(*ctx, GemmRouting::all(*engine));
     StepBench bench(*ctx, scene, config);
     if (!dump_dir.empty()) {
       if (!model_dir.empty()) throw Error("--dump starts from the initialisation: give a --preset, not --model");
@@ -240,12 +246,14 @@ int bench_step_main(int argc, char** argv) {
       // The untuned steps first: CLBlast rebuilds its GEMM kernels for each parameter set in the
       // warm-up steps, so each measurement excludes those builds.
       restore_default_gemm_parameters(*ctx);
+      set_gemm_routing(*ctx, GemmRouting{});  // CLBlast's defaults for every GEMM
       const StepTiming untuned = bench.time(warmup, steps);
       json["runs"].push_back(untuned.to_json());
       json["runs"].back()["gemm"] = "untuned";
       last = untuned;
       if (have_tuning) {
         apply_gemm_tuning(*ctx, nullptr);
+        if (engine) set_gemm_routing(*ctx, GemmRouting::all(*engine));
         const StepTiming tuned = bench.time(warmup, steps);
         json["runs"].push_back(tuned.to_json());
         json["runs"].back()["gemm"] = "tuned";
@@ -265,8 +273,9 @@ int bench_step_main(int argc, char** argv) {
       const char* gemm = have_tuning                           ? "tuned"
                          : tuning == GemmTuningStatus::Shipped ? "with nerfcl's shipped parameters"
                                                                : "untuned";
-      std::printf("CLBlast %s\n", gemm);
+      std::printf("CLBlast %s; engines %s\n", gemm, gemm_routing(*ctx).to_string().c_str());
       json["gemm"] = gemm;
+      json["gemm_engines"] = gemm_routing(*ctx).to_string();
       print_single(last);
     }
     const double samples =

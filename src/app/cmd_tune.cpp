@@ -57,6 +57,7 @@ void print_record(std::ostream& out, const nerfcl::GemmTuning& t) {
     out << "; from CPU time (idle-machine estimate): " << t.cost_gflops_before << " -> " << t.cost_gflops_after;
   out << "\n";
   if (t.parameters.empty()) out << "parameters: CLBlast's defaults were best\n";
+  out << "  engines      " << t.routing.to_string() << "\n";
   for (const auto& [kernel, values] : t.parameters)
     out << "  " << std::left << std::setw(13) << kernel << std::right << nerfcl::format_parameters(values) << "\n";
   if (t.shapes.empty()) return;
@@ -74,7 +75,9 @@ void print_record(std::ostream& out, const nerfcl::GemmTuning& t) {
 }
 
 int run_tune(int argc, char** argv) {
-  cxxopts::Options options(argv[0], "Tune CLBlast's GEMM kernels for one OpenCL device and save the result per device");
+  cxxopts::Options options(argv[0],
+                           "Tune CLBlast's GEMM kernels for one OpenCL device, weigh nerfcl's own GEMM kernel against "
+                           "them, and save the result per device");
   options.add_options()("device", "OpenCL device (index or name substring)",
                         cxxopts::value<std::string>()->default_value(""))(
       "rows", "rows of the network's GEMMs to tune for (rays·samples)",
@@ -102,6 +105,7 @@ int run_tune(int argc, char** argv) {
     std::cout << "tuning file: " << path << "\n";
     const nerfcl::GemmTuningStatus status = nerfcl::apply_gemm_tuning(*ctx, &std::cout);
     if (status == nerfcl::GemmTuningStatus::Applied) print_record(std::cout, *nerfcl::find_gemm_tuning(info, path));
+    std::cout << "GEMM engines on " << info.device_name << ": " << nerfcl::gemm_routing(*ctx).to_string() << "\n";
     std::cout << "CLBlast GEMM parameters in use on " << info.device_name << ":\n";
     for (const auto& [kernel, values] : nerfcl::current_gemm_parameters(*ctx))
       std::cout << "  " << std::left << std::setw(13) << kernel << std::right << nerfcl::format_parameters(values)

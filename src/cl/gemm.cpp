@@ -1,5 +1,6 @@
-// CLBlast GEMM wrapper: shape checks, one reusable temporary buffer per context, status -> Error.
-// The only file of nerfcl that calls CLBlast routines.
+// The GEMM entry point: shape checks, the routing to CLBlast or nerfcl's CPU kernel, and the CLBlast
+// wrapper (one reusable temporary buffer per context, status -> Error). The only file of nerfcl that
+// calls CLBlast routines.
 #include "nerfcl/cl/gemm.h"
 
 #include <clblast.h>
@@ -9,10 +10,29 @@
 #include <sstream>
 #include <tuple>
 
+#include "nerfcl/cl/gemm_cpu.h"
+
 namespace nerfcl {
 
 bool GemmShape::operator<(const GemmShape& o) const {
   return std::tie(m, n, k, trans_a, trans_b) < std::tie(o.m, o.n, o.k, o.trans_a, o.trans_b);
+}
+
+const char* gemm_engine_name(GemmEngine engine) { return engine == GemmEngine::Nerfcl ? "nerfcl" : "clblast"; }
+
+GemmEngine parse_gemm_engine(const std::string& name) {
+  if (name == "nerfcl") return GemmEngine::Nerfcl;
+  if (name == "clblast") return GemmEngine::Clblast;
+  throw Error("unknown GEMM engine '" + name + "' (expected clblast or nerfcl)");
+}
+
+std::string GemmRouting::to_string() const {
+  std::string out;
+  for (int ta = 0; ta < 2; ++ta)
+    for (int tb = 0; tb < 2; ++tb)
+      out += std::string(out.empty() ? "" : ", ") + (ta ? "A^T" : "A") + (tb ? " B^T " : " B ") +
+             gemm_engine_name(engine[ta][tb]);
+  return out;
 }
 
 std::string GemmShape::to_string() const {
@@ -156,6 +176,12 @@ std::map<cl_context, Workspace>& workspaces() {
   return map;
 }
 
+// Kept apart from the workspaces: releasing a workspace (new CLBlast parameters) keeps the routing.
+std::map<cl_context, GemmRouting>& routings() {
+  static std::map<cl_context, GemmRouting> map;
+  return map;
+}
+
 struct Recording {
   bool active = false;
   std::vector<GemmShape> shapes;
@@ -224,6 +250,11 @@ void gemm(Context& ctx, Transpose ta, Transpose tb, std::size_t m, std::size_t n
     for (const GemmShape& r : recording().shapes) seen = seen || r == s;
     if (!seen) recording().shapes.push_back(s);
   }
+  if (auto route = routings().find(ctx.context()());
+      route != routings().end() && route->second.at(ta == Transpose::Yes, tb == Transpose::Yes) == GemmEngine::Nerfcl) {
+    gemm_cpu(ctx, ta, tb, m, n, k, alpha, a, a_offset, lda, b, b_offset, ldb, beta, c, c_offset, ldc);
+    return;
+  }
   Workspace& ws = workspaces()[ctx.context()()];
   if (!ws.context()) ws.context = ctx.context();
 
@@ -276,11 +307,25 @@ std::size_t gemm_workspace_bytes(const Context& ctx) {
 void gemm_release_workspace(const Context& ctx) {
   std::lock_guard<std::mutex> lock(registry_mutex());
   workspaces().erase(ctx.context()());
+  gemm_cpu_release(ctx);
+}
+
+void set_gemm_routing(const Context& ctx, const GemmRouting& routing) {
+  std::lock_guard<std::mutex> lock(registry_mutex());
+  routings()[ctx.context()()] = routing;
+}
+
+GemmRouting gemm_routing(const Context& ctx) {
+  std::lock_guard<std::mutex> lock(registry_mutex());
+  auto it = routings().find(ctx.context()());
+  return it == routings().end() ? GemmRouting{} : it->second;
 }
 
 void gemm_release_context(const Context& ctx) noexcept {
   try {
     gemm_release_workspace(ctx);
+    std::lock_guard<std::mutex> lock(registry_mutex());
+    routings().erase(ctx.context()());
   } catch (...) {
   }
   (void)clblast::ClearCache();  // a status, not an exception: nothing to do about a failure at teardown

@@ -36,6 +36,8 @@ std::optional<ShippedGemmTuning> shipped_gemm_tuning(const DeviceInfo& device, c
         {"VWM", 16},
         {"VWN", 8}}},
   };
+  // nerfcl's own kernel (cl/gemm_cpu.h) runs every transpose combination.
+  shipped.routing = GemmRouting::all(GemmEngine::Nerfcl);
   return shipped;
 }
 

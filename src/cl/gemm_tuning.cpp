@@ -89,14 +89,47 @@ void restore_default_gemm_parameters(const Context& ctx) {
 GemmParameterGuard::GemmParameterGuard(const Context& ctx) : ctx_(ctx) {
   default_gemm_parameters(ctx);
   saved_ = current_gemm_parameters(ctx);
+  saved_routing_ = gemm_routing(ctx);
 }
 
 GemmParameterGuard::~GemmParameterGuard() {
   try {
+    set_gemm_routing(ctx_, saved_routing_);
     override_gemm_parameters(ctx_, saved_);
   } catch (const std::exception& error) {
     std::cerr << "nerfcl: warning: could not restore CLBlast's GEMM parameters: " << error.what() << "\n";
   }
+}
+
+namespace {
+const char* combination_name(bool ta, bool tb) {
+  static const char* names[2][2] = {{"A B", "A B^T"}, {"A^T B", "A^T B^T"}};
+  return names[ta][tb];
+}
+}  // namespace
+
+nlohmann::json routing_to_json(const GemmRouting& routing) {
+  nlohmann::json json = nlohmann::json::object();
+  for (int ta = 0; ta < 2; ++ta)
+    for (int tb = 0; tb < 2; ++tb) json[combination_name(ta, tb)] = gemm_engine_name(routing.at(ta, tb));
+  return json;
+}
+
+GemmRouting routing_from_json(const nlohmann::json& json) {
+  require(json.is_object(), "'engines' must be an object of transpose combination -> clblast | nerfcl");
+  GemmRouting routing;
+  for (const auto& [name, engine] : json.items()) {
+    bool known = false;
+    for (int ta = 0; ta < 2; ++ta)
+      for (int tb = 0; tb < 2; ++tb)
+        if (name == combination_name(ta, tb)) {
+          require(engine.is_string(), "engine of '" + name + "' must be a string");
+          routing.engine[ta][tb] = parse_gemm_engine(engine.get<std::string>());
+          known = true;
+        }
+    require(known, "unknown transpose combination '" + name + "' (expected A B, A B^T, A^T B or A^T B^T)");
+  }
+  return routing;
 }
 
 std::string format_parameters(const ClblastParameters& parameters) {
@@ -214,6 +247,7 @@ nlohmann::json GemmTuning::to_json() const {
           {"candidates", candidates},
           {"rejected", rejected},
           {"parameters", kernels},
+          {"engines", routing_to_json(routing)},
           {"shapes", shape_list}};
 }
 
@@ -244,6 +278,7 @@ GemmTuning GemmTuning::from_json(const nlohmann::json& json) {
         t.parameters[kernel][name] = value.get<std::size_t>();
       }
     }
+    if (json.contains("engines")) t.routing = routing_from_json(json.at("engines"));
     if (json.contains("shapes"))
       for (const nlohmann::json& j : json.at("shapes")) {
         GemmShapeTiming s;
@@ -395,6 +430,7 @@ GemmTuningStatus apply_gemm_tuning(Context& ctx, std::ostream* log) {
   // Whatever was applied before, the device ends up as the file says: its record or the defaults.
   auto keep_defaults = [&](GemmTuningStatus status) {
     restore_default_gemm_parameters(ctx);
+    set_gemm_routing(ctx, GemmRouting{});
     return status;
   };
   std::string path;
@@ -409,6 +445,7 @@ GemmTuningStatus apply_gemm_tuning(Context& ctx, std::ostream* log) {
   if (!record) {
     const std::optional<ShippedGemmTuning> shipped = shipped_gemm_tuning(ctx.info(), clblast_version_string());
     if (shipped && apply_over_defaults(ctx, shipped->parameters).empty()) {
+      set_gemm_routing(ctx, shipped->routing);
       hint("nerfcl: GEMMs on '" + ctx.info().device_name + "' use nerfcl's parameters for " + shipped->device_class +
            " (measured on " + shipped->measured_on + "); `nerfcl tune` (about 3 minutes) tunes this device itself");
       return GemmTuningStatus::Shipped;
@@ -427,6 +464,7 @@ GemmTuningStatus apply_gemm_tuning(Context& ctx, std::ostream* log) {
     if (log) *log << "nerfcl: warning: ignoring the GEMM tuning in " << path << ": " << problem << "\n";
     return keep_defaults(GemmTuningStatus::Corrupt);
   }
+  set_gemm_routing(ctx, record->routing);
   return GemmTuningStatus::Applied;
 }
 

@@ -376,15 +376,30 @@ GemmBenchReport run_gemm_bench(Context& ctx, const GemmBenchOptions& options) {
   } catch (const Error&) {
     record.reset();  // a corrupt file: report untuned only (apply_gemm_tuning warns elsewhere)
   }
-  report.have_tuning = record && record->clblast_version == clblast_version_string();
+  // The tuned column: the device's record, else what a fresh machine runs (nerfcl's shipped set).
+  GemmParameters parameters;
+  GemmRouting routing;
+  if (record && record->clblast_version == clblast_version_string()) {
+    report.tuning = "the device's tuning record (" + record->date + ")";
+    parameters = record->parameters;
+    routing = record->routing;
+  } else if (const auto shipped = shipped_gemm_tuning(ctx.info(), clblast_version_string())) {
+    report.tuning = "nerfcl's shipped set for " + shipped->device_class;
+    parameters = shipped->parameters;
+    routing = shipped->routing;
+  }
+  report.have_tuning = !report.tuning.empty();
+  report.routing = routing.to_string();
   const bool tuned = options.tuned && report.have_tuning;
   if (tuned) {
     restore_default_gemm_parameters(ctx);
-    override_gemm_parameters(ctx, record->parameters);
+    override_gemm_parameters(ctx, parameters);
+    set_gemm_routing(ctx, routing);
     measure(true, true);
   }
   if (options.untuned) {
     restore_default_gemm_parameters(ctx);
+    set_gemm_routing(ctx, GemmRouting{});
     measure(false, !tuned);
   }
   if (!tuned && !options.untuned) openblas_pass();
@@ -418,6 +433,8 @@ nlohmann::json GemmBenchReport::to_json() const {
           {"date", date},
           {"load_average", load_average},
           {"openblas_timed_in", openblas_how},
+          {"tuned_column", tuning},
+          {"tuned_engines", routing},
           {"rows", list}};
 }
 
@@ -453,6 +470,7 @@ std::string GemmBenchReport::format_table() const {
   std::ostringstream out;
   out << "device: " << device << " (driver " << driver << ", CLBlast " << clblast << "), load average " << std::fixed
       << std::setprecision(1) << load_average << "\n";
+  if (!tuning.empty()) out << "tuned: " << tuning << "; engines " << routing << "\n";
   out << std::left << std::setw(32) << "shape (row-major), GFLOP/s" << std::right << std::setw(6) << "calls"
       << std::setw(10) << "untuned" << std::setw(10) << "tuned" << std::setw(10) << "OpenBLAS" << std::setw(10)
       << "tuned/OB";

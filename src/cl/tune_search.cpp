@@ -418,7 +418,46 @@ class Search {
   // again together with best_ (both rebuild from caches), so a change in the machine's load
   // between the two measurements does not decide. Returns a one-line outcome.
   std::string try_indirect(const GemmParameters& candidate, double prune_cost);
+  // Stage 5: every shape timed with best_ through CLBlast and through nerfcl's kernel (verified like
+  // a candidate); per transpose combination the engine with the smaller count-weighted total wins
+  // (ties and combinations without shapes: CLBlast). A failing kernel leaves CLBlast everywhere.
+  GemmRouting choose_engines();
 };
+
+GemmRouting Search::choose_engines() {
+  begin_stage("engines", 1);
+  GemmRouting chosen;
+  std::vector<double> clblast(shapes_.size()), own(shapes_.size());
+  try {
+    apply(best_);
+    set_gemm_routing(ctx_, GemmRouting{});
+    for (std::size_t i = 0; i < shapes_.size(); ++i) clblast[i] = cost(measure(i, 2));
+    set_gemm_routing(ctx_, GemmRouting::all(GemmEngine::Nerfcl));
+    const std::string small = verify_gemm_small_shapes(ctx_);
+    if (!small.empty()) throw Error("wrong results: " + small);
+    for (std::size_t i = 0; i < shapes_.size(); ++i) own[i] = cost(measure(i, 2));
+  } catch (const std::exception& error) {
+    ctx_.queue().finish();
+    ++rejected_;
+    set_gemm_routing(ctx_, chosen);
+    report(std::string("nerfcl's kernel rejected: ") + error.what() + "; CLBlast runs every GEMM");
+    return chosen;
+  }
+  double by_engine[2][2][2] = {};  // [trans_a][trans_b][clblast, nerfcl] count-weighted seconds
+  for (std::size_t i = 0; i < shapes_.size(); ++i) {
+    const GemmShape& s = shapes_[i].shape;
+    by_engine[s.trans_a][s.trans_b][0] += shapes_[i].count * clblast[i];
+    by_engine[s.trans_a][s.trans_b][1] += shapes_[i].count * own[i];
+  }
+  for (int ta = 0; ta < 2; ++ta)
+    for (int tb = 0; tb < 2; ++tb)
+      if (by_engine[ta][tb][1] < by_engine[ta][tb][0]) chosen.engine[ta][tb] = GemmEngine::Nerfcl;
+  set_gemm_routing(ctx_, chosen);
+  stage_done_ = 1;
+  report("CLBlast " + rate(total(clblast)) + " GFLOP/s, nerfcl's kernel " + rate(total(own)) + ": " +
+         chosen.to_string());
+  return chosen;
+}
 
 void Search::apply(const GemmParameters& parameters) {
   const std::string problem = gemm_parameters_problem(parameters, ctx_.info());
@@ -519,6 +558,8 @@ GemmTuning Search::run() {
   result.date = utc_timestamp();
   result.rows = options_.rows;
   const GemmParameters defaults = default_gemm_parameters(ctx_);
+  // Stages 0-4 time CLBlast; nerfcl's kernel is weighed against their outcome in stage 5.
+  set_gemm_routing(ctx_, GemmRouting{});
 
   // Baseline: CLBlast's defaults as they are (with their own direct/indirect threshold).
   begin_stage("baseline", 1);
@@ -647,18 +688,26 @@ GemmTuning Search::run() {
   report("XGEMM_MIN_INDIRECT_SIZE=" + std::to_string(threshold) + " (direct kernel below " + std::to_string(threshold) +
          "³ = m·n·k)");
 
+  // Stage 5: nerfcl's CPU kernel (cl/gemm_cpu.h) against CLBlast as tuned above, per transpose
+  // combination: the engine with the smaller total over that combination's shapes runs it.
+  const GemmRouting routing = choose_engines();
+
   // Final: the chosen combination as the trainer will run it, and the defaults once more (the
   // better of each one's two measurements is reported, for the same reason as in try_indirect).
   begin_stage("final", 1);
+  bool kept_defaults = false;  // then CLBlast's defaults run every GEMM
   std::optional<Measured> after = evaluate(best_, 0.0);
   if (!after) {
     report("the tuned set fails (" + failure_ + "): keeping CLBlast's defaults");
+    kept_defaults = true;
     best_ = defaults;
     after = before;
   } else {
     // The defaults again only where the outcome could be in doubt (they are slow to time).
+    set_gemm_routing(ctx_, GemmRouting{});
     const std::optional<Measured> again =
         total(after->cost) > 0.75 * total(before->cost) ? evaluate(defaults, 0.0) : std::nullopt;
+    set_gemm_routing(ctx_, routing);
     if (again)
       for (std::size_t i = 0; i < shapes_.size(); ++i) {
         before->cost[i] = std::min(before->cost[i], again->cost[i]);
@@ -672,10 +721,13 @@ GemmTuning Search::run() {
       }
     if (total(after->cost) > total(before->cost)) {
       report("the tuned set is not faster than CLBlast's defaults: keeping the defaults");
+      kept_defaults = true;
       best_ = defaults;
       after = before;
     }
   }
+  result.routing = kept_defaults ? GemmRouting{} : routing;
+  set_gemm_routing(ctx_, result.routing);
   override_gemm_parameters(ctx_, best_);
   for (std::size_t i = 0; i < shapes_.size(); ++i)
     result.shapes.push_back(

@@ -84,6 +84,7 @@ GemmTuning sample_record(const Context& ctx) {
   t.rejected = 1;
   t.parameters["Xgemm"] = tuned_xgemm(ctx.info());
   t.parameters["GemmRoutine"] = {{"XGEMM_MIN_INDIRECT_SIZE", 123}};
+  t.routing.engine[1][0] = GemmEngine::Nerfcl;  // A^T B through nerfcl's kernel, the rest CLBlast
   t.shapes.push_back(GemmShapeTiming{WeightedGemmShape{GemmShape{4096, 256, 63, false, true}, 2.0}, 0.5, 0.05});
   return t;
 }
@@ -168,6 +169,7 @@ TEST_CASE("GEMM tuning records round-trip through the cache file", "[tune][cache
   // Exact: strings, integers and doubles (12.5, 0.05, ...) survive the JSON text; nlohmann writes round-trip digits.
   CHECK(back.to_json() == record.to_json());
   CHECK(back.parameters == record.parameters);
+  CHECK(back.routing == record.routing);
   CHECK(back.rows == 4096);
   REQUIRE(back.shapes.size() == 1);
   CHECK(back.shapes[0].shape.shape == GemmShape{4096, 256, 63, false, true});
@@ -187,6 +189,15 @@ TEST_CASE("GEMM tuning records round-trip through the cache file", "[tune][cache
 
   write_text(path, "{\"format\": \"nerfcl-gemm-tuning\", \"version\": 1, \"devices\": {\"x\": 3}}");
   CHECK_THROWS_WITH(read_gemm_tuning_file(path), Catch::Contains("corrupt"));
+  // Engines: a record without them (older files) routes everything to CLBlast; bad names are errors.
+  nlohmann::json old_record = record.to_json();
+  old_record.erase("engines");
+  CHECK(GemmTuning::from_json(old_record).routing == GemmRouting{});
+  nlohmann::json bad_engine = record.to_json();
+  bad_engine["engines"]["A B"] = "cublas";
+  CHECK_THROWS_WITH(GemmTuning::from_json(bad_engine), Catch::Contains("expected clblast or nerfcl"));
+  bad_engine["engines"] = {{"A^T^T", "nerfcl"}};
+  CHECK_THROWS_WITH(GemmTuning::from_json(bad_engine), Catch::Contains("unknown transpose combination"));
   write_text(path, "{ not json");
   CHECK_THROWS_WITH(read_gemm_tuning_file(path), Catch::Contains("not valid JSON"));
   save_gemm_tuning(record, path);  // replaces the corrupt file
@@ -234,6 +245,7 @@ TEST_CASE("apply_gemm_tuning overrides CLBlast's parameters and ignores corrupt 
     CHECK(now.at("GemmRoutine").at("XGEMM_MIN_INDIRECT_SIZE") == 123);
     CHECK(now.at("XgemmDirect") == defaults.at("XgemmDirect"));  // not in the record: default
     CHECK(default_gemm_parameters(ctx) == defaults);             // the captured defaults stay
+    CHECK(gemm_routing(ctx) == record.routing);                  // and its engines
 
     remove_gemm_tuning(record.device_key, path);
     std::ostringstream hint;
@@ -250,7 +262,10 @@ TEST_CASE("apply_gemm_tuning overrides CLBlast's parameters and ignores corrupt 
       const GemmParameters now = current_gemm_parameters(ctx);
       CHECK(now.at("Xgemm") == shipped->parameters.at("Xgemm"));
       CHECK(now.at("XgemmDirect") == defaults.at("XgemmDirect"));  // not in the shipped set: default
+      CHECK(gemm_routing(ctx) == shipped->routing);
       restore_default_gemm_parameters(ctx);
+    } else {
+      CHECK(gemm_routing(ctx) == GemmRouting{});  // no class: CLBlast runs every GEMM
     }
     CHECK(current_gemm_parameters(ctx) == defaults);
   }
@@ -264,6 +279,9 @@ TEST_CASE("apply_gemm_tuning overrides CLBlast's parameters and ignores corrupt 
       CHECK(verify_gemm_small_shapes(ctx).empty());  // still under the defaults: the check itself
       override_gemm_parameters(ctx, merged);
       CHECK(verify_gemm_small_shapes(ctx).empty());  // the shipped set computes correct products
+      set_gemm_routing(ctx, shipped->routing);
+      CHECK(verify_gemm_small_shapes(ctx).empty());  // and so do the engines it routes to
+      set_gemm_routing(ctx, GemmRouting{});
       restore_default_gemm_parameters(ctx);
     }
     DeviceInfo gpu = ctx.info();
@@ -289,6 +307,7 @@ TEST_CASE("apply_gemm_tuning overrides CLBlast's parameters and ignores corrupt 
       CHECK(apply_gemm_tuning(ctx, &log) == GemmTuningStatus::Corrupt);
       CHECK(log.str().find("warning") != std::string::npos);
       CHECK(current_gemm_parameters(ctx) == defaults);
+      CHECK(gemm_routing(ctx) == GemmRouting{});
     }
     // Valid JSON, but parameters CLBlast does not have or that break its constraints.
     std::vector<GemmTuning> bad_records(3, sample_record(ctx));
@@ -419,7 +438,7 @@ TEST_CASE("a tiny time-limited search returns a valid, verified parameter set", 
     if (stages.empty() || stages.back() != p.stage) stages.push_back(p.stage);
   };
   const GemmTuning result = tune_gemm(ctx, options);
-  CHECK(stages == std::vector<std::string>{"baseline", "Xgemm", "XgemmDirect", "threshold", "final"});
+  CHECK(stages == std::vector<std::string>{"baseline", "Xgemm", "XgemmDirect", "threshold", "engines", "final"});
   CHECK(result.device_key == ctx.info().cache_key());
   CHECK(result.clblast_version == clblast_version_string());
   CHECK(result.candidates >= 2);    // one indirect, one direct
@@ -434,6 +453,7 @@ TEST_CASE("a tiny time-limited search returns a valid, verified parameter set", 
   for (const auto& [kernel, values] : result.parameters)
     for (const auto& [name, value] : values) expected[kernel][name] = value;
   CHECK(current_gemm_parameters(ctx) == expected);
+  CHECK(gemm_routing(ctx) == result.routing);  // and its engines (whichever was faster per combination)
   CHECK(gemm_parameters_problem(expected, ctx.info()).empty());
   CHECK(verify_gemm_small_shapes(ctx) == "");
   // Bound as in "tuned GEMMs match ...": k = 63 (worst case 3.9e-6) and k = 512 (random ~1.4e-6, worst 3e-5).
@@ -443,6 +463,7 @@ TEST_CASE("a tiny time-limited search returns a valid, verified parameter set", 
   TempDir dir;
   save_gemm_tuning(result, dir.file("t.json"));
   CHECK(read_gemm_tuning_file(dir.file("t.json")).at(result.device_key).parameters == result.parameters);
+  CHECK(read_gemm_tuning_file(dir.file("t.json")).at(result.device_key).routing == result.routing);
 }
 
 TEST_CASE("vanilla_gemm_calls lists the GEMMs NerfMlp runs in one training step", "[tune]") {
@@ -465,13 +486,15 @@ TEST_CASE("vanilla_gemm_calls lists the GEMMs NerfMlp runs in one training step"
 TEST_CASE("the GEMM benchmark reports every shape with device and build facts", "[tune][bench]") {
   Context& ctx = testing::test_context();
   TempDir dir;
-  ScopedEnv env(kTuningFileEnvVar, dir.file("none.json").c_str());  // untuned: no tuned rows
+  ScopedEnv env(kTuningFileEnvVar, dir.file("none.json").c_str());  // no record: the shipped set, if any, is tuned
   GemmBenchOptions options;
   options.shapes = {{GemmShape{64, 32, 16, false, true}, 2.0}, {GemmShape{16, 32, 64, true, false}, 1.0}};
   options.target_s = 0.001;
   const GemmBenchReport report = run_gemm_bench(ctx, options);
-  REQUIRE(report.rows.size() == 2);
-  CHECK_FALSE(report.have_tuning);
+  const bool shipped = shipped_gemm_tuning(ctx.info(), clblast_version_string()).has_value();
+  CHECK(report.have_tuning == shipped);
+  REQUIRE(report.rows.size() == (shipped ? 4u : 2u));
+  if (shipped) CHECK(report.tuning.find("shipped") != std::string::npos);
   const nlohmann::json json = report.to_json();
   for (const char* key : {"device", "driver", "clblast", "pocl", "git_revision", "date", "rows"})
     CHECK(json.contains(key));
@@ -483,7 +506,7 @@ TEST_CASE("the GEMM benchmark reports every shape with device and build facts", 
   CHECK(row["k"] == 16);
   CHECK(row["trans_a"] == false);
   CHECK(row["trans_b"] == true);
-  CHECK(row["tuned"] == false);
+  CHECK(row["tuned"] == shipped);          // the tuned rows come first
   CHECK(row["gflops"].get<double>() > 0);  // a measured rate, only required positive (NaN fails)
   CHECK(row.contains("openblas_gflops"));
   if (have_openblas()) CHECK(row["openblas_gflops"].get<double>() > 0);

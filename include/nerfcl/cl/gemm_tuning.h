@@ -44,7 +44,8 @@ void override_gemm_parameters(const Context& ctx, const GemmParameters& paramete
 // Puts every kernel of gemm_parameter_kernels() back to default_gemm_parameters().
 void restore_default_gemm_parameters(const Context& ctx);
 
-// Saves the current parameters and puts them back on destruction (tests, benchmarks).
+// Saves the current parameters and routing (cl/gemm.h) and puts them back on destruction (tests,
+// benchmarks).
 class GemmParameterGuard {
  public:
   explicit GemmParameterGuard(const Context& ctx);
@@ -55,7 +56,13 @@ class GemmParameterGuard {
  private:
   const Context& ctx_;
   GemmParameters saved_;
+  GemmRouting saved_routing_;
 };
+
+// A routing as the tuning record stores it: {"A B": "nerfcl", "A B^T": "nerfcl", "A^T B": ..., "A^T B^T": ...}
+// (a missing entry is CLBlast: records older than nerfcl's kernel route everything to CLBlast).
+nlohmann::json routing_to_json(const GemmRouting& routing);
+GemmRouting routing_from_json(const nlohmann::json& json);  // throws Error for a bad name
 
 // "" when the parameter sets are usable (CLBlast's constraints: integer work per work-item and
 // per load, vector widths dividing the tiles, work-group sizes and local memory within the
@@ -184,6 +191,7 @@ struct GemmTuning {
   std::size_t candidates = 0;  // parameter sets timed
   std::size_t rejected = 0;    // failed to build/run or gave wrong results
   GemmParameters parameters;   // only the kernels that differ from CLBlast's defaults
+  GemmRouting routing;         // the engine the search chose per transpose combination
   std::vector<GemmShapeTiming> shapes;
 
   nlohmann::json to_json() const;
@@ -231,13 +239,15 @@ struct ShippedGemmTuning {
   std::string device_class;  // e.g. "PoCL CPU devices (CLBlast 1.5.3)"
   std::string measured_on;   // the device the search ran on
   GemmParameters parameters;
+  GemmRouting routing;  // which transpose combinations run nerfcl's CPU kernel (cl/gemm_cpu.h)
 };
 // The shipped set for device's class with this CLBlast version, or nullopt when nerfcl ships none.
 std::optional<ShippedGemmTuning> shipped_gemm_tuning(const DeviceInfo& device, const std::string& clblast_version);
 
-// Call once after opening a context: overrides CLBlast's GEMM parameters with the device's record
-// from gemm_tuning_path(), else with shipped_gemm_tuning() for its class, else leaves CLBlast's
-// defaults. Never throws for a bad file; messages go to log (nullptr: silent).
+// Call once after opening a context: overrides CLBlast's GEMM parameters and sets the GEMM routing
+// with the device's record from gemm_tuning_path(), else with shipped_gemm_tuning() for its class,
+// else leaves CLBlast's defaults (and CLBlast for every GEMM). Never throws for a bad file; messages go to log
+// (nullptr: silent).
 GemmTuningStatus apply_gemm_tuning(Context& ctx, std::ostream* log);
 GemmTuningStatus apply_gemm_tuning(Context& ctx);  // logs to std::cerr
 
@@ -269,7 +279,9 @@ struct GemmBenchRow {
 
 struct GemmBenchReport {
   std::string device, driver, clblast, pocl, git_revision, date;
-  bool have_tuning = false;
+  bool have_tuning = false;   // a tuned column was possible: a record, or a shipped set
+  std::string tuning;         // what the tuned column ran ("" when nothing)
+  std::string routing;        // its engines (GemmRouting::to_string)
   double load_average = 0.0;  // 1-minute load average of the machine when the report started
   std::string openblas_how;   // where OpenBLAS was timed (openblas_best_gflops)
   std::vector<GemmBenchRow> rows;
