@@ -14,6 +14,7 @@
 
 #include "bench_timing.h"
 #include "nerfcl/cl/gemm.h"
+#include "nerfcl/cl/gemm_tuning.h"
 #include "nerfcl/nn/mlp.h"
 
 using namespace nerfcl;
@@ -39,6 +40,7 @@ int main(int argc, char** argv) {
     config.width = std::stoi(arg(argc, argv, "--width", "256"));
     auto ctx_ptr = Context::open(arg(argc, argv, "--device", ""));
     Context& ctx = *ctx_ptr;
+    apply_gemm_tuning(ctx);  // the device's record or nerfcl's shipped choice, as every command runs
     const DeviceInfo& info = ctx.info();
     std::cout << "device: " << info.device_name << " (" << info.platform_name << ", driver " << info.driver_version
               << ", " << info.compute_units << " CUs)\nrows: " << rows << ", network: " << config.to_json().dump()

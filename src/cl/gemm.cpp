@@ -27,6 +27,7 @@ GemmEngine parse_gemm_engine(const std::string& name) {
 }
 
 std::string GemmRouting::to_string() const {
+  if (*this == all(engine[0][0])) return std::string(gemm_engine_name(engine[0][0])) + " for every product";
   std::string out;
   for (int ta = 0; ta < 2; ++ta)
     for (int tb = 0; tb < 2; ++tb)

@@ -1,5 +1,6 @@
-// GEMM parameters nerfcl ships for classes of devices (see gemm_tuning.h, shipped_gemm_tuning), so a
-// fresh machine's first run is not left at CLBlast's defaults before anyone runs `nerfcl tune`.
+// The GEMM choice nerfcl ships for classes of devices (see gemm_tuning.h, shipped_gemm_tuning): CLBlast's
+// parameters and the engine of each product, so a fresh machine's first run is not left at CLBlast's
+// defaults before anyone runs `nerfcl tune`.
 #include "nerfcl/cl/gemm_tuning.h"
 
 namespace nerfcl {
@@ -36,7 +37,11 @@ std::optional<ShippedGemmTuning> shipped_gemm_tuning(const DeviceInfo& device, c
         {"VWM", 16},
         {"VWN", 8}}},
   };
-  // nerfcl's own kernel (cl/gemm_cpu.h) runs every transpose combination.
+  // nerfcl's own kernel (cl/gemm_cpu.h) runs every transpose combination: `nerfcl bench gemm` on the same
+  // machine (the seed network's step at 65 536 rows, two runs) 312–323 GFLOP/s step-weighted through it
+  // against 89–113 through CLBlast with the parameters above (OpenBLAS, unrestricted: 247–271); it is
+  // faster on every shape but the n = 1 and n = 3 forward heads (9–12 against CLBlast's 2–5).
+  // The default preset's step (`bench step --model`, hash grid, 64-wide MLP) 1.34–1.47x faster.
   shipped.routing = GemmRouting::all(GemmEngine::Nerfcl);
   return shipped;
 }

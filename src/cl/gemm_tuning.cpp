@@ -446,8 +446,9 @@ GemmTuningStatus apply_gemm_tuning(Context& ctx, std::ostream* log) {
     const std::optional<ShippedGemmTuning> shipped = shipped_gemm_tuning(ctx.info(), clblast_version_string());
     if (shipped && apply_over_defaults(ctx, shipped->parameters).empty()) {
       set_gemm_routing(ctx, shipped->routing);
-      hint("nerfcl: GEMMs on '" + ctx.info().device_name + "' use nerfcl's parameters for " + shipped->device_class +
-           " (measured on " + shipped->measured_on + "); `nerfcl tune` (about 3 minutes) tunes this device itself");
+      hint("nerfcl: GEMMs on '" + ctx.info().device_name + "' use nerfcl's shipped choice for " +
+           shipped->device_class + " (engines " + shipped->routing.to_string() + "; measured on " +
+           shipped->measured_on + "); `nerfcl tune` (about 4 minutes) tunes this device itself");
       return GemmTuningStatus::Shipped;
     }
     hint("nerfcl: GEMMs on '" + ctx.info().device_name + "' use CLBlast's default parameters; run `nerfcl tune` once " +

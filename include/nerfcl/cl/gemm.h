@@ -50,7 +50,8 @@ struct GemmRouting {
            engine[1][1] == o.engine[1][1];
   }
   bool operator!=(const GemmRouting& o) const { return !(*this == o); }
-  std::string to_string() const;  // "A B nerfcl, A B^T nerfcl, A^T B nerfcl, A^T B^T clblast"
+  std::string to_string()
+      const;  // "A B nerfcl, A B^T nerfcl, A^T B nerfcl, A^T B^T clblast", "nerfcl for every product"
 };
 void set_gemm_routing(const Context& ctx, const GemmRouting& routing);
 GemmRouting gemm_routing(const Context& ctx);
