@@ -57,10 +57,10 @@ inline void gemm_cpu_store16(__global float* row, const uint js, const uint firs
 
 // One GEMM_TM × 32 tile over the k rows [kb, ke): columns ja .. ja+15 and jb .. jb+15 (jb = ja + 16
 // except for 16 ≤ n < 32, where the two chunks overlap), rows i_start .. i_start + GEMM_TM - 1,
-// stored where i ≥ i_first and j ≥ j_first.
+// stored where i_first ≤ i < i_end and j ≥ j_first.
 inline void gemm_cpu_tile32(__global const float* a, const uint a_row_step, const uint a_k_step,
                             __global const float* b, const uint ldb, __global float* out, const uint ldo,
-                            const uint i_start, const uint i_first, const uint ja, const uint jb,
+                            const uint i_start, const uint i_first, const uint i_end, const uint ja, const uint jb,
                             const uint j_first, const uint kb, const uint ke, const bool first_block,
                             const float alpha, const float beta) {
   float16 c0[GEMM_TM], c1[GEMM_TM];
@@ -85,7 +85,7 @@ inline void gemm_cpu_tile32(__global const float* a, const uint a_row_step, cons
   const uint first_b = max(j_first, ja + 16);
 #pragma unroll
   for (int r = 0; r < GEMM_TM; ++r) {
-    if (i_start + r < i_first) continue;
+    if (i_start + r < i_first || i_start + r >= i_end) continue;
     __global float* row = out + (i_start + r) * ldo;
     gemm_cpu_store16(row, ja, j_first, c0[r], first_block, alpha, beta);
     gemm_cpu_store16(row, jb, first_b, c1[r], first_block, alpha, beta);
@@ -95,7 +95,7 @@ inline void gemm_cpu_tile32(__global const float* a, const uint a_row_step, cons
 // The scalar path for n < 16 (the density and colour heads): GEMM_TM rows, one column at a time.
 inline void gemm_cpu_tile_narrow(__global const float* a, const uint a_row_step, const uint a_k_step,
                                  __global const float* b, const uint ldb, __global float* out, const uint ldo,
-                                 const uint n, const uint i_start, const uint i_first, const uint kb,
+                                 const uint n, const uint i_start, const uint i_first, const uint i_end, const uint kb,
                                  const uint ke, const bool first_block, const float alpha, const float beta) {
   for (uint j = 0; j < n; ++j) {
     float acc[GEMM_TM];
@@ -113,7 +113,7 @@ inline void gemm_cpu_tile_narrow(__global const float* a, const uint a_row_step,
     const float keep = first_block ? beta : 1.0f;  // factor of the old value
 #pragma unroll
     for (int r = 0; r < GEMM_TM; ++r) {
-      if (i_start + r < i_first) continue;
+      if (i_start + r < i_first || i_start + r >= i_end) continue;
       __global float* c = out + (i_start + r) * ldo + j;
       float v = alpha * acc[r];
       if (keep != 0.0f) v = fma(keep, *c, v);
@@ -144,16 +144,16 @@ __kernel __attribute__((reqd_work_group_size(1, 1, 1))) void gemm_cpu_tiles(
     for (uint i0 = row_begin; i0 < row_end; i0 += GEMM_TM) {
       const uint i_start = min(i0, m - GEMM_TM);  // shifted back at the bottom edge (m ≥ GEMM_TM)
       if (n < 16) {
-        gemm_cpu_tile_narrow(a, a_row_step, a_k_step, b, ldb, out, ldo, n, i_start, i0, kb, ke, first_block, alpha,
-                             beta);
+        gemm_cpu_tile_narrow(a, a_row_step, a_k_step, b, ldb, out, ldo, n, i_start, i0, row_end, kb, ke, first_block,
+                             alpha, beta);
         continue;
       }
       for (uint j0 = 0; j0 < n; j0 += 32) {
         // Chunk starts: a full tile, else the last 32 columns (n ≥ 32), else columns 0 and n - 16.
         const uint ja = j0 + 32 <= n ? j0 : (n >= 32 ? n - 32 : 0);
         const uint jb = j0 + 32 <= n ? j0 + 16 : n - 16;
-        gemm_cpu_tile32(a, a_row_step, a_k_step, b, ldb, out, ldo, i_start, i0, ja, jb, j0, kb, ke, first_block,
-                        alpha, beta);
+        gemm_cpu_tile32(a, a_row_step, a_k_step, b, ldb, out, ldo, i_start, i0, row_end, ja, jb, j0, kb, ke,
+                        first_block, alpha, beta);
       }
     }
   }

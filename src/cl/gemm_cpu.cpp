@@ -20,8 +20,11 @@ constexpr std::size_t kSplitBlock = 128;             // k rows per cache block: 
 constexpr std::size_t kSplitMinSlice = 512;          // k rows per slice at least (partials cost m·n per slice)
 constexpr std::size_t kDirectBlock = 256;            // k rows per cache block without split-k, at most ...
 constexpr std::size_t kDirectBlockFloats = 1 << 16;  // ... and B's rows of a block within 256 KB
+constexpr std::size_t kSplitMaxScratch = 1 << 24;    // partial sums held in scratch at most (64 MiB)
 // Measured on a 2-core AMD EPYC (AVX-512, PoCL 3.1), m = n = 256, k = 65536 AᵀB: 32 slices of 2048
 // rows in blocks of 128 310 GFLOP/s, 64 slices of 1024 in blocks of 64 274 (OpenBLAS 300, CLBlast tuned 106).
+// kItemsPerUnit, kSplitMinK, kSplitMaxMn and kDirectBlock were set once from that experiment and the
+// cache sizes (1 MB L2), not searched; `nerfcl bench gemm` times the result on the network's shapes.
 
 std::size_t ceil_div(std::size_t x, std::size_t y) { return (x + y - 1) / y; }
 std::size_t round_up(std::size_t x, std::size_t y) { return ceil_div(x, y) * y; }
@@ -51,7 +54,10 @@ DeviceBuffer<float>& grown(Context& ctx, DeviceBuffer<float>& buffer, std::size_
 }
 
 void check_plan(const GemmCpuPlan& p, std::size_t m, std::size_t k) {
-  const bool ok = p.tile_rows >= 1 && p.tile_rows <= m && p.rows_per_item > 0 &&
+  to_uint(p.rows_per_item, "rows per item");
+  to_uint(p.k_per_item, "k per item");
+  to_uint(p.items(), "work-items");
+  const bool ok = p.k_block <= k && p.tile_rows >= 1 && p.tile_rows <= m && p.rows_per_item > 0 &&
                   (p.rows_per_item % p.tile_rows == 0 || p.rows_per_item >= m) &&
                   p.row_blocks == ceil_div(m, p.rows_per_item) && p.k_per_item > 0 && p.k_slices >= 1 &&
                   p.k_slices == ceil_div(k, p.k_per_item) && p.k_block > 0;
@@ -73,7 +79,7 @@ GemmCpuPlan plan_gemm_cpu(unsigned compute_units, std::size_t m, std::size_t n, 
   if (k >= kSplitMinK && k >= 8 * std::max(m, n) && m * n <= kSplitMaxMn) {
     plan.rows_per_item = m;  // one item covers all of C for its slice of the sum
     plan.row_blocks = 1;
-    plan.k_slices = std::max<std::size_t>(1, std::min(items, k / kSplitMinSlice));
+    plan.k_slices = std::max<std::size_t>(1, std::min({items, k / kSplitMinSlice, kSplitMaxScratch / (m * n)}));
     plan.k_per_item = round_up(ceil_div(k, plan.k_slices), kSplitBlock);
     plan.k_slices = ceil_div(k, plan.k_per_item);
     plan.k_block = kSplitBlock;

@@ -40,7 +40,7 @@ std::optional<ShippedGemmTuning> shipped_gemm_tuning(const DeviceInfo& device, c
   // nerfcl's own kernel (cl/gemm_cpu.h) runs every transpose combination: `nerfcl bench gemm` on the same
   // machine (the seed network's step at 65 536 rows, two runs) 312–323 GFLOP/s step-weighted through it
   // against 89–113 through CLBlast with the parameters above (OpenBLAS, unrestricted: 247–271); it is
-  // faster on every shape but the n = 1 and n = 3 forward heads (9–12 against CLBlast's 2–5).
+  // faster than CLBlast on every shape, behind OpenBLAS only on the n = 1 and n = 3 forward heads.
   // The default preset's step (`bench step --model`, hash grid, 64-wide MLP) 1.34–1.47x faster.
   shipped.routing = GemmRouting::all(GemmEngine::Nerfcl);
   return shipped;

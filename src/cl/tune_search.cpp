@@ -418,15 +418,21 @@ class Search {
   // again together with best_ (both rebuild from caches), so a change in the machine's load
   // between the two measurements does not decide. Returns a one-line outcome.
   std::string try_indirect(const GemmParameters& candidate, double prune_cost);
-  // Stage 5: every shape timed with best_ through CLBlast and through nerfcl's kernel (verified like
-  // a candidate); per transpose combination the engine with the smaller count-weighted total wins
-  // (ties and combinations without shapes: CLBlast). A failing kernel leaves CLBlast everywhere.
+  // Stage 5 (CPU devices): every shape timed with best_ through CLBlast and through nerfcl's kernel
+  // (verified like a candidate); per transpose combination the engine with the smaller count-weighted
+  // total wins (ties and combinations without shapes: CLBlast). A failing kernel leaves CLBlast everywhere.
   GemmRouting choose_engines();
 };
 
 GemmRouting Search::choose_engines() {
   begin_stage("engines", 1);
   GemmRouting chosen;
+  if (!cpu_) {  // one work-item per work-group: written for CPU cores, it would crawl on a GPU
+    set_gemm_routing(ctx_, chosen);
+    stage_done_ = 1;
+    report("not a CPU device: CLBlast runs every GEMM");
+    return chosen;
+  }
   std::vector<double> clblast(shapes_.size()), own(shapes_.size());
   try {
     apply(best_);

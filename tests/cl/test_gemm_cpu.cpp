@@ -8,6 +8,7 @@
 
 #include "nerfcl/cl/gemm.h"
 #include "nerfcl/cl/gemm_cpu.h"
+#include "nerfcl/cl/gemm_tuning.h"
 #include "support/test_context.h"
 
 using namespace nerfcl;
@@ -47,8 +48,9 @@ double check_case(bool ta, bool tb, Shape s, float alpha, float beta, std::uint3
   const std::vector<float> got = dc.download();
   if (result) *result = got;
   const GemmCpuPlan used = plan ? *plan : plan_gemm_cpu(ctx.info().compute_units, s.m, s.n, s.k);
-  // Partial sums added: the k slices, and within a slice its cache blocks.
-  const std::size_t partials = used.k_slices + (used.k_per_item + used.k_block - 1) / used.k_block;
+  // Roundings beyond the k FMAs: each cache block's store (alpha · s, then the FMA with the old value:
+  // two) and the reduction's addition of each k slice.
+  const std::size_t partials = used.k_slices + 2 * ((used.k_per_item + used.k_block - 1) / used.k_block);
   double worst = 0.0;
   std::size_t touched = 0;
   for (std::size_t i = 0; i < s.m; ++i)
@@ -62,9 +64,9 @@ double check_case(bool ta, bool tb, Shape s, float alpha, float beta, std::uint3
       }
       const double old = c0[co + i * ldc + j];
       const double want = double(alpha) * sum + (beta == 0.0f ? 0.0 : double(beta) * old);
-      // Error bound (Higham, recursive summation): each of an item's k FMAs, each addition of a cache
-      // block's or a k slice's partial sum, the alpha product and the beta FMA round once, each by at most
-      // u = 2^-24 of a partial result bounded by |alpha|·Σ|a·b| + |beta·c|: |error| ≤ (k + partials + 2)·u·
+      // Error bound (Higham, recursive summation): each of an item's k FMAs, the two roundings of each
+      // block's store, each slice's addition in the reduction and its alpha / beta step round once, each by
+      // at most u = 2^-24 of a partial result bounded by |alpha|·Σ|a·b| + |beta·c|: |error| ≤ (k + partials + 2)·u·
       // (|alpha|·Σ|a·b| + |beta·c|) to first order. Random inputs stay ~√k below it; a wrong index or a
       // lost term breaks it by O(1).
       const double beta_c = beta == 0.0f ? 0.0 : std::fabs(double(beta) * old);  // old is NaN when beta = 0
@@ -128,15 +130,20 @@ TEST_CASE("gemm_cpu's split-k, row blocks and cache blocks agree with the refere
   CHECK_THROWS_WITH(
       gemm_cpu(ctx, Transpose::No, Transpose::No, 20, 40, 1000, 1.0f, a, 0, 1000, b, 0, 40, 0.0f, c, 0, 40, &bad),
       Catch::Contains("inconsistent plan"));
+  const GemmCpuPlan ragged = {8, 12, 2, 1000, 1, 256};  // 12 rows per item, not a multiple of the tile
+  CHECK_THROWS_WITH(
+      gemm_cpu(ctx, Transpose::No, Transpose::No, 20, 40, 1000, 1.0f, a, 0, 1000, b, 0, 40, 0.0f, c, 0, 40, &ragged),
+      Catch::Contains("inconsistent plan"));
 }
 
 TEST_CASE("gemm_cpu at the network's weight-gradient shape: split-k, bit-identical when repeated",
           "[nn][gemm][gemm_cpu]") {
-  // dW = dYᵀ X of a hidden layer over a batch (the simulator: 1 024 rows instead of 16 384).
-  const std::size_t rows = testing::lane_size(16384, 1024);
+  // dW = dYᵀ X of a hidden layer over a batch (the simulator: 2 048 rows instead of 16 384, still split-k).
+  const std::size_t rows = testing::lane_size(16384, 2048);
   Context& ctx = testing::test_context();
   const GemmCpuPlan plan = plan_gemm_cpu(ctx.info().compute_units, 64, 64, rows);
   INFO(plan.to_string());
+  CHECK(plan.k_slices > 1);
   std::vector<float> first, second;
   check_case(true, false, {64, 64, rows}, 1.0f, 0.0f, 31, nullptr, Via::Direct, &first);
   check_case(true, false, {64, 64, rows}, 1.0f, 0.0f, 31, nullptr, Via::Direct, &second);
@@ -156,11 +163,12 @@ TEST_CASE("gemm_cpu at the network's weight-gradient shape: split-k, bit-identic
   CHECK(plan_gemm_cpu(2, 2048, 256, 2048).k_block == 256);  // a long sum without split-k: cache blocks
   CHECK(plan_gemm_cpu(2, 2048, 2048, 2048).k_block == 32);  // of at most 256 KB of B
   CHECK(plan_gemm_cpu(2, 3, 256, 65536).tile_rows == 3);
+  CHECK(plan_gemm_cpu(1024, 1024, 1024, 65536).k_slices == 16);  // scratch capped at 2^24 floats
 }
 
 TEST_CASE("gemm() runs nerfcl's kernel where the routing says so, and CLBlast elsewhere", "[nn][gemm][gemm_cpu]") {
   Context& ctx = testing::test_context();
-  const GemmRouting saved = gemm_routing(ctx);
+  GemmParameterGuard guard(ctx);  // puts the routing back, also when a check throws
   GemmRouting routing;
   routing.engine[1][0] = GemmEngine::Nerfcl;  // A^T B only
   set_gemm_routing(ctx, routing);
@@ -177,5 +185,4 @@ TEST_CASE("gemm() runs nerfcl's kernel where the routing says so, and CLBlast el
     for (int tb = 0; tb < 2; ++tb) check_case(ta, tb, {33, 63, 65}, 0.5f, 1.5f, 80 + 2 * ta + tb, nullptr, Via::Routed);
   CHECK(parse_gemm_engine("nerfcl") == GemmEngine::Nerfcl);
   CHECK_THROWS_WITH(parse_gemm_engine("cublas"), Catch::Contains("expected clblast or nerfcl"));
-  set_gemm_routing(ctx, saved);
 }

@@ -328,6 +328,7 @@ TEST_CASE("apply_gemm_tuning overrides CLBlast's parameters and ignores corrupt 
     std::ostringstream log;
     CHECK(apply_gemm_tuning(ctx, &log) == GemmTuningStatus::VersionMismatch);
     CHECK(current_gemm_parameters(ctx) == defaults);
+    CHECK(gemm_routing(ctx) == GemmRouting{});
   }
 }
 
