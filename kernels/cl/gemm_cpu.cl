@@ -21,14 +21,14 @@
 // Edges without masks: a tile is always GEMM_TM full rows and 2 × 16 full columns (the host builds
 // the program with GEMM_TM ≤ m, and this path needs n ≥ 16). A tile that would run past row m or
 // column n is shifted back to end at m or n; it recomputes rows/columns an earlier tile owns and
-// stores only its own (i ≥ i0, j ≥ j0). Columns n < 16 take the scalar path at the end.
+// stores only its own (i0 ≤ i < the item's row end, j ≥ j0). Columns n < 16 take the scalar path.
 //
 // Accumulation: a tile sums s = Σ a(i, p) · b(p, j) over one k block's p in registers, then stores
 // out = alpha · s + beta · out after the first block (beta = 0 never reads out: it may hold NaN, as
 // in BLAS) and out = alpha · s + out after a later one; split-k passes alpha 1, beta 0 and the
-// reduction applies them. Sums run over p in increasing order within an item: results do not depend
-// on the device. Rows a shifted tile does not own are never read or stored (another item may be
-// writing them).
+// reduction applies them. Sums run over p in increasing order within an item: a result depends on
+// the plan (which follows the core count), never on timing or scheduling. Rows a shifted tile does
+// not own are never read or stored (another item may be writing them).
 // Indices are 32-bit: the host checks every extent is below 2^32.
 
 #ifndef GEMM_TM
