@@ -9,6 +9,7 @@
 #include "nerfcl/cl/gemm.h"
 #include "nerfcl/cl/gemm_cpu.h"
 #include "nerfcl/cl/gemm_tuning.h"
+#include "support/gemm_operands.h"
 #include "support/test_context.h"
 
 using namespace nerfcl;
@@ -30,16 +31,10 @@ double check_case(bool ta, bool tb, Shape s, float alpha, float beta, std::uint3
   Context& ctx = testing::test_context();
   INFO("m=" << s.m << " n=" << s.n << " k=" << s.k << " ta=" << ta << " tb=" << tb << " alpha=" << alpha
             << " beta=" << beta << (plan ? " plan " + plan->to_string() : std::string()));
-  const std::size_t a_rows = ta ? s.k : s.m, a_cols = ta ? s.m : s.k;
-  const std::size_t b_rows = tb ? s.n : s.k, b_cols = tb ? s.k : s.n;
-  const std::size_t lda = a_cols + 3, ldb = b_cols + 1, ldc = s.n + 5;
-  const std::size_t ao = 7, bo = 2, co = 11, guard = 33;
-  const std::vector<float> a = testing::random_floats(ao + a_rows * lda, -1, 1, seed);
-  const std::vector<float> b = testing::random_floats(bo + b_rows * ldb, -1, 1, seed + 1);
-  std::vector<float> c0 = testing::random_floats(co + s.m * ldc + guard, -1, 1, seed + 2);
-  if (beta == 0.0f)
-    for (float& v : c0) v = std::nanf("");  // beta = 0 must not read C
-  DeviceBuffer<float> da(ctx, a, "gemm_cpu.a"), db(ctx, b, "gemm_cpu.b"), dc(ctx, c0, "gemm_cpu.c");
+  const testing::PaddedGemmOperands op(ta, tb, s.m, s.n, s.k, beta, seed);
+  const std::size_t lda = op.lda, ldb = op.ldb, ldc = op.ldc, ao = op.ao, bo = op.bo, co = op.co;
+  const std::vector<float>& c0 = op.c0;
+  DeviceBuffer<float> da(ctx, op.a, "gemm_cpu.a"), db(ctx, op.b, "gemm_cpu.b"), dc(ctx, c0, "gemm_cpu.c");
   const Transpose tra = ta ? Transpose::Yes : Transpose::No, trb = tb ? Transpose::Yes : Transpose::No;
   if (via == Via::Direct)
     gemm_cpu(ctx, tra, trb, s.m, s.n, s.k, alpha, da, ao, lda, db, bo, ldb, beta, dc, co, ldc, plan);
@@ -57,8 +52,7 @@ double check_case(bool ta, bool tb, Shape s, float alpha, float beta, std::uint3
     for (std::size_t j = 0; j < s.n; ++j) {
       double sum = 0.0, magnitude = 0.0;
       for (std::size_t p = 0; p < s.k; ++p) {
-        const double av = ta ? a[ao + p * lda + i] : a[ao + i * lda + p];
-        const double bv = tb ? b[bo + j * ldb + p] : b[bo + p * ldb + j];
+        const double av = op.a_at(i, p), bv = op.b_at(p, j);
         sum += av * bv;
         magnitude += std::fabs(av * bv);
       }
@@ -76,8 +70,7 @@ double check_case(bool ta, bool tb, Shape s, float alpha, float beta, std::uint3
       worst = std::isnan(err) ? INFINITY : std::max(worst, err);
     }
   for (std::size_t e = 0; e < got.size(); ++e) {
-    const bool inside = e >= co && e < co + s.m * ldc && (e - co) % ldc < s.n;
-    if (!inside && std::memcmp(&got[e], &c0[e], sizeof(float)) != 0) ++touched;
+    if (!op.inside_c(e) && std::memcmp(&got[e], &c0[e], sizeof(float)) != 0) ++touched;
   }
   CHECK(worst < 1.0);
   CHECK(touched == 0);

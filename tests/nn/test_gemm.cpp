@@ -7,6 +7,7 @@
 
 #include "nerfcl/cl/gemm.h"
 #include "nn_reference.h"
+#include "support/gemm_operands.h"
 #include "support/test_context.h"
 
 using namespace nerfcl;
@@ -41,15 +42,9 @@ void check_gemm(bool ta, bool tb, Case s, float alpha, float beta, std::uint32_t
   Context& ctx = testing::test_context();
   INFO("m=" << s.m << " n=" << s.n << " k=" << s.k << " ta=" << ta << " tb=" << tb << " beta=" << beta);
   // Padded leading dimensions and non-zero offsets exercise CLBlast's offset/ld handling.
-  const std::size_t a_rows = ta ? s.k : s.m, a_cols = ta ? s.m : s.k;
-  const std::size_t b_rows = tb ? s.n : s.k, b_cols = tb ? s.k : s.n;
-  const std::size_t lda = a_cols + 3, ldb = b_cols + 1, ldc = s.n + 5;
-  const std::size_t ao = 7, bo = 2, co = 11, guard = 33;
-  const std::vector<float> a = testing::random_floats(ao + a_rows * lda, -1, 1, seed);
-  const std::vector<float> b = testing::random_floats(bo + b_rows * ldb, -1, 1, seed + 1);
-  std::vector<float> c0 = testing::random_floats(co + s.m * ldc + guard, -1, 1, seed + 2);
-  if (beta == 0.0f)
-    for (float& v : c0) v = std::nanf("");  // beta = 0 must not read C
+  const testing::PaddedGemmOperands op(ta, tb, s.m, s.n, s.k, beta, seed);
+  const std::size_t lda = op.lda, ldb = op.ldb, ldc = op.ldc, ao = op.ao, bo = op.bo, co = op.co;
+  const std::vector<float>&a = op.a, &b = op.b, &c0 = op.c0;
   DeviceBuffer<float> da(ctx, a, "gemm.a"), db(ctx, b, "gemm.b"), dc(ctx, c0, "gemm.c");
   gemm(ctx, ta ? Transpose::Yes : Transpose::No, tb ? Transpose::Yes : Transpose::No, s.m, s.n, s.k, alpha, da, ao, lda,
        db, bo, ldb, beta, dc, co, ldc);
@@ -62,8 +57,7 @@ void check_gemm(bool ta, bool tb, Case s, float alpha, float beta, std::uint32_t
   const double tol = 1e-6 * double(s.k) + 1e-6;
   std::size_t bad = 0, touched = 0;
   for (std::size_t i = 0; i < got.size(); ++i) {
-    const bool inside = i >= co && i < co + s.m * ldc && (i - co) % ldc < s.n;
-    if (inside) {
+    if (op.inside_c(i)) {
       if (checked_row((i - co) / ldc, s.m, row_stride) && !(std::fabs(got[i] - want[i]) <= tol)) ++bad;
     } else if (!(std::memcmp(&got[i], &c0[i], sizeof(float)) == 0)) {
       ++touched;  // padding, offset prefix, guard: outside C's view BLAS writes nothing, bit-identical on any device
