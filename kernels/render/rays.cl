@@ -102,28 +102,72 @@ __kernel void rays_generate(__global const nerfcl_camera* cameras, const uint n_
   rays_write(origins, directions, i, o, d);
 }
 
-// rays_generate_range: ray i for pixel first_pixel + i (row-major) of cameras[camera]; keys = camera*W*H +
-// pixel. Shapes as rays_generate.
+// Ray through the point at offset (o_x, o_y) in [0, 1)^2 of sub-pixel cell i = (c_x, c_y) = (i mod s, i div s) of
+// pixel (row, col), side s: (u, v) = (col + (c_x + o_x) / s, row + (c_y + o_y) / s).
+static inline void rays_subpixel(__global const nerfcl_camera* cam, const uint row, const uint col, const uint side,
+                                 const uint i, const float o_x, const float o_y, float3* o, float3* d) {
+  const float inv_side = 1.0f / (float)side;
+  rays_point(cam, (float)col + ((float)(i % side) + o_x) * inv_side, (float)row + ((float)(i / side) + o_y) * inv_side,
+             o, d);
+}
+
+// rays_generate_subpixels: s x s rays per pixel (K = s^2), ray j = K q + i for pixel p = pixel_ids[q] and sub-pixel
+// cell i = (c_x, c_y) = (i mod s, i div s), through a uniformly random point of that cell (stratified over the
+// pixel's footprint):
+//   (u, v) = (col + (c_x + j_x) / s, row + (c_y + j_y) / s),  (j_x, j_y) = U[0, 1)^2 from Philox
+//   (seed, NERFCL_STREAM_SUBPIXEL, step, first_pixel + q, i, 0): keyed by the pixel's index in the step's global
+//   batch and the cell, so any batch split or rank draws the same rays.
+// keys[j] = K p + i (distinct per ray: the march jitter of each sub-ray is its own; wraps modulo 2^32 past
+// 2^32 / K pixels, which only correlates noise streams). A stored pixel is the mean over its footprint, and
+// the pixel's colour is its K rays' mean (kernels/render/supersample.cl), so K rays fit that mean.
+// Shapes: pixel_ids [pixels]; origins, directions [pixels*K*3]; keys [pixels*K]. NaN rays past the last image.
+__kernel void rays_generate_subpixels(__global const nerfcl_camera* cameras, const uint n_cameras,
+                                      __global const uint* pixel_ids, const uint pixels, const uint side,
+                                      const uint first_pixel, const uint seed, const uint step_index,
+                                      __global float* origins, __global float* directions, __global uint* keys) {
+  const uint j = get_global_id(0);
+  const uint per_pixel = side * side;
+  if (j >= pixels * per_pixel) return;
+  const uint q = j / per_pixel, i = j % per_pixel;
+  const uint p = pixel_ids[q];
+  keys[j] = p * per_pixel + i;
+  uint image, row, col;
+  float3 o = (float3)(NAN), d = (float3)(NAN);
+  if (rays_decode_pixel(cameras, n_cameras, p, &image, &row, &col)) {
+    const nerfcl_u32x4 bits = nerfcl_random4(seed, NERFCL_STREAM_SUBPIXEL, step_index, first_pixel + q, i, 0u);
+    rays_subpixel(&cameras[image], row, col, side, i, nerfcl_uniform01(bits.x), nerfcl_uniform01(bits.y), &o, &d);
+  }
+  rays_write(origins, directions, j, o, d);
+}
+
+// rays_generate_range: s x s rays per pixel (K = s^2; s = 1: one ray through the centre) for the contiguous
+// pixels first_pixel + q (row-major) of cameras[camera]: ray j = K q + i through the centre of sub-pixel cell
+// i = (i mod s, i div s): (u, v) = (col + (c_x + 0.5) / s, row + (c_y + 0.5) / s) (for s = 1 exactly the
+// pixel centre, in the same float operations). keys = K (camera*W*H + pixel) + i. Rendering averages the K rays
+// (subpixel_mean), the deterministic twin of rays_generate_subpixels. Shapes: origins, directions
+// [pixels*K*3]; keys [pixels*K]. Pixels past W*H give NaN rays.
 __kernel void rays_generate_range(__global const nerfcl_camera* cameras, const uint n_cameras, const uint camera,
-                                  const uint first_pixel, const uint rays, __global float* origins,
-                                  __global float* directions, __global uint* keys) {
-  const uint i = get_global_id(0);
-  if (i >= rays) return;
-  const uint pixel = first_pixel + i;
+                                  const uint first_pixel, const uint pixels, const uint side,
+                                  __global float* origins, __global float* directions, __global uint* keys) {
+  const uint j = get_global_id(0);
+  const uint per_pixel = side * side;
+  if (j >= pixels * per_pixel) return;
+  const uint q = j / per_pixel, i = j % per_pixel;
+  const uint pixel = first_pixel + q;
   if (camera >= n_cameras) {
-    keys[i] = pixel;
-    rays_write(origins, directions, i, (float3)(NAN), (float3)(NAN));
+    keys[j] = pixel * per_pixel + i;
+    rays_write(origins, directions, j, (float3)(NAN), (float3)(NAN));
     return;
   }
   __global const nerfcl_camera* cam = &cameras[camera];
   const uint width = (uint)max(cam->width, 0);
   const uint per_image = width * (uint)max(cam->height, 0);
-  keys[i] = camera * per_image + pixel;
-  if (pixel >= per_image || pixel < first_pixel) {  // second test: first_pixel + i wrapped around
-    rays_write(origins, directions, i, (float3)(NAN), (float3)(NAN));
+  keys[j] = (camera * per_image + pixel) * per_pixel + i;
+  if (pixel >= per_image || pixel < first_pixel) {  // second test: first_pixel + q wrapped around
+    rays_write(origins, directions, j, (float3)(NAN), (float3)(NAN));
     return;
   }
   float3 o, d;
-  rays_pixel(cam, pixel / width, pixel % width, &o, &d);
-  rays_write(origins, directions, i, o, d);
+  rays_subpixel(cam, pixel / width, pixel % width, side, i, 0.5f, 0.5f, &o, &d);
+  rays_write(origins, directions, j, o, d);
 }

@@ -23,6 +23,10 @@ void add_train_config_options(cxxopts::Options& options) {
      cxxopts::value<std::string>())
     ("pixel-jitter", "training rays through a random point of each pixel (evaluation keeps the centres)")
     ("no-pixel-jitter", "training rays through the pixel centres")
+    ("supersample", "trace each pixel as S x S rays whose mean is its colour (1-4; 1: one ray per pixel)",
+     cxxopts::value<int>())
+    ("supersample-after", "one ray per pixel before this training step, S x S from it on",
+     cxxopts::value<std::int64_t>())
     ("near", "near bound (default: the scene's)", cxxopts::value<float>())
     ("far", "far bound (default: the scene's)", cxxopts::value<float>())
     ("max-test-views", "held-out views loaded (0 = all)", cxxopts::value<int>())
@@ -109,6 +113,8 @@ void apply_train_config_options(const cxxopts::ParseResult& p, TrainConfig& c) {
     throw Error("--pixel-jitter and --no-pixel-jitter contradict each other");
   if (p.count("pixel-jitter")) c.pixel_jitter = true;
   if (p.count("no-pixel-jitter")) c.pixel_jitter = false;
+  set("supersample", c.supersample);
+  set("supersample-after", c.supersample_after);
   set("view-width", c.view_width);
   set("position-levels", c.position_levels);
   set("direction-levels", c.direction_levels);

@@ -13,7 +13,7 @@ namespace nerfcl {
 // TrainConfig per line (clang-format reflows macro continuations differently on every pass).
 // clang-format off
 #define NERFCL_TRAIN_CONFIG_FIELDS(X) \
-  X(data) X(downscale) X(background) X(train_background) X(pixel_jitter) X(near_plane) X(far_plane) X(max_test_views) \
+  X(data) X(downscale) X(background) X(train_background) X(pixel_jitter) X(supersample) X(supersample_after) X(near_plane) X(far_plane) X(max_test_views) \
   X(model) X(depth) X(width) X(skip_layer) X(view_dirs) X(view_width) X(position_levels) X(direction_levels) X(include_input) \
   X(density_activation) X(hash_levels) X(hash_log2_table_size) X(hash_finest_resolution) X(hash_learning_rate) X(scene_box) \
   X(scene_space) X(ndc_frame) X(contract_frame) \
@@ -109,6 +109,9 @@ void TrainConfig::validate() const {
   check_range("downscale", downscale, 1, 64);
   check_choice("background", background, {"auto", "white", "black"});
   check_choice("train_background", train_background, {"fixed", "random"});
+  check_range("supersample", supersample, 1, 4);  // = kMaxSupersample (render/supersample.h)
+  require(supersample_after >= 0, "option supersample_after must be >= 0 (got " + std::to_string(supersample_after) + ")");
+  require(supersample == 1 || !pixel_jitter, "supersample > 1 places its own rays in each pixel: drop pixel_jitter");
   require(std::isfinite(near_plane) && std::isfinite(far_plane), "near/far must be finite");
   if (near_plane >= 0 && far_plane >= 0)
     require(far_plane > near_plane, "option far_plane must be greater than near_plane");

@@ -19,14 +19,16 @@ RenderedView render_view(Context& ctx, NerfPipeline& pipeline, const DeviceBuffe
   view.rgb.resize(pixels * 3);
   view.depth.resize(pixels);
   view.acc.resize(pixels);
-  const std::size_t chunk = pipeline.capacity_rays();
+  // A supersampled model's pixel is the mean of its sub-pixel cells' centre rays (as it trained at its step).
+  const std::size_t chunk = pipeline.capacity_pixels(), per_pixel = pipeline.subpixels();
   for (std::size_t first = 0; first < pixels;) {
     const std::size_t want = std::min(chunk, pixels - first);
-    rays_generate_range(ctx, cameras, index, static_cast<cl_uint>(first), want, pipeline.rays());
+    rays_generate_range(ctx, cameras, index, static_cast<cl_uint>(first), want, pipeline.rays(),
+                        pipeline.subpixel_side());
     // With skipping, a chunk whose samples overflow renders a prefix; the rest starts the next chunk.
-    const std::size_t n = pipeline.forward(want, /*training=*/false, RandomKey{});
-    require(n > 0, "render_view: a chunk rendered no rays");
-    CompositeOutputs& out = pipeline.final_composite();
+    const std::size_t n = pipeline.forward(want * per_pixel, /*training=*/false, RandomKey{}) / per_pixel;
+    require(n > 0, "render_view: a chunk rendered no pixels");
+    const NerfPipeline::PixelValues out = pipeline.pixel_values(n);
     out.rgb.download(view.rgb.data() + first * 3, n * 3);
     out.depth.download(view.depth.data() + first, n);
     out.acc.download(view.acc.data() + first, n);

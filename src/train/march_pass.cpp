@@ -64,8 +64,9 @@ OccupancyConfig occupancy_config(const TrainConfig& config, std::size_t chunk) {
   return grid;
 }
 
-MarchPass::MarchPass(Context& ctx, const TrainConfig& config, std::size_t rays, std::size_t sample_capacity)
-    : grid_(ctx, config_box(config), occupancy_config(config, sample_capacity)),
+MarchPass::MarchPass(Context& ctx, const TrainConfig& config, std::size_t rays, std::size_t sample_capacity,
+                     std::size_t ray_samples)
+    : grid_(ctx, config_box(config), occupancy_config(config, ray_samples > 0 ? ray_samples : sample_capacity)),
       near_(config.near_plane),
       far_(config.far_plane),
       t_near_(ctx, rays, "march.t_near"),
@@ -84,7 +85,8 @@ MarchPass::MarchPass(Context& ctx, const TrainConfig& config, std::size_t rays, 
       refined_step_(march_step_at(config, UINT64_MAX)),  // the initial step when nothing is refined
       refine_after_(static_cast<std::uint64_t>(config.march_refine_after)),
       batch_samples_(static_cast<std::uint64_t>(config.batch_samples)),
-      batch_rays_(static_cast<std::uint64_t>(std::max(1, config.batch_rays))) {
+      batch_rays_(static_cast<std::uint64_t>(std::max(1, config.batch_rays))),
+      ray_samples_(ray_samples > 0 ? std::min(ray_samples, sample_capacity) : sample_capacity) {
   require(config.near_plane >= 0 && config.far_plane > config.near_plane, "skip_empty needs resolved near/far bounds");
   march_.dt_min = march_step(config);
   march_.contraction = config_contraction(config);
@@ -100,7 +102,9 @@ void MarchPass::set_step(std::uint64_t step) {
 
 std::size_t MarchPass::forward(Context& ctx, const RayBuffers& rays, std::size_t n, RadianceField& field,
                                const CompositeParams& params, bool training, RandomKey key,
-                               const DeviceBuffer<float>* view_directions) {
+                               const DeviceBuffer<float>* view_directions, std::size_t group) {
+  require(group >= 1 && n % group == 0, "MarchPass::forward: " + std::to_string(n) + " rays are not whole pixels of " +
+                                            std::to_string(group) + " rays");
   if (march_.contraction) {
     // Contracted space holds every point of every ray: the bounds are near and far themselves.
     t_near_.fill(near_, 0, n);
@@ -110,11 +114,17 @@ std::size_t MarchPass::forward(Context& ctx, const RayBuffers& rays, std::size_t
   }
   march_.jitter = training;
   march_.key = key;
-  // Training: the share of the step's sample target that n of its batch_rays rays carry (all of it for one
-  // rank: n = batch_rays), at least 1; integers, so every rank rounds the same way on any device.
-  march_.sample_limit = training && batch_samples_ > 0
-                            ? static_cast<std::size_t>(std::max<std::uint64_t>(1, batch_samples_ * n / batch_rays_))
-                            : 0;
+  // Training: the share of the step's sample target that the n / group pixels of its batch_rays carry (all of
+  // it for one rank: n / group = batch_rays), at least 1; integers, so every rank rounds the same way on any
+  // device. Never more than ray_samples per ray of a pixel: the capacity a batch of single rays has, so a
+  // supersampled config's larger buffers change nothing before it supersamples.
+  const std::uint64_t pixels = n / group;
+  const std::size_t room = ray_samples_ * group;
+  march_.sample_limit =
+      !training ? 0
+      : batch_samples_ > 0
+          ? std::min(room, static_cast<std::size_t>(std::max<std::uint64_t>(1, batch_samples_ * pixels / batch_rays_)))
+          : room;
   ray_march(ctx, rays, n, t_near_, t_far_, grid_, march_, marched_);
   rays_done_ = n;
   if (marched_.truncated()) {
@@ -125,15 +135,16 @@ std::size_t MarchPass::forward(Context& ctx, const RayBuffers& rays, std::size_t
     const std::size_t limit = march_sample_limit(march_, marched_);
     rays_done_ = static_cast<std::size_t>(std::upper_bound(ends.begin() + 1, ends.end(), static_cast<cl_uint>(limit)) -
                                           (ends.begin() + 1));
-    if (rays_done_ == 0 && n > 0 && march_.sample_limit > 0) {
-      // The first ray alone marches more samples than the training cap: march again with room for exactly
-      // its samples (the capacity holds them: max_steps) and train it alone, whole, never cut short. The
-      // same key gives the same counts, so ends stay valid.
-      march_.sample_limit = ends[1];
+    rays_done_ -= rays_done_ % group;  // whole pixels only: a pixel's colour is all its rays' mean
+    if (rays_done_ == 0 && n > 0 && march_.sample_limit > 0 && ends[group] <= marched_.sample_capacity()) {
+      // The first pixel alone marches more samples than the training cap: march again with room for exactly
+      // its samples and train it alone, whole, never cut short. The same key gives the same counts, so ends
+      // stay valid.
+      march_.sample_limit = ends[group];
       ray_march(ctx, rays, n, t_near_, t_far_, grid_, march_, marched_);
-      rays_done_ = 1;
+      rays_done_ = group;
     }
-    require(rays_done_ > 0 || n == 0, "ray marching: the first ray alone exceeds the sample capacity");
+    require(rays_done_ > 0 || n == 0, "ray marching: the first pixel alone exceeds the sample capacity");
     marched_.samples = ends[rays_done_];  // drop the cut ray's partial samples: nothing else reads them
   }
   marched_samples_ = marched_.samples;

@@ -64,8 +64,7 @@ TrainingProgress restore_checkpoint(const Checkpoint& checkpoint, NerfPipeline& 
     TrainingProgress progress;
     progress.step = checkpoint.meta.at("step").get<std::int64_t>();
     // The step a model was last trained (and evaluated) at is progress.step - 1: progress counts steps done.
-    if (pipeline.march_pass())
-      pipeline.march_pass()->set_step(static_cast<std::uint64_t>(std::max<std::int64_t>(progress.step, 1) - 1));
+    pipeline.set_step(static_cast<std::uint64_t>(std::max<std::int64_t>(progress.step, 1) - 1));
     progress.elapsed_seconds = checkpoint.meta.at("elapsed_seconds").get<double>();
     return progress;
   } catch (const nlohmann::json::exception& error) {

@@ -4,6 +4,7 @@
 #include <algorithm>
 
 #include "nerfcl/render/importance.h"
+#include "nerfcl/render/supersample.h"
 #include "nerfcl/train/field_factory.h"
 
 namespace nerfcl {
@@ -30,33 +31,55 @@ constexpr cl_uint kFineSeedSalt = 0x5bd1e995u;
 std::size_t samples_per_ray_capacity(const TrainConfig& config) {
   return static_cast<std::size_t>(config.skip_empty ? config.march_budget : config.coarse_samples);
 }
+// The most rays a pixel is traced as: supersample^2.
+std::size_t max_subpixels(const TrainConfig& config) {
+  return static_cast<std::size_t>(config.supersample) * static_cast<std::size_t>(config.supersample);
+}
+// Size of a buffer that only supersampled pipelines use (1 element otherwise).
+std::size_t when_supersampled(const TrainConfig& config, std::size_t size) {
+  return max_subpixels(config) > 1 ? size : 1;
+}
 }  // namespace
 
-NerfPipeline::NerfPipeline(Context& ctx, const TrainConfig& config, std::size_t capacity_rays,
+NerfPipeline::NerfPipeline(Context& ctx, const TrainConfig& config, std::size_t capacity_pixels,
                            const std::array<float, 3>& background)
     : ctx_(ctx),
       config_(config),
-      capacity_(capacity_rays),
-      rays_(ctx, capacity_rays, "rays"),
-      coarse_field_(make_field(ctx, config, capacity_rays * samples_per_ray_capacity(config), config.seed)),
-      coarse_(ctx, "coarse", capacity_rays, config.skip_empty ? 1 : static_cast<std::size_t>(config.coarse_samples)),
+      capacity_(capacity_pixels * max_subpixels(config)),
+      rays_(ctx, capacity_, "rays"),
+      coarse_field_(make_field(ctx, config, capacity_ * samples_per_ray_capacity(config), config.seed)),
+      coarse_(ctx, "coarse", capacity_, config.skip_empty ? 1 : static_cast<std::size_t>(config.coarse_samples)),
       loss_workspace_(ctx),
-      ray_background_(ctx, capacity_rays * 3, "ray_background") {
+      ray_background_(ctx, capacity_ * 3, "ray_background"),
+      pixel_background_(ctx, when_supersampled(config, capacity_pixels * 3), "pixel_background"),
+      pixel_rgb_(ctx, when_supersampled(config, capacity_pixels * 3), "pixel_rgb"),
+      pixel_grad_(ctx, when_supersampled(config, capacity_pixels * 3), "pixel_grad"),
+      pixel_depth_(ctx, when_supersampled(config, capacity_pixels), "pixel_depth"),
+      pixel_acc_(ctx, when_supersampled(config, capacity_pixels), "pixel_acc") {
   config.validate();
   require(config.near_plane >= 0 && config.far_plane >= config.near_plane, "pipeline needs resolved near/far bounds");
   if (config.scene_space == "ndc") {
     ndc_ = NdcSpace::from_values(config.ndc_frame);
-    ndc_rays_ = RayBuffers(ctx, capacity_rays, "ndc_rays");
+    ndc_rays_ = RayBuffers(ctx, capacity_, "ndc_rays");
   }
   composite_params_.activation = density_activation_named(config.density_activation);
   composite_params_.background = background;
+  // The grid probes in chunks of one ray per pixel's samples, so supersampling leaves its updates as they were.
   if (config.skip_empty)
-    march_ = std::make_unique<MarchPass>(ctx, config, capacity_rays, capacity_rays * samples_per_ray_capacity(config));
+    march_ = std::make_unique<MarchPass>(ctx, config, capacity_, capacity_ * samples_per_ray_capacity(config),
+                                         capacity_pixels * samples_per_ray_capacity(config));
   if (config.hierarchical) {
     const std::size_t n_fine = static_cast<std::size_t>(config.samples_per_ray_fine());
-    fine_field_ = make_field(ctx, config, capacity_rays * n_fine, config.seed ^ kFineSeedSalt);
-    fine_ = std::make_unique<PassBuffers>(ctx, "fine", capacity_rays, n_fine);
+    fine_field_ = make_field(ctx, config, capacity_ * n_fine, config.seed ^ kFineSeedSalt);
+    fine_ = std::make_unique<PassBuffers>(ctx, "fine", capacity_, n_fine);
   }
+  set_step(0);
+}
+
+void NerfPipeline::set_step(std::uint64_t step) {
+  const bool supersampled = config_.supersample > 1 && step >= static_cast<std::uint64_t>(config_.supersample_after);
+  subpixel_side_ = static_cast<cl_uint>(supersampled ? config_.supersample : 1);
+  if (march_) march_->set_step(step);
 }
 
 CompositeParams NerfPipeline::params_for(RandomKey key) const {
@@ -85,7 +108,7 @@ void NerfPipeline::run_pass(PassBuffers& pass, RadianceField& field, std::size_t
 
 void NerfPipeline::update_occupancy(std::uint64_t step) {
   if (!march_) return;
-  march_->set_step(step);
+  set_step(step);
   RadianceField& field = *coarse_field_;
   const bool updated =
       march_->grid().update(step, [&field](const DeviceBuffer<float>& points, std::size_t n, DeviceBuffer<float>& raw) {
@@ -98,12 +121,18 @@ void NerfPipeline::update_occupancy(std::uint64_t step) {
 std::size_t NerfPipeline::forward(std::size_t n, bool training, RandomKey key) {
   require(n <= capacity_,
           "pipeline forward of " + std::to_string(n) + " rays exceeds its capacity of " + std::to_string(capacity_));
+  const std::size_t per_pixel = subpixels();
+  require(n % per_pixel == 0, "pipeline forward of " + std::to_string(n) + " rays is not whole pixels of " +
+                                  std::to_string(per_pixel) + " rays");
   last_key_ = key;
   last_training_ = training;
+  // Each ray of a supersampled training pixel composites over the pixel's random colour.
+  if (training && random_background_ && per_pixel > 1)
+    subpixel_spread(ctx_, pixel_background_, n / per_pixel, per_pixel, 3, 1.0f, ray_background_);
   if (ndc_) rays_to_ndc(ctx_, rays_, n, *ndc_, ndc_rays_);  // the world rays stay as made: forward may repeat
   if (march_) {
     last_rays_ = march_->forward(ctx_, sampled_rays(), n, *coarse_field_, params_for(key), training, key,
-                                 ndc_ ? &rays_.directions : nullptr);  // marks its phases
+                                 ndc_ ? &rays_.directions : nullptr, per_pixel);  // marks its phases
     return last_rays_;
   }
   last_rays_ = n;
@@ -125,23 +154,44 @@ void NerfPipeline::set_data_parallel(DataParallel* parallel) {
   if (march_) march_->grid().set_probe_split(parallel_ ? parallel_->probe_split() : ProbeSplit{});
 }
 
+NerfPipeline::PixelValues NerfPipeline::pixel_values(std::size_t pixels) {
+  CompositeOutputs& rays = final_composite();
+  const std::size_t per_pixel = subpixels();
+  if (per_pixel == 1) return {rays.rgb, rays.depth, rays.acc};
+  subpixel_mean(ctx_, rays.rgb, pixels, per_pixel, 3, pixel_rgb_);
+  subpixel_mean(ctx_, rays.depth, pixels, per_pixel, 1, pixel_depth_);
+  subpixel_mean(ctx_, rays.acc, pixels, per_pixel, 1, pixel_acc_);
+  return {pixel_rgb_, pixel_depth_, pixel_acc_};
+}
+
 void NerfPipeline::loss(std::size_t n, const DeviceBuffer<float>& target) {
-  n = std::min(n, last_rays_);
-  // The step's loss is the mean over all ranks' rays: this rank's mean weighs local / total.
+  const std::size_t per_pixel = subpixels();
+  const std::size_t pixels = std::min(n, last_rays_) / per_pixel;
+  // The step's loss is the mean over all ranks' pixels: this rank's mean weighs local / total.
   float scale = loss_gradient_scale_;
   if (parallel_) {
-    const std::size_t total = parallel_->total_rays(n);
-    scale *= total > 0 ? static_cast<float>(double(n) / double(total)) : 0.0f;
+    const std::size_t total = parallel_->total_rays(pixels);
+    scale *= total > 0 ? static_cast<float>(double(pixels) / double(total)) : 0.0f;
   }
+  // MSE of the pixels' colours; a supersampled pixel's colour is its rays' mean, so each ray gets 1/K of its
+  // pixel's gradient (subpixel_spread, the mean's derivative).
+  auto pixel_loss = [&](const DeviceBuffer<float>& ray_rgb, DeviceBuffer<float>& grad_ray_rgb,
+                        DeviceBuffer<float>& loss_out) {
+    if (per_pixel == 1) {
+      mse_loss(ctx_, ray_rgb, target, pixels, scale, grad_ray_rgb, loss_out, 0, loss_workspace_);
+      return;
+    }
+    subpixel_mean(ctx_, ray_rgb, pixels, per_pixel, 3, pixel_rgb_);
+    mse_loss(ctx_, pixel_rgb_, target, pixels, scale, pixel_grad_, loss_out, 0, loss_workspace_);
+    subpixel_spread(ctx_, pixel_grad_, pixels, per_pixel, 3, 1.0f / static_cast<float>(per_pixel), grad_ray_rgb);
+  };
   if (march_) {
-    mse_loss(ctx_, march_->composite().rgb, target, n, scale, march_->grad_ray_rgb(), march_->loss(), 0,
-             loss_workspace_);
+    pixel_loss(march_->composite().rgb, march_->grad_ray_rgb(), march_->loss());
     mark("loss");
     return;
   }
-  mse_loss(ctx_, coarse_.composite.rgb, target, n, scale, coarse_.grad_ray_rgb, coarse_.loss, 0, loss_workspace_);
-  if (fine_)
-    mse_loss(ctx_, fine_->composite.rgb, target, n, scale, fine_->grad_ray_rgb, fine_->loss, 0, loss_workspace_);
+  pixel_loss(coarse_.composite.rgb, coarse_.grad_ray_rgb, coarse_.loss);
+  if (fine_) pixel_loss(fine_->composite.rgb, fine_->grad_ray_rgb, fine_->loss);
   mark("loss");
 }
 
@@ -199,12 +249,13 @@ std::string NerfPipeline::non_finite_parameters() const {
   return "";
 }
 
-std::unique_ptr<NerfPipeline> make_training_pipeline(Context& ctx, const TrainConfig& config, std::size_t batch_rays,
+std::unique_ptr<NerfPipeline> make_training_pipeline(Context& ctx, const TrainConfig& config, std::size_t batch_pixels,
                                                      const std::array<float, 3>& background) {
   try {
-    return std::make_unique<NerfPipeline>(ctx, config, batch_rays, background);
+    return std::make_unique<NerfPipeline>(ctx, config, batch_pixels, background);
   } catch (const DeviceMemoryError& error) {
-    std::string shrink = "lower --batch-rays (now " + std::to_string(batch_rays) + ")";
+    std::string shrink = "lower --batch-rays (now " + std::to_string(batch_pixels) + ")";
+    if (config.supersample > 1) shrink += ", --supersample (now " + std::to_string(config.supersample) + ")";
     if (config.skip_empty) shrink += " or --march-budget (now " + std::to_string(config.march_budget) + " samples/ray)";
     throw Error(std::string(error.what()) + ": a training batch does not fit this device; " + shrink);
   }

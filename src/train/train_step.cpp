@@ -65,9 +65,15 @@ void BatchSource::draw(std::int64_t step, DeviceBuffer<cl_uint>& pixel_ids) {
 
 void enqueue_train_step(Context& ctx, NerfPipeline& pipeline, const DeviceSplit& split, BatchSource& batches,
                         TrainStepBuffers& buffers, std::int64_t step, std::uint32_t seed) {
-  const std::size_t batch = batches.batch();
+  const std::size_t batch = batches.batch();  // pixels, each traced as pipeline.subpixels() rays
+  pipeline.set_step(static_cast<std::uint64_t>(step));
+  const std::size_t rays = batch * pipeline.subpixels();
   batches.draw(step, buffers.pixel_ids);
-  if (pipeline.config().pixel_jitter)
+  if (pipeline.subpixel_side() > 1)
+    rays_generate_subpixels(ctx, split.cameras, buffers.pixel_ids, batch, pipeline.subpixel_side(),
+                            static_cast<cl_uint>(batches.first_ray()), seed, static_cast<cl_uint>(step),
+                            pipeline.rays());
+  else if (pipeline.config().pixel_jitter)
     rays_generate_jittered(ctx, split.cameras, buffers.pixel_ids, batch, static_cast<cl_uint>(batches.first_ray()),
                            seed, static_cast<cl_uint>(step), pipeline.rays());
   else
@@ -76,16 +82,16 @@ void enqueue_train_step(Context& ctx, NerfPipeline& pipeline, const DeviceSplit&
   const bool random_background = pipeline.config().train_background == "random" && split.has_alpha();
   if (random_background)
     gather_pixels_random_background(ctx, split.images, split.alpha, buffers.pixel_ids, batch, split.background, seed,
-                                    static_cast<cl_uint>(step), buffers.target, pipeline.ray_background(),
+                                    static_cast<cl_uint>(step), buffers.target, pipeline.pixel_background(),
                                     static_cast<cl_uint>(batches.first_ray()));
   else
     gather_pixels(ctx, split.images, buffers.pixel_ids, batch, buffers.target);
   pipeline.set_random_background(random_background);
   pipeline.mark("rays + batch");
   pipeline.update_occupancy(static_cast<std::uint64_t>(step));
-  pipeline.forward(batch, /*training=*/true, RandomKey{seed, static_cast<cl_uint>(step)});
-  pipeline.loss(batch, buffers.target);
-  pipeline.backward_and_step(batch, static_cast<std::uint64_t>(step));
+  pipeline.forward(rays, /*training=*/true, RandomKey{seed, static_cast<cl_uint>(step)});
+  pipeline.loss(rays, buffers.target);
+  pipeline.backward_and_step(rays, static_cast<std::uint64_t>(step));
 }
 
 }  // namespace nerfcl

@@ -298,3 +298,119 @@ TEST_CASE("the lens check refuses a distortion the ray kernel cannot invert", "[
   k.k1 = std::numeric_limits<float>::quiet_NaN();
   CHECK_THROWS_WITH(validate_distortion(k, "v"), Catch::Contains("not finite"));
 }
+
+TEST_CASE("rays_generate_subpixels puts one Philox point in each sub-pixel cell, on any batch split",
+          "[render][rays][supersample]") {
+  // Ray K q + i of pixel q goes through (col + (c_x + j_x) / s, row + (c_y + j_y) / s), cell i = (i mod s, i div s),
+  // (j_x, j_y) = uniform01 of Philox (seed, SUBPIXEL, step, first_pixel + q, i): the reference computes it in
+  // double. The float kernel rounds (c + j) / s (two operations) and the sum with col (< 38) by <= 3 * 2^-19 px,
+  // under 1e-8 of a ray direction: check_ray's bound holds unchanged.
+  Context& ctx = test_context();
+  const int width = 37, height = 23;
+  const std::vector<nerfcl_camera> cameras = random_cameras(4, width, height, 17);
+  DeviceBuffer<nerfcl_camera> cameras_dev(ctx, cameras, "test.cameras");
+  const cl_uint seed = 4, step = 2001;
+  for (cl_uint side : {2u, 3u, 4u}) {
+    INFO("side " << side);
+    // Oclgrind: fewer pixels (the mean check's sigma grows to <= 0.015 at 97 x 4 draws: bound 0.07 there).
+    const std::size_t pixels = lane_size(777, 97), per_pixel = side * side, n = pixels * per_pixel,
+                      split = pixels / 3;
+    std::mt19937 gen(side);
+    std::uniform_int_distribution<cl_uint> pick(0, 4 * width * height - 1);
+    std::vector<cl_uint> ids(pixels);
+    for (cl_uint& p : ids) p = pick(gen);
+    DeviceBuffer<cl_uint> ids_dev(ctx, ids, "test.pixel_ids");
+    RayBuffers whole = poisoned_rays(ctx, n);
+    rays_generate_subpixels(ctx, cameras_dev, ids_dev, pixels, side, 0, seed, step, whole);
+    const std::vector<float> o = whole.origins.download(), d = whole.directions.download();
+    const std::vector<cl_uint> keys = whole.keys.download();
+    std::vector<double> cell_mean(2, 0.0);
+    for (std::size_t q = 0; q < pixels; ++q)
+      for (cl_uint i = 0; i < per_pixel; ++i) {
+        const std::size_t j = q * per_pixel + i;
+        const nerfcl_u32x4 bits = nerfcl_random4(seed, NERFCL_STREAM_SUBPIXEL, step, cl_uint(q), i, 0);
+        const double jx = nerfcl_uniform01(bits.x), jy = nerfcl_uniform01(bits.y);
+        const cl_uint image = ids[q] / (width * height), pixel = ids[q] % (width * height);
+        const double col = pixel % width + ((i % side) + jx) / side, row = pixel / width + ((i / side) + jy) / side;
+        double ro[3], rd[3];
+        ref::camera_ray(cameras[image], row - 0.5, col - 0.5, ro, rd);  // camera_ray adds the centre's 0.5
+        check_ray(o, d, j, ro, rd);
+        REQUIRE(keys[j] == ids[q] * per_pixel + i);
+        cell_mean[0] += jx / double(n);
+        cell_mean[1] += jy / double(n);
+      }
+    // Within its cell each point is uniform: the mean offset of n >= 3108 draws is 0.5 within 4.4 sigma
+    // (sigma = 0.289 / sqrt(n) <= 0.0052; 388 draws on Oclgrind: sigma 0.0147).
+    const double bound = pixels == 777 ? 0.023 : 0.07;
+    CHECK(std::fabs(cell_mean[0] - 0.5) < bound);
+    CHECK(std::fabs(cell_mean[1] - 0.5) < bound);
+    CHECK(guard_damage(o, 3 * n) == 0);
+    CHECK(guard_damage(d, 3 * n) == 0);
+    CHECK(guard_damage(keys, n) == 0);
+
+    // A rank holding pixels [split, pixels) of the same step (first_pixel = split) draws the same rays, bit for bit.
+    const std::vector<cl_uint> tail_ids(ids.begin() + split, ids.end());
+    DeviceBuffer<cl_uint> tail_dev(ctx, tail_ids, "test.tail_ids");
+    RayBuffers tail = poisoned_rays(ctx, n - split * per_pixel);
+    rays_generate_subpixels(ctx, cameras_dev, tail_dev, pixels - split, side, cl_uint(split), seed, step, tail);
+    const std::vector<float> td = tail.directions.download();
+    REQUIRE(std::equal(td.begin(), td.begin() + 3 * (n - split * per_pixel), d.begin() + 3 * split * per_pixel));
+  }
+  // Past the last image: NaN rays; a side outside 1..4 or short buffers are errors that name them.
+  const std::vector<cl_uint> past = {4 * width * height};
+  DeviceBuffer<cl_uint> past_dev(ctx, past, "test.past_ids");
+  RayBuffers nan_rays = poisoned_rays(ctx, 4);
+  rays_generate_subpixels(ctx, cameras_dev, past_dev, 1, 2, 0, seed, step, nan_rays);
+  const std::vector<float> nan_d = nan_rays.directions.download();
+  for (std::size_t e = 0; e < 3 * 4; ++e) CHECK(std::isnan(nan_d[e]));
+  CHECK_THROWS_WITH(rays_generate_subpixels(ctx, cameras_dev, past_dev, 1, 5, 0, seed, step, nan_rays),
+                    Catch::Contains("rays per pixel side"));
+  RayBuffers short_rays(ctx, 3, "test");  // room for 3 rays, not the pixel's 4
+  CHECK_THROWS_WITH(rays_generate_subpixels(ctx, cameras_dev, past_dev, 1, 2, 0, seed, step, short_rays),
+                    Catch::Contains("test.origins"));
+}
+
+TEST_CASE("rays_generate_range with side s traces the centres of each pixel's s x s cells", "[render][rays][supersample]") {
+  // Ray K q + i of pixel first + q: (col + (c_x + 0.5) / s, row + (c_y + 0.5) / s); keys K (camera W H + pixel) + i.
+  // Side 1 is the pixel centre exactly (bit-identical to the one-ray rays: the same float operations).
+  Context& ctx = test_context();
+  const int width = 9, height = 7;
+  const std::vector<nerfcl_camera> cameras = random_cameras(3, width, height, 19);
+  DeviceBuffer<nerfcl_camera> cameras_dev(ctx, cameras, "test.cameras");
+  const cl_uint camera = 2, first = 5;
+  const std::size_t pixels = width * height - first + 2;  // the last two pixels lie past the image
+  for (cl_uint side : {1u, 2u, 3u}) {
+    INFO("side " << side);
+    const std::size_t per_pixel = side * side, n = pixels * per_pixel;
+    RayBuffers rays = poisoned_rays(ctx, n);
+    rays_generate_range(ctx, cameras_dev, camera, first, pixels, rays, side);
+    const std::vector<float> o = rays.origins.download(), d = rays.directions.download();
+    const std::vector<cl_uint> keys = rays.keys.download();
+    for (std::size_t q = 0; q < pixels; ++q)
+      for (cl_uint i = 0; i < per_pixel; ++i) {
+        const std::size_t j = q * per_pixel + i;
+        const cl_uint pixel = cl_uint(first + q);
+        REQUIRE(keys[j] == (camera * width * height + pixel) * per_pixel + i);
+        if (pixel >= cl_uint(width * height)) {
+          for (int a = 0; a < 3; ++a) REQUIRE(std::isnan(d[3 * j + a]));
+          continue;
+        }
+        const double col = pixel % width + ((i % side) + 0.5) / side, row = pixel / width + ((i / side) + 0.5) / side;
+        double ro[3], rd[3];
+        ref::camera_ray(cameras[camera], row - 0.5, col - 0.5, ro, rd);
+        check_ray(o, d, j, ro, rd);
+      }
+    CHECK(guard_damage(d, 3 * n) == 0);
+    CHECK(guard_damage(keys, n) == 0);
+    if (side == 1) {  // the centre rays rays_generate makes of the same pixels (another kernel), bit for bit
+      const std::size_t inside = width * height - first;
+      std::vector<cl_uint> ids(inside);
+      for (std::size_t q = 0; q < inside; ++q) ids[q] = cl_uint(camera * width * height + first + q);
+      DeviceBuffer<cl_uint> ids_dev(ctx, ids, "test.pixel_ids");
+      RayBuffers centre = poisoned_rays(ctx, inside);
+      rays_generate(ctx, cameras_dev, ids_dev, inside, centre);
+      const std::vector<float> cd = centre.directions.download();
+      REQUIRE(same_bits(cd.data(), d.data(), 3 * inside));
+    }
+  }
+}

@@ -114,10 +114,16 @@ TEST_CASE("SIGKILL at random moments, resumed each time, ends with the uninterru
   const fs::path killed = fs::temp_directory_path() / "nerfcl_kill_resumed";
   fs::remove_all(straight);
   fs::remove_all(killed);
+  const auto straight_start = std::chrono::steady_clock::now();
   REQUIRE(wait_for(spawn(train_args(straight, false))) == 0);
+  const double run_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - straight_start).count();
 
+  // Kill moments scale with this machine's speed: a whole run takes run_seconds (here ~4.6 s, ~1.2 of them
+  // start-up), so a kill within half of it leaves the run unfinished after the six killing attempts even when
+  // every kill lands late, whatever the machine (fixed moments of 0.2-2.5 s let a fast machine finish
+  // after three kills).
   std::mt19937 random(2026);
-  std::uniform_real_distribution<double> moment(0.2, 2.5);  // seconds after the start (startup ~1 s, run ~5 s)
+  std::uniform_real_distribution<double> moment(0.05 * run_seconds, 0.5 * run_seconds);
   int kills = 0, resumes = 0, loads = 0;
   bool finished = false;
   for (int attempt = 0; attempt < 12 && !finished; ++attempt) {

@@ -440,3 +440,128 @@ TEST_CASE("a refined march step applies from its step on, across a resume, and i
   for (const auto& [name, values] : a.arrays) differs = differs || values != u.array(name);
   CHECK(differs);
 }
+
+TEST_CASE("a supersampled pipeline's loss is its pixels' mean colours against the targets; cuts keep whole pixels",
+          "[skip][supersample]") {
+  // supersample 2 from step 0: K = 4 consecutive rays per pixel. The loss is the MSE of each pixel's 4-ray mean
+  // colour, and every ray's colour gradient 1/4 of its pixel's 2 (m - t) / (3 P) (double sums of the pipeline's
+  // own ray colours: the chain itself is tested against central differences in [render][supersample]).
+  Context& ctx = testing::test_context();
+  const std::size_t pixels = 30, per_pixel = 4, rays = pixels * per_pixel;
+  TrainConfig skip = chunk_test_config();
+  skip.march_budget = 128;
+  skip.supersample = 2;
+  skip.batch_rays = int(pixels);
+  skip.batch_samples = 0;
+  const HostRays host = make_rays(rays);
+  const std::vector<float> target = testing::random_floats(pixels * 3, 0.0f, 1.0f, 31);
+  DeviceBuffer<float> target_dev(ctx, target, "test.target");
+  NerfPipeline pipeline(ctx, skip, pixels, {1, 1, 1});
+  REQUIRE(pipeline.subpixels() == per_pixel);
+  REQUIRE(pipeline.capacity_rays() == rays);
+  upload_rays(host, 0, rays, pipeline.rays());
+  REQUIRE(pipeline.forward(rays, true, RandomKey{3, 7}) == rays);
+  pipeline.march_pass()->grad_ray_rgb().fill(testing::kPoison);
+  pipeline.loss(rays, target_dev);
+  const double loss = pipeline.read_loss().first;
+  const std::vector<float> rgb = pipeline.final_composite().rgb.download(),
+                           grad = pipeline.march_pass()->grad_ray_rgb().download();
+  double want = 0;
+  for (std::size_t q = 0; q < pixels; ++q)
+    for (std::size_t c = 0; c < 3; ++c) {
+      double mean = 0;
+      for (std::size_t i = 0; i < per_pixel; ++i) mean += rgb[(q * per_pixel + i) * 3 + c];
+      mean /= double(per_pixel);
+      const double d = mean - target[q * 3 + c];
+      want += d * d / double(3 * pixels);
+      for (std::size_t i = 0; i < per_pixel; ++i)  // float rounding of |d| <= 1 over a few operations
+        REQUIRE(std::fabs(grad[(q * per_pixel + i) * 3 + c] - 2.0 * d / double(3 * pixels * per_pixel)) <= 1e-8);
+    }
+  CHECK(loss == Approx(want).epsilon(1e-5));  // float tree sum of 90 squares (see test_supersample.cpp)
+  // A supersampled render is the mean of its rays' colours (the pipeline's pixel values).
+  REQUIRE(pipeline.forward(rays, false, RandomKey{}) == rays);
+  const std::vector<float> ray_rgb = pipeline.final_composite().rgb.download();
+  const std::vector<float> pixel_rgb = pipeline.pixel_values(pixels).rgb.download();
+  for (std::size_t q = 0; q < pixels; ++q)
+    for (std::size_t c = 0; c < 3; ++c) {
+      double mean = 0;
+      for (std::size_t i = 0; i < per_pixel; ++i) mean += ray_rgb[(q * per_pixel + i) * 3 + c];
+      REQUIRE(std::fabs(pixel_rgb[q * 3 + c] - mean / double(per_pixel)) <= 1e-6);
+    }
+  // A sample cap cuts between pixels, never inside one; a first pixel over the cap is marched alone and whole.
+  for (int cap : {600, 1}) {  // 600: a few pixels of ~40 samples per ray
+    INFO("batch_samples " << cap);
+    TrainConfig capped = skip;
+    capped.batch_samples = cap;
+    NerfPipeline cut(ctx, capped, pixels, {1, 1, 1});
+    upload_rays(host, 0, rays, cut.rays());
+    const std::size_t done = cut.forward(rays, true, RandomKey{3, 7});
+    CHECK(done % per_pixel == 0);
+    CHECK(done >= per_pixel);
+    CHECK(done < rays);
+    if (cap == 1) CHECK(done == per_pixel);
+    const std::vector<cl_uint> count = cut.march_pass()->kept().layout.ray_count.download();
+    std::size_t samples = 0;
+    for (std::size_t r = 0; r < done; ++r) samples += count[r];
+    CHECK(cut.march_pass()->marched_samples() == samples);
+    if (cap == 600) CHECK(samples <= 600);
+    if (cap == 600) CHECK(done > per_pixel);
+  }
+  // Forwards of partial pixels are refused.
+  CHECK_THROWS_WITH(pipeline.forward(rays - 1, false, RandomKey{}), Catch::Contains("not whole pixels"));
+}
+
+TEST_CASE("supersampling starts at its step: bit-identical before, elsewhere after, across a resume and in the model",
+          "[skip][supersample][resume]") {
+  Context& ctx = testing::test_context();
+  TrainConfig single = small_resume_config();  // 12 steps, interrupted after 6 when resumed
+  // A sample target above what 128 single rays hold (128 x 24): the capacity caps it, in the supersampled
+  // config's 4x buffers as well.
+  single.batch_samples = 4000;
+  TrainConfig later = single;
+  later.supersample = 2;
+  later.supersample_after = 8;  // crossed by the resumed part
+  TrainConfig never = later;
+  never.supersample_after = 1000;
+  const fs::path single_dir = fresh_dir("ss_single"), never_dir = fresh_dir("ss_never"),
+                 straight = fresh_dir("ss_straight"), resumed = fresh_dir("ss_resumed");
+  TrainOptions options;
+  options.progress_bar = false;
+  options.out_dir = single_dir.string();
+  REQUIRE(train(ctx, single, options).status == TrainStatus::Finished);
+  options.out_dir = never_dir.string();
+  REQUIRE(train(ctx, never, options).status == TrainStatus::Finished);
+  train_straight_and_resumed(ctx, later, straight, resumed, [&] {
+    // The interrupted model (6 steps, all one ray per pixel) renders one ray per pixel.
+    LoadedModel model = load_model(ctx, resumed.string(), {1, 1, 1});
+    CHECK(model.pipeline->subpixels() == 1);
+  });
+  const Checkpoint a = load_checkpoint((single_dir / kCheckpointFile).string());
+  const Checkpoint b = load_checkpoint((never_dir / kCheckpointFile).string());
+  const Checkpoint s = load_checkpoint((straight / kCheckpointFile).string());
+  const Checkpoint r = load_checkpoint((resumed / kCheckpointFile).string());
+  bool differs = false;
+  for (const auto& [name, values] : a.arrays) {
+    INFO(name);
+    // Before its step a supersampled config trains exactly what one ray per pixel trains (its 4x buffers, the
+    // grid's probe chunk and the march's room per ray change nothing), so never switching is bit-identical.
+    CHECK(values == b.array(name));
+    CHECK(s.array(name) == r.array(name));  // bit-exact across the resume, as the plain resume test argues
+    differs = differs || values != s.array(name);
+  }
+  CHECK(a.bytes.at("occupancy_grid") == b.bytes.at("occupancy_grid"));
+  CHECK(differs);  // steps 8..11 traced 4 rays per pixel: the run ends elsewhere
+  LoadedModel model = load_model(ctx, straight.string(), {1, 1, 1});
+  CHECK(model.pipeline->subpixels() == 4);  // trained to step 12 >= 8: renders 2 x 2 rays per pixel
+  CHECK(model.pipeline->capacity_pixels() == std::size_t(single.batch_rays));
+  // Config errors.
+  TrainConfig bad = later;
+  bad.supersample = 5;
+  CHECK_THROWS_WITH(bad.validate(), Catch::Contains("supersample"));
+  bad = later;
+  bad.supersample_after = -1;
+  CHECK_THROWS_WITH(bad.validate(), Catch::Contains("supersample_after"));
+  bad = later;
+  bad.pixel_jitter = true;
+  CHECK_THROWS_WITH(bad.validate(), Catch::Contains("pixel_jitter"));
+}

@@ -24,6 +24,7 @@ typedef std::uint32_t nerfcl_uint;
 #define NERFCL_STREAM_OCCUPANCY 6u     /* occupancy-grid probe points */
 #define NERFCL_STREAM_BACKGROUND 7u    /* random background colour of a training ray */
 #define NERFCL_STREAM_PIXEL_JITTER 8u  /* sub-pixel position of a training ray */
+#define NERFCL_STREAM_SUBPIXEL 9u      /* point in its sub-pixel cell of a supersampled training ray */
 
 typedef struct {
   nerfcl_uint x, y, z, w;

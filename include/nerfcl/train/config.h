@@ -22,6 +22,11 @@ struct TrainConfig {
                                            // random colour behind each training ray; evaluation keeps `background`)
   bool pixel_jitter = false;               // training rays through a random point of their pixel, not its centre
                                            // (evaluation keeps the centres)
+  int supersample = 1;                     // s: each pixel traced as s x s rays (one stratified random point per
+                                           // sub-pixel cell in training, the cells' centres when rendering) whose
+                                           // mean is the pixel's colour: the box filter a stored pixel is (1-4)
+  std::int64_t supersample_after = 0;      // one centre ray per pixel before this training step; s x s from it on
+                                           // (the model renders as it trained at its checkpoint's step)
 
   // --- model ---
   std::string model = "vanilla";            // "vanilla": the seed's MLP; "hash": hash grid + small MLPs

@@ -30,7 +30,11 @@ float march_step_at(const TrainConfig& config, std::uint64_t step);
 // Samples, densities and gradients of one skipping pass over up to `rays` rays of budget samples each.
 class MarchPass {
  public:
-  MarchPass(Context& ctx, const TrainConfig& config, std::size_t rays, std::size_t sample_capacity);
+  // ray_samples: the samples of one ray per pixel of a full batch (sample_capacity / rays per pixel; 0: all of
+  // sample_capacity): the most points one grid-update density call takes, and a training march's room for
+  // each of a pixel's rays, so supersampled buffers change nothing before a config supersamples.
+  MarchPass(Context& ctx, const TrainConfig& config, std::size_t rays, std::size_t sample_capacity,
+            std::size_t ray_samples = 0);
 
   OccupancyGrid& grid() { return grid_; }
   const OccupancyGrid& grid() const { return grid_; }
@@ -39,13 +43,15 @@ class MarchPass {
   void set_step(std::uint64_t step);
   float step_size() const { return march_.dt_min; }
 
-  // Renders rays [0, n): returns how many of them (a prefix, >= 1 when n >= 1) had all their marched
-  // samples fit the sample capacity (training: batch_samples * n / batch_rays when set, so a rank's share
-  // of the batch gets its share of the target); only those have outputs. training jitters the march. view_directions,
-  // when given, are the rays' directions the field sees as view directions (an NDC scene's world rays).
+  // Renders rays [0, n), `group` consecutive rays per pixel (n a multiple of it): returns how many of them (a
+  // prefix of whole pixels, >= 1 pixel when n >= 1) had all their marched samples fit the sample capacity
+  // (training: batch_samples * (n / group) / batch_rays when set, so a rank's share of the batch gets its
+  // share of the target, and at most ray_samples per ray of a pixel); only those have outputs. training jitters the
+  // march. view_directions, when given, are the rays' directions the field sees as view directions (an NDC
+  // scene's world rays).
   std::size_t forward(Context& ctx, const RayBuffers& rays, std::size_t n, RadianceField& field,
                       const CompositeParams& params, bool training, RandomKey key,
-                      const DeviceBuffer<float>* view_directions = nullptr);
+                      const DeviceBuffer<float>* view_directions = nullptr, std::size_t group = 1);
   // Gradients of the last forward's rays from grad_ray_rgb into the field; false when it had no samples
   // (nothing to learn: the caller skips the optimiser step).
   bool backward(Context& ctx, const RayBuffers& rays, RadianceField& field, const CompositeParams& params);
@@ -92,6 +98,7 @@ class MarchPass {
   float initial_step_ = 0, refined_step_ = 0;
   std::uint64_t refine_after_ = 0;
   std::uint64_t batch_samples_ = 0, batch_rays_ = 1;
+  std::size_t ray_samples_ = 0;  // see the constructor
 };
 
 }  // namespace nerfcl

@@ -43,11 +43,21 @@ struct PassBuffers {
 class NerfPipeline {
  public:
   // config must have resolved near/far (>= 0); background is the colour behind every ray;
-  // capacity_rays is the most rays one forward may take (a training batch, or a render chunk).
-  NerfPipeline(Context& ctx, const TrainConfig& config, std::size_t capacity_rays,
+  // capacity_pixels is the most pixels one forward may take (a training batch, or a render chunk): its
+  // buffers hold capacity_pixels * supersample^2 rays.
+  NerfPipeline(Context& ctx, const TrainConfig& config, std::size_t capacity_pixels,
                const std::array<float, 3>& background);
 
+  // The most rays one forward may take.
   std::size_t capacity_rays() const { return capacity_; }
+  // The most pixels one forward may take at the current step (capacity_rays() / subpixels()).
+  std::size_t capacity_pixels() const { return capacity_ / subpixels(); }
+  // Training step `step` from now on (the trainer calls it every step, a loaded model at its checkpoint's step):
+  // the rays per pixel (supersample^2 from supersample_after on, else 1) and the march step (MarchPass::set_step).
+  void set_step(std::uint64_t step);
+  // Rays per pixel side (s) and per pixel (K = s^2) at the current step: ray K q + i belongs to pixel q.
+  cl_uint subpixel_side() const { return subpixel_side_; }
+  std::size_t subpixels() const { return std::size_t(subpixel_side_) * subpixel_side_; }
   const TrainConfig& config() const { return config_; }
   bool hierarchical() const { return fine_field_ != nullptr; }
   RayBuffers& rays() { return rays_; }
@@ -60,13 +70,14 @@ class NerfPipeline {
 
   // Occupancy-grid update of training step `step` (on its schedule; no-op without skipping).
   void update_occupancy(std::uint64_t step);
-  // [capacity*3] a colour behind each training ray (random-background training writes it per step).
-  DeviceBuffer<float>& ray_background() { return ray_background_; }
+  // [capacity_pixels*3] a colour behind each training pixel (random-background training writes it per step;
+  // a training forward hands it to each of the pixel's rays).
+  DeviceBuffer<float>& pixel_background() { return subpixels() > 1 ? pixel_background_ : ray_background_; }
   // Training forwards/backwards composite over ray_background() (true) or the fixed background.
   void set_random_background(bool on) { random_background_ = on; }
-  // Renders rays [0, n) of rays(): training adds jitter and density noise and keeps what backward needs.
-  // Returns how many rays were rendered: n, or with skipping a prefix whose samples fit the capacity
-  // (>= 1 when n >= 1; render the rest in another call).
+  // Renders rays [0, n) of rays() (n a multiple of subpixels()): training adds jitter and density noise and
+  // keeps what backward needs. Returns how many rays were rendered: n, or with skipping a prefix of whole
+  // pixels whose samples fit the capacity (>= 1 pixel when n >= 1; render the rest in another call).
   std::size_t forward(std::size_t n, bool training, RandomKey key);
   // Per-ray colour, depth and opacity of the last forward (the fine pass when hierarchical).
   CompositeOutputs& final_composite() { return march_ ? march_->composite() : final_pass().composite; }
@@ -74,8 +85,18 @@ class NerfPipeline {
   PassBuffers& final_pass() { return fine_ ? *fine_ : coarse_; }
   PassBuffers& coarse_pass() { return coarse_; }
 
-  // Loss = MSE(coarse) + MSE(fine) against target [n*3] over the rays the last forward rendered:
-  // each pass's loss buffer and grad_ray_rgb.
+  // Per-pixel colour, depth and opacity of the first `pixels` pixels of the last forward: the final
+  // composite's values when a pixel is one ray, else the mean of its rays (subpixel_mean) in the pipeline's
+  // own buffers.
+  struct PixelValues {
+    const DeviceBuffer<float>& rgb;    // [pixels*3]
+    const DeviceBuffer<float>& depth;  // [pixels]
+    const DeviceBuffer<float>& acc;    // [pixels]
+  };
+  PixelValues pixel_values(std::size_t pixels);
+
+  // Loss = MSE(coarse) + MSE(fine) of the pixels' colours (their rays' mean) against target [(n/K)*3] over the
+  // rays the last forward rendered: each pass's loss buffer and grad_ray_rgb (1/K of its pixel's gradient each).
   void loss(std::size_t n, const DeviceBuffer<float>& target);
   // Backward through both passes into the fields' gradients, then one optimiser step each.
   void backward_and_step(std::size_t n, std::uint64_t step);
@@ -104,7 +125,8 @@ class NerfPipeline {
  private:
   Context& ctx_;
   TrainConfig config_;
-  std::size_t capacity_;
+  std::size_t capacity_;  // rays
+  cl_uint subpixel_side_ = 1;
   CompositeParams composite_params_;
   RayBuffers rays_;
   // A forward-facing scene's rays in NDC (render/ndc.h), made from rays_ at each forward; absent otherwise.
@@ -115,7 +137,10 @@ class NerfPipeline {
   std::unique_ptr<PassBuffers> fine_;
   std::unique_ptr<MarchPass> march_;
   LossWorkspace loss_workspace_;
-  DeviceBuffer<float> ray_background_;
+  DeviceBuffer<float> ray_background_;    // [capacity*3] behind each ray
+  DeviceBuffer<float> pixel_background_;  // [capacity_pixels*3] behind each pixel, when a pixel may be several rays
+  // Supersampled pixels' means and the loss gradient of their colours ([capacity_pixels*3], [capacity_pixels]).
+  DeviceBuffer<float> pixel_rgb_, pixel_grad_, pixel_depth_, pixel_acc_;
   bool random_background_ = false;
   float loss_gradient_scale_ = 1.0f;
   std::size_t last_rays_ = 0;
@@ -133,10 +158,10 @@ class NerfPipeline {
   void sum_and_step(RadianceField& field, bool has_gradient, std::uint64_t step);
 };
 
-// The training pipeline for batches of batch_rays rays; a batch the device cannot hold is an Error naming
-// the buffer, its size, the device's limit and the options that shrink it (--batch-rays, and with
-// skipping --march-budget), thrown before anything is allocated for good.
-std::unique_ptr<NerfPipeline> make_training_pipeline(Context& ctx, const TrainConfig& config, std::size_t batch_rays,
+// The training pipeline for batches of batch_pixels pixels; a batch the device cannot hold is an Error naming
+// the buffer, its size, the device's limit and the options that shrink it (--batch-rays, --supersample, and
+// with skipping --march-budget), thrown before anything is allocated for good.
+std::unique_ptr<NerfPipeline> make_training_pipeline(Context& ctx, const TrainConfig& config, std::size_t batch_pixels,
                                                      const std::array<float, 3>& background);
 
 }  // namespace nerfcl
