@@ -57,7 +57,7 @@ int run_bench_view(int argc, char** argv) {
       "seconds", "time per size (after one warm-up frame)", cxxopts::value<double>()->default_value("10"))(
       "out", "JSON result file", cxxopts::value<std::string>()->default_value("bench/results/view/view.json"))(
       "device", "OpenCL device: index or name substring", cxxopts::value<std::string>())(
-      "chunk-rays", "rays per render pass (0: the training batch, frames identical to `nerfcl render`)",
+      "chunk-rays", "pixels per render pass (each its supersample^2 rays; 0: the training batch, frames identical to `nerfcl render`)",
       cxxopts::value<int>()->default_value("0"))("h,help", "show this help");
   const auto parsed_or_help = nerfcl::app::parse_command_line(options, argc, argv);
   if (!parsed_or_help) return 0;

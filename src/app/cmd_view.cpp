@@ -27,7 +27,7 @@ int run_view(int argc, char** argv) {
       "host", "address to listen on: 127.0.0.1 serves this machine only; 0.0.0.0 every network",
       cxxopts::value<std::string>()->default_value("127.0.0.1"))("device", "OpenCL device: index or name substring",
                                                                  cxxopts::value<std::string>())(
-      "chunk-rays", "rays per render pass (0: the training batch, frames identical to `nerfcl render`)",
+      "chunk-rays", "pixels per render pass (each its supersample^2 rays; 0: the training batch, frames identical to `nerfcl render`)",
       cxxopts::value<int>()->default_value("0"))("threads", "connections served at once",
                                                  cxxopts::value<int>()->default_value("8"));
   const auto parsed_or_help = nerfcl::app::parse_command_line(options, argc, argv);

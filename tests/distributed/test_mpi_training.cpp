@@ -106,6 +106,12 @@ TEST_CASE("two ranks train the run one process trains at the same global batch",
   // README), and 0.05 dB would be a coin toss, not a test.
   const std::vector<Case> cases = {
       {"hash-skip", "--preset cpu-hash-skip --batch-rays 1024 --march-budget 130 --batch-samples 0", 100, 1e-4},
+      // 2 x 2 rays per pixel from the first step: each rank's sub-pixel rays, backgrounds and march jitter are
+      // keyed by the pixel's index in the global batch, so the ranks trace one process's rays.
+      {"hash-skip-supersampled",
+       "--preset cpu-hash-skip --batch-rays 512 --march-budget 130 --batch-samples 0 --supersample 2 "
+       "--supersample-after 0",
+       60, 1e-4},
       {"vanilla", "--preset cpu --batch-rays 256 --samples 16 --fine-samples 16", 40, 1e-5},
   };
   for (const Case& c : cases) {

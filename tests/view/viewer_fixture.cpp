@@ -28,9 +28,11 @@ const ViewerModel& trained_viewer_model() {
     fs::remove_all(root);
     m.model = root / "model";
     m.renders = root / "renders";
-    // The default preset (hash grid, empty-space skipping) as a user trains it, shortened to 60 steps.
+    // The default preset (hash grid, empty-space skipping) as a user trains it, shortened to 60 steps; one ray
+    // per pixel (its 60 steps never reach supersample_after anyway): a supersampled pipeline's 4x buffers
+    // slow each frame's set-up, and test_view_server times a hung-up client's frame against the next request.
     const CommandResult train = run_nerfcl("train --data " + std::string(NERFCL_SOURCE_DIR) +
-                                           "/data/lego_100 --downscale 2 --steps 60 --time-budget 0 "
+                                           "/data/lego_100 --downscale 2 --steps 60 --time-budget 0 --supersample 1 "
                                            "--eval-every 0 --eval-every-seconds 0 --max-test-views 2 --out " +
                                            m.model.string());
     INFO(train.output);
