@@ -447,7 +447,8 @@ TEST_CASE("a supersampled pipeline's loss is its pixels' mean colours against th
   // colour, and every ray's colour gradient 1/4 of its pixel's 2 (m - t) / (3 P) (double sums of the pipeline's
   // own ray colours: the chain itself is tested against central differences in [render][supersample]).
   Context& ctx = testing::test_context();
-  const std::size_t pixels = 30, per_pixel = 4, rays = pixels * per_pixel;
+  // Oclgrind: 10 pixels (the cap of 600 samples still cuts: ~160 per pixel through the occupied grid).
+  const std::size_t pixels = testing::lane_size(30, 10), per_pixel = 4, rays = pixels * per_pixel;
   TrainConfig skip = chunk_test_config();
   skip.march_budget = 128;
   skip.supersample = 2;
