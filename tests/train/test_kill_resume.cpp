@@ -9,7 +9,6 @@
 #include <unistd.h>
 
 #include <catch2/catch.hpp>
-#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <optional>
@@ -28,9 +27,9 @@ using namespace nerfcl;
 namespace fs = std::filesystem;
 
 namespace {
-// A step-counted run small enough to take a few seconds: 200 steps, a checkpoint every 4, an evaluation
-// every 10 (so kills land in all three phases).
-std::vector<std::string> train_args(const fs::path& out, bool resume) {
+// A step-counted run small enough to take a few seconds: 200 steps (or `steps`), a checkpoint every 4, an
+// evaluation every 10 (so kills land in all three phases).
+std::vector<std::string> train_args(const fs::path& out, bool resume, int steps = 200) {
   std::vector<std::string> args = {NERFCL_BINARY,
                                    "train",
                                    "--preset",
@@ -40,7 +39,7 @@ std::vector<std::string> train_args(const fs::path& out, bool resume) {
                                    "--downscale",
                                    "4",
                                    "--steps",
-                                   "200",
+                                   std::to_string(steps),
                                    "--time-budget",
                                    "0",
                                    "--batch-rays",
@@ -114,22 +113,20 @@ TEST_CASE("SIGKILL at random moments, resumed each time, ends with the uninterru
   const fs::path killed = fs::temp_directory_path() / "nerfcl_kill_resumed";
   fs::remove_all(straight);
   fs::remove_all(killed);
-  const auto straight_start = std::chrono::steady_clock::now();
-  REQUIRE(wait_for(spawn(train_args(straight, false))) == 0);
-  const double run_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - straight_start).count();
+  // 400 steps: ~1.2 s of start-up and ~6.4 s of training here. At 200 steps (3.2 s of training) the first three
+  // kill moments below (1.96, 2.41, 2.42 s) trained it all, so the fourth attempt finished and the run saw 3
+  // kills; at 400 the six killing attempts train ~4.3 s of it, and a loaded machine trains less.
+  constexpr int kSteps = 400;
+  REQUIRE(wait_for(spawn(train_args(straight, false, kSteps))) == 0);
 
-  // Kill moments scale with this machine's speed: a whole run takes run_seconds (here ~4.6 s, ~1.2 of them
-  // start-up), so a kill within half of it leaves the run unfinished after the six killing attempts even when
-  // every kill lands late, whatever the machine (fixed moments of 0.2-2.5 s let a fast machine finish
-  // after three kills).
   std::mt19937 random(2026);
-  std::uniform_real_distribution<double> moment(0.05 * run_seconds, 0.5 * run_seconds);
+  std::uniform_real_distribution<double> moment(0.2, 2.5);  // seconds after the start
   int kills = 0, resumes = 0, loads = 0;
   bool finished = false;
   for (int attempt = 0; attempt < 12 && !finished; ++attempt) {
     const bool resume = fs::exists(killed / kCheckpointFile) || fs::exists(killed / "checkpoint.prev.bin");
     if (!resume) fs::remove_all(killed);  // killed before its first checkpoint: start over
-    const pid_t pid = spawn(train_args(killed, resume));
+    const pid_t pid = spawn(train_args(killed, resume, kSteps));
     resumes += resume ? 1 : 0;
     const std::optional<int> early = attempt < 6 ? exit_within(pid, moment(random)) : std::optional<int>(wait_for(pid));
     if (!early) {
@@ -156,7 +153,7 @@ TEST_CASE("SIGKILL at random moments, resumed each time, ends with the uninterru
 
   const Checkpoint a = load_checkpoint((straight / kCheckpointFile).string());
   const Checkpoint b = load_checkpoint((killed / kCheckpointFile).string());
-  CHECK(b.meta.at("step") == 200);
+  CHECK(b.meta.at("step") == kSteps);
   REQUIRE(a.arrays.size() == b.arrays.size());
   for (const auto& [name, values] : a.arrays) {
     INFO(name);
