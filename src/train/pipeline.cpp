@@ -108,7 +108,7 @@ void NerfPipeline::run_pass(PassBuffers& pass, RadianceField& field, std::size_t
 
 void NerfPipeline::update_occupancy(std::uint64_t step) {
   if (!march_) return;
-  set_step(step);
+  march_->set_step(step);  // the training step already set it (enqueue_train_step); direct callers need it here
   RadianceField& field = *coarse_field_;
   const bool updated =
       march_->grid().update(step, [&field](const DeviceBuffer<float>& points, std::size_t n, DeviceBuffer<float>& raw) {
