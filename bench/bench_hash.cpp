@@ -2,7 +2,7 @@
 // HashField (forward, density, forward+backward, Adam step) at 4096 rays x 64 samples, with bytes
 // moved and FLOPs per sample, on the selected device.
 // Usage: bench_hash [--rays R (4096)] [--samples S (64)] [--device SEL] [--seconds T (2)] [--json FILE]
-//                   [--levels L (16)] [--log2-table T (19)] [--finest N (512)] [--atomics auto|int64|split32]
+//                   [--levels L (16)] [--log2-table T (19)] [--finest N (512)] [--atomics auto|int64|split32|owned]
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -31,7 +31,7 @@ int main(int argc, char** argv) {
       if (std::string(argv[i]) == "--help" || std::string(argv[i]) == "-h") {
         std::cout
             << "bench_hash [--rays R (4096)] [--samples S (64)] [--device SEL] [--seconds T (2)] [--json FILE]\n"
-               "           [--levels L (16)] [--log2-table T (19)] [--finest N (512)] [--atomics auto|int64|split32]\n";
+               "           [--levels L (16)] [--log2-table T (19)] [--finest N (512)] [--atomics auto|int64|split32|owned]\n";
         return 0;
       }
     const std::size_t rays = std::stoull(arg(argc, argv, "--rays", "4096"));
@@ -42,6 +42,7 @@ int main(int argc, char** argv) {
     const std::string atomics_name = arg(argc, argv, "--atomics", "auto");
     const HashGridAtomics atomics = atomics_name == "int64"     ? HashGridAtomics::Int64
                                     : atomics_name == "split32" ? HashGridAtomics::Split32
+                                    : atomics_name == "owned"   ? HashGridAtomics::Owned
                                                                 : HashGridAtomics::Auto;
     HashFieldConfig config;
     config.grid.levels = std::stoi(arg(argc, argv, "--levels", "16"));
@@ -58,7 +59,10 @@ int main(int argc, char** argv) {
               << ", " << info.compute_units << " CUs)\nsamples: " << rays << " rays x " << per_ray << " = " << n
               << "\nconfig: " << config.to_json().dump() << "\nparameters: " << field.parameter_count() << " ("
               << field.table_parameter_count() << " in the table), backward atomics: "
-              << (grid.uses_int64_atomics() ? "int64 atom_add" : "split 32-bit atomic_add") << "\n";
+              << (grid.uses_owned_sums()
+                      ? "none (" + std::to_string(grid.owned_stripes()) + " stripe(s) per level, plain adds)"
+                  : grid.uses_int64_atomics() ? std::string("int64 atom_add")
+                                              : std::string("split 32-bit atomic_add")) << "\n";
 
     // Ray-like sample points (coherent along each ray, as in training) and unit view directions.
     std::vector<float> points(3 * n), dirs(3 * n);

@@ -60,6 +60,16 @@ static inline uint hash_grid_corner(const uint c, const uint* cell, const float*
   return hash_grid_entry(cell[0] + bx, cell[1] + by, cell[2] + bz, resolution, entries, dense);
 }
 
+// The cell of point i at a level of resolution N (hash_grid_axis on each axis), and dL/dfeatures of that
+// point and level l: the part both backward kernels share.
+static inline void hash_grid_point(__global const float* points, const uint i, const uint resolution,
+                                   __global const float* grad, const uint ld, const uint col, const uint l,
+                                   uint* cell, float* frac, float* rest, float* dy) {
+  for (int a = 0; a < 3; ++a) hash_grid_axis(points[3 * i + a], resolution, &cell[a], &frac[a], &rest[a]);
+  __global const float* src = grad + i * ld + col + l * NN_HASH_F;
+  for (int f = 0; f < NN_HASH_F; ++f) dy[f] = src[f];
+}
+
 // hash_grid_forward: out[i*ld + col + l*F + f] = Σ_c w_c(x_i) table[table_offset + (offset_l + e_c)*F + f]
 // for i < n, l < n_levels, f < F. Shapes: points [n*3] (unit cube), levels [n_levels*4],
 // table [≥ table_offset + entries*F], out [≥ (n-1)*ld + col + n_levels*F]. Unitless features.
@@ -84,6 +94,20 @@ __kernel void hash_grid_forward(__global const float* points, const uint n, cons
   }
   __global float* dst = out + i * ld + col + l * NN_HASH_F;
   for (int f = 0; f < NN_HASH_F; ++f) dst[f] = acc[f];
+}
+
+// round(v · scale) to the nearest integer, ties to even, saturated at ±2^62, for finite v. The product is
+// clamped in float first (±2^62 is a float). Below 2^23 in magnitude, (|x| + 2^23) - 2^23 rounds |x| to
+// an integer in the default rounding mode (round to nearest, ties to even: the sum's unit in the last
+// place is 1; (x - 2^23) + 2^23 for negative x); from 2^23 on every float is an integer already. The
+// integer-valued float then converts to long exactly. Equal to clamp(convert_long_sat_rte(v · scale),
+// -2^62, 2^62) and to rint, both of which PoCL implements as library calls (they made this backward
+// 1.3–1.6× slower on its CPU device).
+static inline long hash_grid_fixed(const float v, const float scale) {
+  const float x = clamp(v * scale, -0x1.0p62f, 0x1.0p62f);
+  const float r = x >= 0.0f ? (x < 0x1.0p23f ? (x + 0x1.0p23f) - 0x1.0p23f : x)
+                             : (x > -0x1.0p23f ? (x - 0x1.0p23f) + 0x1.0p23f : x);
+  return (long)r;
 }
 
 // Adds the fixed-point value q (a multiple of 2^-bits, as a 64-bit integer) to accumulator k and
@@ -129,12 +153,8 @@ __kernel void hash_grid_backward(__global const float* points, const uint n, con
   const uint resolution = levels[4 * l], offset = levels[4 * l + 1], entries = levels[4 * l + 2],
              dense = levels[4 * l + 3];
   uint cell[3];
-  float frac[3], rest[3];
-  for (int a = 0; a < 3; ++a) hash_grid_axis(points[3 * i + a], resolution, &cell[a], &frac[a], &rest[a]);
-  float dy[NN_HASH_F];
-  __global const float* src = grad + i * ld + col + l * NN_HASH_F;
-  for (int f = 0; f < NN_HASH_F; ++f) dy[f] = src[f];
-  const long limit = 4611686018427387904L;  // 2^62
+  float frac[3], rest[3], dy[NN_HASH_F];
+  hash_grid_point(points, i, resolution, grad, ld, col, l, cell, frac, rest, dy);
   for (uint c = 0; c < 8u; ++c) {
     float w;
     const uint e = hash_grid_corner(c, cell, frac, rest, resolution, entries, dense, &w);
@@ -144,10 +164,69 @@ __kernel void hash_grid_backward(__global const float* points, const uint n, con
         atomic_or((volatile __global uint*)flag, 1u);
         continue;
       }
-      const long q = clamp(convert_long_sat_rte(v * scale), -limit, limit);
+      const long q = hash_grid_fixed(v, scale);
       if (q != 0) hash_grid_accumulate(accumulator, (offset + e) * NN_HASH_F + f, q, flag);
     }
   }
+}
+
+// Adds q to accumulator k without atomics (the caller owns entry k: no other work-item touches it) and
+// sets *bad when the running sum leaves the signed 64-bit range. The same integer sums as
+// hash_grid_accumulate, in the same representation (one long, or the low and high uint words).
+static inline void hash_grid_accumulate_owned(__global long* accumulator, const uint k, const long q, int* bad) {
+#if NN_HASH_INT64_ATOMICS
+  const long old = accumulator[k];
+#else
+  __global uint* words = (__global uint*)accumulator + 2 * (size_t)k;
+  const long old = (long)(((ulong)words[1] << 32) | (ulong)words[0]);
+#endif
+  const long sum = (long)((ulong)old + (ulong)q);
+  if (((old ^ sum) & (q ^ sum)) < 0) *bad = 1;
+#if NN_HASH_INT64_ATOMICS
+  accumulator[k] = sum;
+#else
+  words[0] = (uint)(ulong)sum;
+  words[1] = (uint)((ulong)sum >> 32);
+#endif
+}
+
+// hash_grid_backward_owned: the sums of hash_grid_backward, with no atomics. Work-item g owns stripe
+// p = g % stripes of level l = g / stripes: the entries e with e % stripes = p. It walks every point i in
+// order and adds the rounded contributions of the corners it owns with plain integer adds; no two
+// work-items write the same entry, and the integer sums equal hash_grid_backward's bit for bit (the same
+// rounding of each contribution, exact addition). For devices with few compute units whose atomics cost a
+// locked read-modify-write each (CPUs): a level's table stays in cache while its work-item walks.
+// Shapes: as hash_grid_backward; launched as n_levels * stripes work-items, one per work-group.
+__kernel void hash_grid_backward_owned(__global const float* points, const uint n, const uint n_levels,
+                                       __global const uint* levels, __global const float* grad, const uint ld,
+                                       const uint col, const float scale, const uint stripes,
+                                       __global long* accumulator, __global uint* flag) {
+  const uint g = get_global_id(0);
+  if (g >= n_levels * stripes) return;
+  const uint l = g / stripes, p = g - l * stripes;
+  const uint resolution = levels[4 * l], offset = levels[4 * l + 1], entries = levels[4 * l + 2],
+             dense = levels[4 * l + 3];
+  int bad = 0;
+  for (uint i = 0; i < n; ++i) {
+    uint cell[3];
+    float frac[3], rest[3], dy[NN_HASH_F];
+    hash_grid_point(points, i, resolution, grad, ld, col, l, cell, frac, rest, dy);
+    for (uint c = 0; c < 8u; ++c) {
+      float w;
+      const uint e = hash_grid_corner(c, cell, frac, rest, resolution, entries, dense, &w);
+      if (e % stripes != p) continue;
+      for (int f = 0; f < NN_HASH_F; ++f) {
+        const float v = w * dy[f];
+        if (!isfinite(v)) {
+          bad = 1;
+          continue;
+        }
+        const long q = hash_grid_fixed(v, scale);
+        if (q != 0) hash_grid_accumulate_owned(accumulator, (offset + e) * NN_HASH_F + f, q, &bad);
+      }
+    }
+  }
+  if (bad) atomic_or((volatile __global uint*)flag, 1u);
 }
 
 // hash_grid_from_fixed: grad[grad_offset + k] = accumulator[k] · inv_scale for k < count (one

@@ -113,10 +113,10 @@ static inline void rays_subpixel(__global const nerfcl_camera* cam, const uint r
 
 // rays_generate_subpixels: s x s rays per pixel (K = s^2), ray j = K q + i for pixel p = pixel_ids[q] and sub-pixel
 // cell i = (c_x, c_y) = (i mod s, i div s), through a uniformly random point of that cell (stratified over the
-// pixel's footprint):
+// pixel's footprint) when jitter, else through the cell's centre as rendering does (rays_generate_range):
 //   (u, v) = (col + (c_x + j_x) / s, row + (c_y + j_y) / s),  (j_x, j_y) = U[0, 1)^2 from Philox
-//   (seed, NERFCL_STREAM_SUBPIXEL, step, first_pixel + q, i, 0): keyed by the pixel's index in the step's global
-//   batch and the cell, so any batch split or rank draws the same rays.
+//   (seed, NERFCL_STREAM_SUBPIXEL, step, first_pixel + q, i, 0), or (0.5, 0.5) without jitter: keyed by the
+//   pixel's index in the step's global batch and the cell, so any batch split or rank draws the same rays.
 // keys[j] = K p + i (distinct per ray: the march jitter of each sub-ray is its own; wraps modulo 2^32 past
 // 2^32 / K pixels, which only correlates noise streams). A stored pixel is the mean over its footprint, and
 // the pixel's colour is its K rays' mean (kernels/render/supersample.cl), so K rays fit that mean.
@@ -124,7 +124,8 @@ static inline void rays_subpixel(__global const nerfcl_camera* cam, const uint r
 __kernel void rays_generate_subpixels(__global const nerfcl_camera* cameras, const uint n_cameras,
                                       __global const uint* pixel_ids, const uint pixels, const uint side,
                                       const uint first_pixel, const uint seed, const uint step_index,
-                                      __global float* origins, __global float* directions, __global uint* keys) {
+                                      const int jitter, __global float* origins, __global float* directions,
+                                      __global uint* keys) {
   const uint j = get_global_id(0);
   const uint per_pixel = side * side;
   if (j >= pixels * per_pixel) return;
@@ -135,7 +136,8 @@ __kernel void rays_generate_subpixels(__global const nerfcl_camera* cameras, con
   float3 o = (float3)(NAN), d = (float3)(NAN);
   if (rays_decode_pixel(cameras, n_cameras, p, &image, &row, &col)) {
     const nerfcl_u32x4 bits = nerfcl_random4(seed, NERFCL_STREAM_SUBPIXEL, step_index, first_pixel + q, i, 0u);
-    rays_subpixel(&cameras[image], row, col, side, i, nerfcl_uniform01(bits.x), nerfcl_uniform01(bits.y), &o, &d);
+    const float j_x = jitter ? nerfcl_uniform01(bits.x) : 0.5f, j_y = jitter ? nerfcl_uniform01(bits.y) : 0.5f;
+    rays_subpixel(&cameras[image], row, col, side, i, j_x, j_y, &o, &d);
   }
   rays_write(origins, directions, j, o, d);
 }

@@ -27,6 +27,8 @@ void add_train_config_options(cxxopts::Options& options) {
      cxxopts::value<int>())
     ("supersample-after", "one ray per pixel before this training step, S x S from it on",
      cxxopts::value<std::int64_t>())
+    ("supersample-jitter", "supersampled training rays through a random point of each sub-pixel cell")
+    ("no-supersample-jitter", "supersampled training rays through the sub-pixel cells' centres (as rendering)")
     ("near", "near bound (default: the scene's)", cxxopts::value<float>())
     ("far", "far bound (default: the scene's)", cxxopts::value<float>())
     ("max-test-views", "held-out views loaded (0 = all)", cxxopts::value<int>())
@@ -115,6 +117,10 @@ void apply_train_config_options(const cxxopts::ParseResult& p, TrainConfig& c) {
   if (p.count("no-pixel-jitter")) c.pixel_jitter = false;
   set("supersample", c.supersample);
   set("supersample-after", c.supersample_after);
+  if (p.count("supersample-jitter") && p.count("no-supersample-jitter"))
+    throw Error("--supersample-jitter and --no-supersample-jitter contradict each other");
+  if (p.count("supersample-jitter")) c.supersample_jitter = true;
+  if (p.count("no-supersample-jitter")) c.supersample_jitter = false;
   set("view-width", c.view_width);
   set("position-levels", c.position_levels);
   set("direction-levels", c.direction_levels);

@@ -1,6 +1,7 @@
 // Host side of the hash encoding: level layout, checks, launches of kernels/nn/hash_grid.cl, init.
 #include "nerfcl/nn/hash_grid.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -116,7 +117,14 @@ HashGrid::HashGrid(Context& ctx, const HashGridEncoding& encoding, HashGridAtomi
   const bool available = device_has_int64_atomics(ctx);
   require(atomics != HashGridAtomics::Int64 || available,
           "HashGrid: 64-bit atomics requested, but " + ctx.info().device_name + " lacks cl_khr_int64_base_atomics");
-  int64_atomics_ = atomics == HashGridAtomics::Int64 || (atomics == HashGridAtomics::Auto && available);
+  const bool owned = atomics == HashGridAtomics::Owned || (atomics == HashGridAtomics::Auto && ctx.info().is_cpu());
+  int64_atomics_ = atomics == HashGridAtomics::Int64 || ((atomics == HashGridAtomics::Auto || owned) && available);
+  if (owned) {
+    // At least two work-items per compute unit, so that the dense (cheap) and hashed levels balance.
+    const std::size_t levels = static_cast<std::size_t>(encoding_.levels);
+    const std::size_t units = std::max<std::size_t>(1, ctx.info().compute_units);
+    owned_stripes_ = std::max<std::size_t>(1, (2 * units + levels - 1) / levels);
+  }
   std::vector<cl_uint> layout;
   for (int l = 0; l < encoding_.levels; ++l) {
     layout.push_back(encoding_.resolution(l));
@@ -180,7 +188,11 @@ void HashGrid::backward(const DeviceBuffer<float>& points, std::size_t n, const 
   accumulator().fill(cl_long(0));
   nonfinite_.fill(cl_uint(0));
   const float scale = std::ldexp(1.0f, encoding_.gradient_fraction_bits);
-  if (n > 0) {
+  if (n > 0 && owned_stripes_ > 0) {
+    ctx_.run(ctx_.kernel(kKernelFile, "hash_grid_backward_owned", defines()), {levels * owned_stripes_, 1}, points,
+             static_cast<cl_uint>(n), static_cast<cl_uint>(levels), levels_, grad_features, static_cast<cl_uint>(ld),
+             static_cast<cl_uint>(col), scale, static_cast<cl_uint>(owned_stripes_), accumulator_, nonfinite_);
+  } else if (n > 0) {
     ctx_.run(ctx_.kernel(kKernelFile, "hash_grid_backward", defines()), {n * levels, ctx_.default_local_size()}, points,
              static_cast<cl_uint>(n), static_cast<cl_uint>(levels), levels_, grad_features, static_cast<cl_uint>(ld),
              static_cast<cl_uint>(col), scale, accumulator_, nonfinite_);

@@ -64,7 +64,7 @@ std::size_t subpixel_rays(const char* routine, std::size_t pixels, cl_uint side)
 
 void rays_generate_subpixels(Context& context, const DeviceBuffer<nerfcl_camera>& cameras,
                              const DeviceBuffer<cl_uint>& pixel_ids, std::size_t pixels, cl_uint side,
-                             cl_uint first_pixel, cl_uint seed, cl_uint step, RayBuffers& out) {
+                             cl_uint first_pixel, cl_uint seed, cl_uint step, RayBuffers& out, bool jitter) {
   const char* routine = "rays_generate_subpixels";
   const std::size_t rays = subpixel_rays(routine, pixels, side);
   require(!cameras.empty(), std::string(routine) + ": buffer '" + cameras.name() + "' holds no camera");
@@ -72,8 +72,8 @@ void rays_generate_subpixels(Context& context, const DeviceBuffer<nerfcl_camera>
   check_ray_outputs(routine, out, rays);
   const cl_uint n_cameras = detail::to_uint(routine, "cameras", cameras.size());
   context.run(context.kernel("render/rays.cl", "rays_generate_subpixels"), {rays, context.default_local_size()},
-              cameras, n_cameras, pixel_ids, static_cast<cl_uint>(pixels), side, first_pixel, seed, step, out.origins,
-              out.directions, out.keys);
+              cameras, n_cameras, pixel_ids, static_cast<cl_uint>(pixels), side, first_pixel, seed, step,
+              static_cast<cl_int>(jitter ? 1 : 0), out.origins, out.directions, out.keys);
 }
 
 void rays_generate_range(Context& context, const DeviceBuffer<nerfcl_camera>& cameras, cl_uint camera_index,

@@ -13,7 +13,7 @@ namespace nerfcl {
 // TrainConfig per line (clang-format reflows macro continuations differently on every pass).
 // clang-format off
 #define NERFCL_TRAIN_CONFIG_FIELDS(X) \
-  X(data) X(downscale) X(background) X(train_background) X(pixel_jitter) X(supersample) X(supersample_after) X(near_plane) X(far_plane) X(max_test_views) \
+  X(data) X(downscale) X(background) X(train_background) X(pixel_jitter) X(supersample) X(supersample_after) X(supersample_jitter) X(near_plane) X(far_plane) X(max_test_views) \
   X(model) X(depth) X(width) X(skip_layer) X(view_dirs) X(view_width) X(position_levels) X(direction_levels) X(include_input) \
   X(density_activation) X(hash_levels) X(hash_log2_table_size) X(hash_finest_resolution) X(hash_learning_rate) X(scene_box) \
   X(scene_space) X(ndc_frame) X(contract_frame) \

@@ -125,13 +125,30 @@ std::size_t MarchPass::forward(Context& ctx, const RayBuffers& rays, std::size_t
       : batch_samples_ > 0
           ? std::min(room, static_cast<std::size_t>(std::max<std::uint64_t>(1, batch_samples_ * pixels / batch_rays_)))
           : room;
-  ray_march(ctx, rays, n, t_near_, t_far_, grid_, march_, marched_);
-  rays_done_ = n;
+  // A capped training march trains only the prefix of the batch whose samples fit the cap, so it counts a
+  // prefix first: 1.5x the rays the last capped march's samples per ray say fill the cap, whole pixels, and
+  // all n rays only when that prefix did not fill it. A ray's count does not depend on the rays marched
+  // with it, so the samples and the rays trained are those of a march of all n, bit for bit; only the work
+  // differs (a supersampled batch of 16 384 rays fills 16 384 samples with ~2 000 of them).
+  std::size_t counted = n;
+  if (training && samples_per_ray_ > 0) {
+    const double wanted = 1.5 * static_cast<double>(march_sample_limit(march_, marched_)) / samples_per_ray_;
+    const std::size_t pixels_wanted = static_cast<std::size_t>(std::min(wanted / double(group), double(n))) + 1;
+    counted = std::min(n, pixels_wanted * group);
+  }
+  ray_march(ctx, rays, counted, t_near_, t_far_, grid_, march_, marched_);
+  if (counted < n && !marched_.truncated()) {
+    counted = n;
+    ray_march(ctx, rays, counted, t_near_, t_far_, grid_, march_, marched_);
+  }
+  if (training && counted > 0)
+    samples_per_ray_ = std::max(1.0, static_cast<double>(marched_.requested)) / static_cast<double>(counted);
+  rays_done_ = rays_counted_ = counted;
   if (marched_.truncated()) {
     // Rays are packed in order: keep the prefix whose samples all fit (offsets are the scanned counts,
     // scratch[r + 1] = end of ray r). One small read, only when the batch overflowed.
-    std::vector<cl_uint> ends(n + 1);
-    marched_.scratch.download(ends.data(), n + 1);
+    std::vector<cl_uint> ends(counted + 1);
+    marched_.scratch.download(ends.data(), counted + 1);
     const std::size_t limit = march_sample_limit(march_, marched_);
     rays_done_ = static_cast<std::size_t>(std::upper_bound(ends.begin() + 1, ends.end(), static_cast<cl_uint>(limit)) -
                                           (ends.begin() + 1));
@@ -141,7 +158,7 @@ std::size_t MarchPass::forward(Context& ctx, const RayBuffers& rays, std::size_t
       // its samples and train it alone, whole, never cut short. The same key gives the same counts, so ends
       // stay valid.
       march_.sample_limit = ends[group];
-      ray_march(ctx, rays, n, t_near_, t_far_, grid_, march_, marched_);
+      ray_march(ctx, rays, counted, t_near_, t_far_, grid_, march_, marched_);
       rays_done_ = group;
     }
     require(rays_done_ > 0 || n == 0, "ray marching: the first pixel alone exceeds the sample capacity");

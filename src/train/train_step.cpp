@@ -72,7 +72,7 @@ void enqueue_train_step(Context& ctx, NerfPipeline& pipeline, const DeviceSplit&
   if (pipeline.subpixel_side() > 1)
     rays_generate_subpixels(ctx, split.cameras, buffers.pixel_ids, batch, pipeline.subpixel_side(),
                             static_cast<cl_uint>(batches.first_ray()), seed, static_cast<cl_uint>(step),
-                            pipeline.rays());
+                            pipeline.rays(), pipeline.config().supersample_jitter);
   else if (pipeline.config().pixel_jitter)
     rays_generate_jittered(ctx, split.cameras, buffers.pixel_ids, batch, static_cast<cl_uint>(batches.first_ray()),
                            seed, static_cast<cl_uint>(step), pipeline.rays());

@@ -1,7 +1,7 @@
 // The hash encoding against an independent double-precision reference: level layout, forward
 // (dense and hashed levels, forced collisions, cell boundaries, box faces, clamping) and backward
-// (reference sums, finite differences, fixed-point error bound, determinism of both atomic paths,
-// NaN and overflow reporting).
+// (reference sums, finite differences, fixed-point error bound, rounding, determinism of the atomic and
+// owned paths, NaN and overflow reporting).
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <cstring>
@@ -211,7 +211,7 @@ TEST_CASE("hash grid backward matches reference sums and finite differences", "[
   for (const HashGridEncoding& e : kCases) {
     const RefGrid ref(e);
     const std::size_t P = e.parameter_count(), width = e.output_dim(), col = 2, ld = width + 3, goff = 5;
-    for (HashGridAtomics atomics : {HashGridAtomics::Split32, HashGridAtomics::Auto}) {
+    for (HashGridAtomics atomics : {HashGridAtomics::Split32, HashGridAtomics::Owned, HashGridAtomics::Auto}) {
       HashGrid grid(ctx, e, atomics);
       for (std::size_t n : {std::size_t(1), std::size_t(33), std::size_t(700)}) {
         INFO("levels " << e.levels << " T 2^" << e.log2_table_size << " F " << e.features_per_level << " n " << n
@@ -317,7 +317,8 @@ TEST_CASE("hash grid backward is deterministic and both atomic paths agree bit f
   DeviceBuffer<float> pts_dev(ctx, pts, "test.points"), g_dev(ctx, g, "test.grad_features");
   DeviceBuffer<float> grad(ctx, P, "test.grad_table");
   std::vector<std::vector<float>> runs;
-  std::vector<HashGridAtomics> paths = {HashGridAtomics::Split32, HashGridAtomics::Split32};
+  std::vector<HashGridAtomics> paths = {HashGridAtomics::Split32, HashGridAtomics::Split32, HashGridAtomics::Owned,
+                                       HashGridAtomics::Owned};
   if (device_has_int64_atomics(ctx)) paths.insert(paths.end(), {HashGridAtomics::Int64, HashGridAtomics::Int64});
   for (HashGridAtomics atomics : paths) {
     HashGrid grid(ctx, e, atomics);
@@ -325,8 +326,8 @@ TEST_CASE("hash grid backward is deterministic and both atomic paths agree bit f
     runs.push_back(grad.download());
   }
   // Bit-exact by design on every device: each contribution is rounded to a multiple of 2^-40 by the same
-  // correctly rounded ops, integer addition is order-independent (the split path carries exactly), and the one
-  // int64 -> float conversion is deterministic.
+  // correctly rounded ops, integer addition is order-independent (the split path carries exactly, the owned
+  // path adds without atomics in its own order), and the one int64 -> float conversion is deterministic.
   for (std::size_t r = 1; r < runs.size(); ++r) {
     INFO("run " << r);
     CHECK(std::memcmp(runs[r].data(), runs[0].data(), P * sizeof(float)) == 0);
@@ -342,7 +343,7 @@ TEST_CASE("hash grid backward reports NaN, infinity and overflow as NaN gradient
   Context& ctx = test_context();
   const HashGridEncoding e = make_encoding(2, 6, 2, 2, 4);
   const std::size_t P = e.parameter_count(), width = e.output_dim();
-  for (HashGridAtomics atomics : {HashGridAtomics::Split32, HashGridAtomics::Auto}) {
+  for (HashGridAtomics atomics : {HashGridAtomics::Split32, HashGridAtomics::Owned, HashGridAtomics::Auto}) {
     HashGrid grid(ctx, e, atomics);
     DeviceBuffer<float> grad(ctx, P, "test.grad_table");
     auto run = [&](const std::vector<float>& pts, const std::vector<float>& g) {
@@ -370,6 +371,35 @@ TEST_CASE("hash grid backward reports NaN, infinity and overflow as NaN gradient
     // And a clean call afterwards is clean again (the flag is reset per call).
     g[5] = 0.5f;
     CHECK(run(pts, g) == 0);
+  }
+}
+
+TEST_CASE("hash grid backward rounds each contribution to nearest, ties to even, saturating at 2^62", "[hash][grid]") {
+  Context& ctx = test_context();
+  // One dense level, 8 fraction bits; a point at the origin puts weight 1 on entry 0 and 0 on the rest, so
+  // one call's gradient at entry 0 is the rounding of one contribution: round(g·2^8)·2^-8, g·2^8 exact in float.
+  HashGridEncoding e = make_encoding(1, 6, 1, 2, 2);
+  e.gradient_fraction_bits = 8;
+  const std::vector<float> origin(3, 0.0f);
+  // g·2^8 and the expected integer (round half to even; from 2^23 on floats are integers; ±2^62 saturates).
+  const std::vector<std::pair<double, double>> cases = {
+      {0.5, 0},      {1.5, 2},      {2.5, 2},           {3.5, 4},           {-0.5, -0},        {-1.5, -2},
+      {-2.5, -2},    {0.4921875, 0}, {0.5078125, 1},    {-0.5078125, -1},        {4194303.5, 4194304}, {8388607.5, 8388608},
+      {-8388607.5, -8388608}, {1.5e9, 1.5e9}, {-0x3p40, -0x3p40}, {0x1p70, 0x1p62}, {-0x1p70, -0x1p62}};
+  for (HashGridAtomics atomics : {HashGridAtomics::Split32, HashGridAtomics::Owned, HashGridAtomics::Auto}) {
+    HashGrid grid(ctx, e, atomics);
+    DeviceBuffer<float> pts(ctx, origin, "test.points"), grad(ctx, e.parameter_count(), "test.grad_table");
+    for (const auto& [scaled, rounded] : cases) {
+      INFO("g 2^8 = " << std::setprecision(17) << scaled << " owned " << grid.uses_owned_sums());
+      const float g = static_cast<float>(std::ldexp(scaled, -8));
+      REQUIRE(double(g) == std::ldexp(scaled, -8));  // the case itself is exact in float
+      DeviceBuffer<float> g_dev(ctx, std::vector<float>{g}, "test.grad_features");
+      grad.fill(kPoison);
+      grid.backward(pts, 1, g_dev, 1, 0, grad, 0);
+      const std::vector<float> got = grad.download();
+      CHECK(double(got[0]) == std::ldexp(rounded, -8));
+      for (std::size_t k = 1; k < got.size(); ++k) CHECK(got[k] == 0.0f);
+    }
   }
 }
 

@@ -355,6 +355,24 @@ TEST_CASE("rays_generate_subpixels puts one Philox point in each sub-pixel cell,
     rays_generate_subpixels(ctx, cameras_dev, tail_dev, pixels - split, side, cl_uint(split), seed, step, tail);
     const std::vector<float> td = tail.directions.download();
     REQUIRE(std::equal(td.begin(), td.begin() + 3 * (n - split * per_pixel), d.begin() + 3 * split * per_pixel));
+
+    // Without jitter each ray passes through its cell's centre: bit for bit the ray rendering traces there
+    // (rays_generate_range of that one pixel, the same float operations with offsets 0.5).
+    RayBuffers centres = poisoned_rays(ctx, n);
+    rays_generate_subpixels(ctx, cameras_dev, ids_dev, pixels, side, 0, seed, step, centres, false);
+    const std::vector<float> co = centres.origins.download(), cd = centres.directions.download();
+    CHECK(centres.keys.download() == keys);
+    std::size_t mismatched = 0;
+    for (std::size_t q = 0; q < pixels; q += 7) {
+      const cl_uint image = ids[q] / (width * height), pixel = ids[q] % (width * height);
+      RayBuffers rendered = poisoned_rays(ctx, per_pixel);
+      rays_generate_range(ctx, cameras_dev, image, pixel, 1, rendered, side);
+      const std::vector<float> ro = rendered.origins.download(), rd = rendered.directions.download();
+      for (std::size_t e = 0; e < 3 * per_pixel; ++e)
+        mismatched += ro[e] != co[3 * q * per_pixel + e] || rd[e] != cd[3 * q * per_pixel + e];
+    }
+    CHECK(mismatched == 0);
+    CHECK(cd != d);  // and they are not the jittered rays
   }
   // Past the last image: NaN rays; a side outside 1..4 or short buffers are errors that name them.
   const std::vector<cl_uint> past = {4 * width * height};

@@ -4,6 +4,7 @@
 // the checkpoint.
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <functional>
 
@@ -319,6 +320,69 @@ TEST_CASE("batch_samples caps a training step's samples at its share of the targ
   // Negative targets are refused.
   skip.batch_samples = -1;
   CHECK_THROWS_WITH(skip.validate(), Catch::Contains("batch_samples"));
+}
+
+TEST_CASE("a capped training march counts a prefix sized by its last step and trains what a whole march trains",
+          "[skip][chunks]") {
+  Context& ctx = testing::test_context();
+  const std::size_t rays = 400;
+  TrainConfig skip = chunk_test_config();
+  skip.march_budget = 64;  // room for any ray's samples (step diagonal / 64); three pipelines fit Oclgrind's 128 MiB
+  skip.batch_rays = int(rays);
+  skip.batch_samples = 900;  // ~1/20 of what the batch marches through the fully occupied grid
+  const HostRays host = make_rays(rays);
+  // The second batch: the first 300 rays turned away from the box march nothing, so a prefix sized by the first
+  // batch's samples per ray cannot fill the cap and the march must count all 400.
+  HostRays sparse = host;
+  for (std::size_t k = 0; k < 300 * 3; ++k) sparse.d[k] = -sparse.d[k];
+  // What one pipeline draws at a step against a fresh pipeline (no estimate: it counts every ray) at the same step.
+  struct Result {
+    std::size_t done, counted, samples;
+    std::vector<float> t, rgb;
+    std::vector<cl_uint> count;
+  };
+  auto run = [&](NerfPipeline& pipeline, const HostRays& batch, RandomKey key) {
+    upload_rays(batch, 0, rays, pipeline.rays());
+    const std::size_t done = pipeline.forward(rays, true, key);
+    const MarchPass& march = *pipeline.march_pass();
+    std::vector<float> t = march.kept().t.download(), rgb = pipeline.final_composite().rgb.download();
+    t.resize(march.marched_samples());
+    rgb.resize(done * 3);
+    std::vector<cl_uint> count = march.kept().layout.ray_count.download();
+    count.resize(done);
+    return Result{done, march.rays_counted(), march.marched_samples(), t, rgb, count};
+  };
+  auto same = [](const Result& a, const Result& b) {
+    CHECK(a.done == b.done);
+    CHECK(a.samples == b.samples);
+    CHECK(a.t == b.t);  // bit for bit: the same rays, keys and grid give the same candidates
+    CHECK(a.count == b.count);
+    CHECK(std::memcmp(a.rgb.data(), b.rgb.data(), a.rgb.size() * sizeof(float)) == 0);
+  };
+  NerfPipeline pipeline(ctx, skip, rays, {1, 1, 1});
+  const Result first = run(pipeline, host, RandomKey{3, 1});
+  CHECK(first.counted == rays);  // no estimate yet
+  REQUIRE(first.done < rays / 4);
+  // The next step counts a prefix (1.5x the rays its samples per ray say fill 900) and trains what all 400 give.
+  const Result second = run(pipeline, host, RandomKey{3, 2});
+  CHECK(second.counted < rays / 2);
+  CHECK(second.counted > second.done);
+  {
+    NerfPipeline fresh(ctx, skip, rays, {1, 1, 1});
+    same(second, run(fresh, host, RandomKey{3, 2}));
+  }
+  // A batch whose prefix falls short of the cap is counted whole, and trains what a fresh pipeline trains.
+  const Result third = run(pipeline, sparse, RandomKey{3, 3});
+  CHECK(third.counted == rays);
+  CHECK(third.done > 300);
+  {
+    NerfPipeline fresh(ctx, skip, rays, {1, 1, 1});
+    same(third, run(fresh, sparse, RandomKey{3, 3}));
+  }
+  // Rendering counts every ray whatever training estimated.
+  upload_rays(host, 0, rays, pipeline.rays());
+  CHECK(pipeline.forward(rays, false, RandomKey{}) == rays);
+  CHECK(pipeline.march_pass()->rays_counted() == rays);
 }
 
 TEST_CASE("skipping trains the lego past a measured PSNR with few samples per ray; its grid is saved", "[skip][e2e]") {

@@ -46,9 +46,10 @@ struct HashGridEncoding {
 
 // How the backward pass adds into the fixed-point accumulator.
 enum class HashGridAtomics {
-  Auto,     // 64-bit atom_add where the device has cl_khr_int64_base_atomics, else Split32
+  Auto,     // Owned on CPU devices; elsewhere Int64 where the device has cl_khr_int64_base_atomics, else Split32
   Int64,    // one 64-bit atom_add per contribution (throws on devices without the extension)
   Split32,  // two core 32-bit atomic_adds (low word, then high word plus the low word's carry)
+  Owned,    // no atomics: one work-item per level (and stripe of its entries) adds its contributions in order
 };
 
 // The encoding's device routines. Holds the per-level layout on the device and, once backward has
@@ -58,8 +59,12 @@ class HashGrid {
   HashGrid(Context& ctx, const HashGridEncoding& encoding, HashGridAtomics atomics = HashGridAtomics::Auto);
 
   const HashGridEncoding& encoding() const { return encoding_; }
-  // True when backward uses 64-bit atom_add (Int64, or Auto on a device with the extension).
+  // True when the accumulator is one 64-bit integer per float (Int64, or Auto/Owned on a device with the
+  // extension), false for the split words.
   bool uses_int64_atomics() const { return int64_atomics_; }
+  // True when backward adds without atomics (Owned, or Auto on a CPU device), and in how many stripes per level.
+  bool uses_owned_sums() const { return owned_stripes_ > 0; }
+  std::size_t owned_stripes() const { return owned_stripes_; }
 
   // points [n*3] in [0, 1]^3 (values outside are clamped to the faces) ->
   //   features[i·ld + col + l·F + f] = Σ_{c in 8 corners} w_c(x_i) · table[table_offset + (index_l(c)·F + f)]
@@ -80,7 +85,10 @@ class HashGrid {
   // 4.7e-8 at 48), against 9.1e-8 for a sequential fp32 sum; what is lost are contributions below
   // 2^-41 = 4.5e-13, far below what Instant-NGP's fp16 gradients (loss scale 128) resolve.
   // Devices without cl_khr_int64_base_atomics use HashGridAtomics::Split32 (core OpenCL 1.1
-  // atomics): two atomics per contribution instead of one, bit-identical results.
+  // atomics): two atomics per contribution instead of one, bit-identical results. CPU devices use
+  // HashGridAtomics::Owned: L·S work-items (S stripes per level, enough for two per compute unit), each
+  // adding the contributions to the entries it owns with plain integer adds, bit-identical again (on
+  // PoCL, 2 cores, 16 384 samples of the default grid: see bench_hash and the README).
   void backward(const DeviceBuffer<float>& points, std::size_t n, const DeviceBuffer<float>& grad_features,
                 std::size_t ld, std::size_t col, DeviceBuffer<float>& grad_table, std::size_t grad_offset);
 
@@ -105,6 +113,7 @@ class HashGrid {
   Context& ctx_;
   HashGridEncoding encoding_;
   bool int64_atomics_ = false;
+  std::size_t owned_stripes_ = 0;      // > 0: backward runs hash_grid_backward_owned with this many stripes
   DeviceBuffer<cl_uint> levels_;       // [L*4]: N_l, level_offset (entries), T_l, dense flag
   DeviceBuffer<cl_long> accumulator_;  // [parameter_count()] fixed-point gradient sums
   DeviceBuffer<cl_uint> nonfinite_;    // [1] set when a contribution was NaN/inf

@@ -39,10 +39,11 @@ void rays_generate_jittered(Context& context, const DeviceBuffer<nerfcl_camera>&
 // Supersampled training rays (kernels/render/rays.cl): side^2 rays per pixel of pixel_ids[0..pixels), ray
 // side^2 q + i through a Philox point (seed, NERFCL_STREAM_SUBPIXEL, step, first_pixel + q, i) of sub-pixel cell
 // i of pixel q, first_pixel being pixel 0's index in the step's global batch (any split draws the same rays).
-// keys = side^2 p + i. side 1..kMaxSupersample (render/supersample.h).
+// keys = side^2 p + i. side 1..kMaxSupersample (render/supersample.h). Without jitter every ray passes through its
+// cell's centre (the rays rendering traces for those pixels).
 void rays_generate_subpixels(Context& context, const DeviceBuffer<nerfcl_camera>& cameras,
                              const DeviceBuffer<cl_uint>& pixel_ids, std::size_t pixels, cl_uint side,
-                             cl_uint first_pixel, cl_uint seed, cl_uint step, RayBuffers& out);
+                             cl_uint first_pixel, cl_uint seed, cl_uint step, RayBuffers& out, bool jitter = true);
 
 // Rays of the contiguous pixels first_pixel .. first_pixel+pixels-1 (row-major) of one camera, for
 // rendering a full image in chunks: side^2 rays per pixel through the centres of its side x side sub-pixel

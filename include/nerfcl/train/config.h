@@ -27,6 +27,8 @@ struct TrainConfig {
                                            // mean is the pixel's colour: the box filter a stored pixel is (1-4)
   std::int64_t supersample_after = 0;      // one centre ray per pixel before this training step; s x s from it on
                                            // (the model renders as it trained at its checkpoint's step)
+  bool supersample_jitter = true;          // training's s x s rays: a random point of each sub-pixel cell (true)
+                                           // or the cells' centres, the rays rendering traces (false)
 
   // --- model ---
   std::string model = "vanilla";            // "vanilla": the seed's MLP; "hash": hash grid + small MLPs

@@ -47,7 +47,8 @@ class MarchPass {
   // prefix of whole pixels, >= 1 pixel when n >= 1) had all their marched samples fit the sample capacity
   // (training: batch_samples * (n / group) / batch_rays when set, so a rank's share of the batch gets its
   // share of the target, and at most ray_samples per ray of a pixel); only those have outputs. training jitters the
-  // march. view_directions, when given, are the rays' directions the field sees as view directions (an NDC
+  // march. A capped training march counts a prefix sized by the last one's samples per ray first, and all n only
+  // when that prefix does not fill the cap: the result is a march of all n rays' bit for bit. view_directions, when given, are the rays' directions the field sees as view directions (an NDC
   // scene's world rays).
   std::size_t forward(Context& ctx, const RayBuffers& rays, std::size_t n, RadianceField& field,
                       const CompositeParams& params, bool training, RandomKey key,
@@ -60,6 +61,8 @@ class MarchPass {
   DeviceBuffer<float>& grad_ray_rgb() { return grad_ray_rgb_; }
   DeviceBuffer<float>& loss() { return loss_; }
   std::size_t rays_done() const { return rays_done_; }
+  // Rays the last forward's march counted: n, or a capped training march's prefix (see forward).
+  std::size_t rays_counted() const { return rays_counted_; }
   // Samples of the last forward: marched (each cost a density query) and kept (the full field).
   std::size_t marched_samples() const { return marched_samples_; }
   std::size_t kept_samples() const { return active_ ? active_->samples : 0; }
@@ -91,7 +94,7 @@ class MarchPass {
   DeviceBuffer<float> sample_rgb_;     // [S*3]
   CompositeOutputs composite_;
   DeviceBuffer<float> grad_ray_rgb_, grad_raw_sigma_, grad_sample_rgb_, loss_;
-  std::size_t rays_done_ = 0, marched_samples_ = 0;
+  std::size_t rays_done_ = 0, rays_counted_ = 0, marched_samples_ = 0;
   std::uint64_t probes_ = 0;
   // The step schedule (march_step_at's two steps and the switch) and the training sample target of the
   // global batch (batch_samples of batch_rays rays; 0: the capacity): all a forward needs of the config.
@@ -99,6 +102,7 @@ class MarchPass {
   std::uint64_t refine_after_ = 0;
   std::uint64_t batch_samples_ = 0, batch_rays_ = 1;
   std::size_t ray_samples_ = 0;  // see the constructor
+  double samples_per_ray_ = 0;   // requested / counted rays of the last training march (0: none yet)
 };
 
 }  // namespace nerfcl
