@@ -101,8 +101,8 @@ __kernel void hash_grid_forward(__global const float* points, const uint n, cons
 // an integer in the default rounding mode (round to nearest, ties to even: the sum's unit in the last
 // place is 1; (x - 2^23) + 2^23 for negative x); from 2^23 on every float is an integer already. The
 // integer-valued float then converts to long exactly. Equal to clamp(convert_long_sat_rte(v · scale),
-// -2^62, 2^62) and to rint, both of which PoCL implements as library calls (they made this backward
-// 1.3–1.6× slower on its CPU device).
+// -2^62, 2^62) and to rint, both of which PoCL implements as library calls (with convert_long_sat_rte this
+// backward took ~1.3× as long on its CPU device: bench_hash, README).
 static inline long hash_grid_fixed(const float v, const float scale) {
   const float x = clamp(v * scale, -0x1.0p62f, 0x1.0p62f);
   const float r = x >= 0.0f ? (x < 0x1.0p23f ? (x + 0x1.0p23f) - 0x1.0p23f : x)

@@ -48,7 +48,8 @@ class MarchPass {
   // (training: batch_samples * (n / group) / batch_rays when set, so a rank's share of the batch gets its
   // share of the target, and at most ray_samples per ray of a pixel); only those have outputs. training jitters the
   // march. A capped training march counts a prefix sized by the last one's samples per ray first, and all n only
-  // when that prefix does not fill the cap: the result is a march of all n rays' bit for bit. view_directions, when given, are the rays' directions the field sees as view directions (an NDC
+  // when that prefix does not fill the cap: the result is a march of all n rays' bit for bit. view_directions,
+  // when given, are the rays' directions the field sees as view directions (an NDC
   // scene's world rays).
   std::size_t forward(Context& ctx, const RayBuffers& rays, std::size_t n, RadianceField& field,
                       const CompositeParams& params, bool training, RandomKey key,
