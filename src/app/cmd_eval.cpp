@@ -30,6 +30,7 @@ int run_eval(int argc, char** argv) {
       "max-views", "score only the first N views (0 = all)", cxxopts::value<int>()->default_value("0"))(
       "json", "write the results as JSON to FILE", cxxopts::value<std::string>())(
       "device", "OpenCL device: index or name substring", cxxopts::value<std::string>());
+  nerfcl::app::add_render_options(options);
   const auto parsed_or_help = nerfcl::app::parse_command_line(options, argc, argv);
   if (!parsed_or_help) return 0;
   const cxxopts::ParseResult& parsed = *parsed_or_help;
@@ -39,7 +40,8 @@ int run_eval(int argc, char** argv) {
   const int max_views = parsed["max-views"].as<int>();
   if (max_views < 0) throw nerfcl::Error("--max-views must be >= 0");
 
-  nerfcl::TrainConfig config = nerfcl::read_model_config(model_dir);
+  const nerfcl::RenderSettings render = nerfcl::app::render_settings(parsed);
+  nerfcl::TrainConfig config = render.applied_to(nerfcl::read_model_config(model_dir));  // bad values: before any work
   const std::string data = parsed.count("data") ? parsed["data"].as<std::string>() : config.data;
   nerfcl::LoadOptions load = nerfcl::scene_load_options(config, {split});
   load.max_views_per_split = max_views;
@@ -52,7 +54,7 @@ int run_eval(int argc, char** argv) {
   const bool alone = ranks.size() == 1;
   auto ctx =
       nerfcl::app::open_rank_device(parsed.count("device") ? parsed["device"].as<std::string>() : config.device, ranks);
-  nerfcl::LoadedModel model = nerfcl::load_model(*ctx, model_dir, scene.background);
+  nerfcl::LoadedModel model = nerfcl::load_model(*ctx, model_dir, scene.background, 0, render);
   if (model.chunk_reduced && ranks.writer())
     std::cerr << "nerfcl: rendering in chunks of " << model.pipeline->capacity_rays()
               << " rays (the training batch's buffers exceed this device's memory limits)\n";

@@ -98,6 +98,7 @@ int run_render(int argc, char** argv) {
       "gif", "write the orbit as an animated GIF", cxxopts::value<std::string>())(
       "mp4", "write the orbit as an MP4 (needs ffmpeg on PATH)", cxxopts::value<std::string>())(
       "device", "OpenCL device: index or name substring", cxxopts::value<std::string>());
+  nerfcl::app::add_render_options(options);
   const auto parsed_or_help = nerfcl::app::parse_command_line(options, argc, argv);
   if (!parsed_or_help) return 0;
   const cxxopts::ParseResult& parsed = *parsed_or_help;
@@ -117,7 +118,8 @@ int run_render(int argc, char** argv) {
   if (max_views < 0) throw nerfcl::Error("--max-views must be >= 0");
 
   const std::string model_dir = parsed["model"].as<std::string>();
-  const nerfcl::TrainConfig config = nerfcl::read_model_config(model_dir);
+  const nerfcl::RenderSettings render = nerfcl::app::render_settings(parsed);
+  const nerfcl::TrainConfig config = render.applied_to(nerfcl::read_model_config(model_dir));  // bad values: now
   const std::string split = parsed.count("split") ? parsed["split"].as<std::string>() : "test";
   const std::string data = parsed.count("data") ? parsed["data"].as<std::string>() : config.data;
   nerfcl::LoadOptions load = nerfcl::scene_load_options(config, {split});
@@ -155,7 +157,7 @@ int run_render(int argc, char** argv) {
   if (writer) fs::create_directories(out_dir);
   auto ctx =
       nerfcl::app::open_rank_device(parsed.count("device") ? parsed["device"].as<std::string>() : config.device, ranks);
-  nerfcl::LoadedModel model = nerfcl::load_model(*ctx, model_dir, scene.background);
+  nerfcl::LoadedModel model = nerfcl::load_model(*ctx, model_dir, scene.background, 0, render);
   if (model.chunk_reduced && writer)
     std::cerr << "nerfcl: rendering in chunks of " << model.pipeline->capacity_rays()
               << " rays (the training batch's buffers exceed this device's memory limits)\n";

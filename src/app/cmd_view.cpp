@@ -15,6 +15,7 @@
 #include "nerfcl/view/frame_service.h"
 #include "nerfcl/view/web_server.h"
 #include "session.h"
+#include "train_options.h"
 
 namespace {
 namespace fs = std::filesystem;
@@ -30,6 +31,7 @@ int run_view(int argc, char** argv) {
       "chunk-rays", "pixels per render pass (each its supersample^2 rays; 0: the training batch, frames identical to `nerfcl render`)",
       cxxopts::value<int>()->default_value("0"))("threads", "connections served at once",
                                                  cxxopts::value<int>()->default_value("8"));
+  nerfcl::app::add_render_options(options);  // e.g. --render-supersample 1 --render-march-samples 0: faster frames
   const auto parsed_or_help = nerfcl::app::parse_command_line(options, argc, argv);
   if (!parsed_or_help) return 0;
   const cxxopts::ParseResult& parsed = *parsed_or_help;
@@ -47,7 +49,9 @@ int run_view(int argc, char** argv) {
   const auto ctx = nerfcl::app::open_device(device);
   const int chunk_rays = parsed["chunk-rays"].as<int>();
   if (chunk_rays < 0 || chunk_rays > (1 << 24)) throw nerfcl::Error("--chunk-rays must be in [0, 16777216]");
-  nerfcl::LiveModel model(*ctx, model_dir, static_cast<std::size_t>(chunk_rays));
+  const nerfcl::RenderSettings render = nerfcl::app::render_settings(parsed);
+  render.applied_to(nerfcl::TrainConfig());  // bad values are refused now, not at the first checkpoint
+  nerfcl::LiveModel model(*ctx, model_dir, static_cast<std::size_t>(chunk_rays), render);
   nerfcl::FrameService service(model, ctx->info().device_name);
   nerfcl::WebServerOptions server_options;
   server_options.host = parsed["host"].as<std::string>();

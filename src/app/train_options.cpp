@@ -29,6 +29,8 @@ void add_train_config_options(cxxopts::Options& options) {
      cxxopts::value<std::int64_t>())
     ("supersample-jitter", "supersampled training rays through a random point of each sub-pixel cell")
     ("no-supersample-jitter", "supersampled training rays through the sub-pixel cells' centres (as rendering)")
+    ("render-supersample", "render a supersampled model as S x S centre rays per pixel (0: as it trains; 1-4)",
+     cxxopts::value<int>())
     ("near", "near bound (default: the scene's)", cxxopts::value<float>())
     ("far", "far bound (default: the scene's)", cxxopts::value<float>())
     ("max-test-views", "held-out views loaded (0 = all)", cxxopts::value<int>())
@@ -66,6 +68,8 @@ void add_train_config_options(cxxopts::Options& options) {
      cxxopts::value<int>())
     ("march-refine-after", "from this training step on, march with --march-refined-samples", cxxopts::value<int>())
     ("march-refined-samples", "the finer step: box diagonal / this (0: keep --march-samples)", cxxopts::value<int>())
+    ("render-march-samples", "rendering's march step: box diagonal / this (0: the training step)",
+     cxxopts::value<int>())
     ("early-termination", "stop a ray once transmittance < this (0: off)", cxxopts::value<float>())
     ("occupancy-threshold", "opacity over one step above which a cell is occupied", cxxopts::value<float>())
     ("occupancy-update-interval", "grid update every N steps", cxxopts::value<int>())
@@ -121,6 +125,8 @@ void apply_train_config_options(const cxxopts::ParseResult& p, TrainConfig& c) {
     throw Error("--supersample-jitter and --no-supersample-jitter contradict each other");
   if (p.count("supersample-jitter")) c.supersample_jitter = true;
   if (p.count("no-supersample-jitter")) c.supersample_jitter = false;
+  set("render-supersample", c.render_supersample);
+  set("render-march-samples", c.render_march_samples);
   set("view-width", c.view_width);
   set("position-levels", c.position_levels);
   set("direction-levels", c.direction_levels);
@@ -166,6 +172,25 @@ void apply_train_config_options(const cxxopts::ParseResult& p, TrainConfig& c) {
   set("checkpoint-every", c.checkpoint_every);
   set("log-every", c.log_every);
   if (p.count("epochs") && !p.count("steps")) c.steps = 0;  // --epochs alone means epochs
+}
+
+void add_render_options(cxxopts::Options& options) {
+  options.add_options("rendering")(
+      "render-supersample", "S x S centre rays per pixel of a supersampled model (0: as it trained)",
+      cxxopts::value<int>())("render-march-samples", "march step: box diagonal / this (0: the training step)",
+                             cxxopts::value<int>());
+}
+
+RenderSettings render_settings(const cxxopts::ParseResult& parsed) {
+  RenderSettings settings;
+  if (parsed.count("render-supersample")) settings.supersample = parsed["render-supersample"].as<int>();
+  if (parsed.count("render-march-samples")) settings.march_samples = parsed["render-march-samples"].as<int>();
+  // A negative value would mean "the model's own": refuse it rather than ignore it.
+  if (parsed.count("render-supersample") && settings.supersample < 0)
+    throw Error("--render-supersample must be in [0, 4]");
+  if (parsed.count("render-march-samples") && settings.march_samples < 0)
+    throw Error("--render-march-samples must be 0 or in [8, 65536]");
+  return settings;
 }
 
 std::string resolve_project_path(const std::string& path) {

@@ -4,6 +4,7 @@
 #include <cxxopts.hpp>
 
 #include "nerfcl/train/config.h"
+#include "nerfcl/train/model_io.h"
 
 namespace nerfcl::app {
 
@@ -11,6 +12,11 @@ namespace nerfcl::app {
 void add_train_config_options(cxxopts::Options& options);
 // Applies the options the user actually gave on top of config.
 void apply_train_config_options(const cxxopts::ParseResult& parsed, TrainConfig& config);
+
+// --render-supersample and --render-march-samples of the commands that render a saved model (eval, render,
+// view), and the settings they give (-1 where not given: the model's own).
+void add_render_options(cxxopts::Options& options);
+RenderSettings render_settings(const cxxopts::ParseResult& parsed);
 
 // Resolves a path relative to the working directory, else to the source tree (for data/ and configs/
 // when nerfcl runs from elsewhere); returns it unchanged when neither exists.

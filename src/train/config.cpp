@@ -13,12 +13,12 @@ namespace nerfcl {
 // TrainConfig per line (clang-format reflows macro continuations differently on every pass).
 // clang-format off
 #define NERFCL_TRAIN_CONFIG_FIELDS(X) \
-  X(data) X(downscale) X(background) X(train_background) X(pixel_jitter) X(supersample) X(supersample_after) X(supersample_jitter) X(near_plane) X(far_plane) X(max_test_views) \
+  X(data) X(downscale) X(background) X(train_background) X(pixel_jitter) X(supersample) X(supersample_after) X(supersample_jitter) X(render_supersample) X(near_plane) X(far_plane) X(max_test_views) \
   X(model) X(depth) X(width) X(skip_layer) X(view_dirs) X(view_width) X(position_levels) X(direction_levels) X(include_input) \
   X(density_activation) X(hash_levels) X(hash_log2_table_size) X(hash_finest_resolution) X(hash_learning_rate) X(scene_box) \
   X(scene_space) X(ndc_frame) X(contract_frame) \
   X(coarse_samples) X(fine_samples) X(hierarchical) X(density_noise) \
-  X(skip_empty) X(occupancy_resolution) X(march_samples) X(march_refine_after) X(march_refined_samples) X(march_budget) X(batch_samples) X(early_termination) X(occupancy_threshold) \
+  X(skip_empty) X(occupancy_resolution) X(march_samples) X(march_refine_after) X(march_refined_samples) X(render_march_samples) X(march_budget) X(batch_samples) X(early_termination) X(occupancy_threshold) \
   X(occupancy_decay) X(occupancy_update_interval) X(occupancy_warmup) \
   X(batch_rays) X(batching) X(learning_rate) X(lr_decay_rate) X(lr_decay_steps) X(adam_epsilon) X(steps) X(epochs) X(time_budget) X(seed) \
   X(eval_every) X(eval_every_seconds) X(eval_views) X(checkpoint_every) X(log_every) X(device)
@@ -65,7 +65,9 @@ TrainConfig TrainConfig::from_json(const nlohmann::json& json, const TrainConfig
 std::vector<std::string> TrainConfig::result_differences(const TrainConfig& other) const {
   static const std::set<std::string> free_to_change = {
       "steps",      "epochs",           "time_budget", "eval_every",     "eval_every_seconds",
-      "eval_views", "checkpoint_every", "log_every",   "max_test_views", "device"};
+      "eval_views", "checkpoint_every", "log_every",   "max_test_views", "device",
+      // rendering's settings change what a model renders, not what it trains
+      "render_supersample", "render_march_samples"};
   const nlohmann::json mine = to_json(), theirs = other.to_json();
   std::vector<std::string> differences;
   for (const auto& item : mine.items())
@@ -111,6 +113,7 @@ void TrainConfig::validate() const {
   check_choice("train_background", train_background, {"fixed", "random"});
   check_range("supersample", supersample, 1, 4);  // = kMaxSupersample (render/supersample.h)
   require(supersample_after >= 0, "option supersample_after must be >= 0 (got " + std::to_string(supersample_after) + ")");
+  check_range("render_supersample", render_supersample, 0, 4);
   require(supersample == 1 || !pixel_jitter, "supersample > 1 places its own rays in each pixel: drop pixel_jitter");
   require(std::isfinite(near_plane) && std::isfinite(far_plane), "near/far must be finite");
   if (near_plane >= 0 && far_plane >= 0)
@@ -152,6 +155,7 @@ void TrainConfig::validate() const {
   check_range("batch_samples", batch_samples, 0, 1 << 30);
   check_range("march_refine_after", march_refine_after, 0, 1 << 30);
   if (march_refined_samples != 0) check_range("march_refined_samples", march_refined_samples, 8, 1 << 16);
+  if (render_march_samples != 0) check_range("render_march_samples", render_march_samples, 8, 1 << 16);
   check_range("early_termination", early_termination, 0.0f, 0.5f);
   check_range("occupancy_threshold", occupancy_threshold, 1e-6f, 0.999f);
   check_range("occupancy_decay", occupancy_decay, 0.0f, 1.0f);

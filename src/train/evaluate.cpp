@@ -19,12 +19,13 @@ RenderedView render_view(Context& ctx, NerfPipeline& pipeline, const DeviceBuffe
   view.rgb.resize(pixels * 3);
   view.depth.resize(pixels);
   view.acc.resize(pixels);
-  // A supersampled model's pixel is the mean of its sub-pixel cells' centre rays (as it trained at its step).
-  const std::size_t chunk = pipeline.capacity_pixels(), per_pixel = pipeline.subpixels();
+  // A supersampled model's pixel is the mean of its sub-pixel cells' centre rays (as it trained at its step, or
+  // render_supersample's).
+  const std::size_t chunk = pipeline.render_capacity_pixels(), per_pixel = pipeline.render_subpixels();
   for (std::size_t first = 0; first < pixels;) {
     const std::size_t want = std::min(chunk, pixels - first);
     rays_generate_range(ctx, cameras, index, static_cast<cl_uint>(first), want, pipeline.rays(),
-                        pipeline.subpixel_side());
+                        pipeline.render_subpixel_side());
     // With skipping, a chunk whose samples overflow renders a prefix; the rest starts the next chunk.
     const std::size_t n = pipeline.forward(want * per_pixel, /*training=*/false, RandomKey{}) / per_pixel;
     require(n > 0, "render_view: a chunk rendered no pixels");

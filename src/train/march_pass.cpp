@@ -88,7 +88,8 @@ MarchPass::MarchPass(Context& ctx, const TrainConfig& config, std::size_t rays, 
       batch_rays_(static_cast<std::uint64_t>(std::max(1, config.batch_rays))),
       ray_samples_(ray_samples > 0 ? std::min(ray_samples, sample_capacity) : sample_capacity) {
   require(config.near_plane >= 0 && config.far_plane > config.near_plane, "skip_empty needs resolved near/far bounds");
-  march_.dt_min = march_step(config);
+  training_step_ = march_.dt_min = march_step(config);
+  if (config.render_march_samples > 0) render_step_ = march_step_for(config, config.render_march_samples);
   march_.contraction = config_contraction(config);
   // One ray never emits more than the whole capacity, so a forward always completes at least one ray.
   march_.max_steps = static_cast<cl_uint>(std::min<std::size_t>(sample_capacity, UINT32_MAX));
@@ -97,7 +98,8 @@ MarchPass::MarchPass(Context& ctx, const TrainConfig& config, std::size_t rays, 
 }
 
 void MarchPass::set_step(std::uint64_t step) {
-  march_.dt_min = step >= refine_after_ ? refined_step_ : initial_step_;  // = march_step_at(config, step)
+  training_step_ = step >= refine_after_ ? refined_step_ : initial_step_;  // = march_step_at(config, step)
+  march_.dt_min = training_step_;
 }
 
 std::size_t MarchPass::forward(Context& ctx, const RayBuffers& rays, std::size_t n, RadianceField& field,
@@ -114,6 +116,7 @@ std::size_t MarchPass::forward(Context& ctx, const RayBuffers& rays, std::size_t
   }
   march_.jitter = training;
   march_.key = key;
+  march_.dt_min = training ? training_step_ : render_step_size();
   // Training: the share of the step's sample target that the n / group pixels of its batch_rays carry (all of
   // it for one rank: n / group = batch_rays), at least 1; integers, so every rank rounds the same way on any
   // device. Never more than ray_samples per ray of a pixel: the capacity a batch of single rays has, so a

@@ -94,10 +94,17 @@ Checkpoint read_model_checkpoint(const std::string& model_dir) {
   return load_checkpoint_or_previous(model_dir + "/" + kCheckpointFile, &std::cerr);
 }
 
+TrainConfig RenderSettings::applied_to(TrainConfig config) const {
+  if (supersample >= 0) config.render_supersample = supersample;
+  if (march_samples >= 0) config.render_march_samples = march_samples;
+  config.validate();
+  return config;
+}
+
 LoadedModel load_model(Context& ctx, const std::string& model_dir, const std::array<float, 3>& background,
-                       std::size_t capacity_rays) {
+                       std::size_t capacity_rays, const RenderSettings& render) {
   LoadedModel model;
-  model.config = read_model_config(model_dir);
+  model.config = render.applied_to(read_model_config(model_dir));
   const Checkpoint checkpoint = read_model_checkpoint(model_dir);
   require(model.config.near_plane >= 0 && model.config.far_plane > model.config.near_plane,
           "model config in '" + model_dir + "' has no resolved near/far bounds");

@@ -39,6 +39,11 @@ std::size_t max_subpixels(const TrainConfig& config) {
 std::size_t when_supersampled(const TrainConfig& config, std::size_t size) {
   return max_subpixels(config) > 1 ? size : 1;
 }
+// Pixels the per-pixel means hold: with render_supersample, the pipeline's rays (rendering with fewer rays per
+// pixel than training takes more pixels per forward, never more than its rays), else the training batch's.
+std::size_t rendered_pixels(const TrainConfig& config, std::size_t capacity_pixels) {
+  return config.render_supersample > 0 ? capacity_pixels * max_subpixels(config) : capacity_pixels;
+}
 }  // namespace
 
 NerfPipeline::NerfPipeline(Context& ctx, const TrainConfig& config, std::size_t capacity_pixels,
@@ -52,10 +57,10 @@ NerfPipeline::NerfPipeline(Context& ctx, const TrainConfig& config, std::size_t 
       loss_workspace_(ctx),
       ray_background_(ctx, capacity_ * 3, "ray_background"),
       pixel_background_(ctx, when_supersampled(config, capacity_pixels * 3), "pixel_background"),
-      pixel_rgb_(ctx, when_supersampled(config, capacity_pixels * 3), "pixel_rgb"),
+      pixel_rgb_(ctx, when_supersampled(config, rendered_pixels(config, capacity_pixels) * 3), "pixel_rgb"),
       pixel_grad_(ctx, when_supersampled(config, capacity_pixels * 3), "pixel_grad"),
-      pixel_depth_(ctx, when_supersampled(config, capacity_pixels), "pixel_depth"),
-      pixel_acc_(ctx, when_supersampled(config, capacity_pixels), "pixel_acc") {
+      pixel_depth_(ctx, when_supersampled(config, rendered_pixels(config, capacity_pixels)), "pixel_depth"),
+      pixel_acc_(ctx, when_supersampled(config, rendered_pixels(config, capacity_pixels)), "pixel_acc") {
   config.validate();
   require(config.near_plane >= 0 && config.far_plane >= config.near_plane, "pipeline needs resolved near/far bounds");
   if (config.scene_space == "ndc") {
@@ -80,6 +85,11 @@ void NerfPipeline::set_step(std::uint64_t step) {
   const bool supersampled = config_.supersample > 1 && step >= static_cast<std::uint64_t>(config_.supersample_after);
   subpixel_side_ = static_cast<cl_uint>(supersampled ? config_.supersample : 1);
   if (march_) march_->set_step(step);
+}
+
+cl_uint NerfPipeline::render_subpixel_side() const {
+  return subpixel_side_ > 1 && config_.render_supersample > 0 ? static_cast<cl_uint>(config_.render_supersample)
+                                                              : subpixel_side_;
 }
 
 CompositeParams NerfPipeline::params_for(RandomKey key) const {
@@ -121,11 +131,12 @@ void NerfPipeline::update_occupancy(std::uint64_t step) {
 std::size_t NerfPipeline::forward(std::size_t n, bool training, RandomKey key) {
   require(n <= capacity_,
           "pipeline forward of " + std::to_string(n) + " rays exceeds its capacity of " + std::to_string(capacity_));
-  const std::size_t per_pixel = subpixels();
+  const std::size_t per_pixel = training ? subpixels() : render_subpixels();
   require(n % per_pixel == 0, "pipeline forward of " + std::to_string(n) + " rays is not whole pixels of " +
                                   std::to_string(per_pixel) + " rays");
   last_key_ = key;
   last_training_ = training;
+  last_per_pixel_ = per_pixel;
   // Each ray of a supersampled training pixel composites over the pixel's random colour.
   if (training && random_background_ && per_pixel > 1)
     subpixel_spread(ctx_, pixel_background_, n / per_pixel, per_pixel, 3, 1.0f, ray_background_);
@@ -156,7 +167,7 @@ void NerfPipeline::set_data_parallel(DataParallel* parallel) {
 
 NerfPipeline::PixelValues NerfPipeline::pixel_values(std::size_t pixels) {
   CompositeOutputs& rays = final_composite();
-  const std::size_t per_pixel = subpixels();
+  const std::size_t per_pixel = last_per_pixel_;
   if (per_pixel == 1) return {rays.rgb, rays.depth, rays.acc};
   subpixel_mean(ctx_, rays.rgb, pixels, per_pixel, 3, pixel_rgb_);
   subpixel_mean(ctx_, rays.depth, pixels, per_pixel, 1, pixel_depth_);

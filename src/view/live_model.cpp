@@ -24,8 +24,8 @@ const char* camera_source_name(CameraSource source) {
   return "?";
 }
 
-LiveModel::LiveModel(Context& ctx, std::string model_dir, std::size_t chunk_rays)
-    : ctx_(ctx), model_dir_(std::move(model_dir)), chunk_rays_(chunk_rays) {
+LiveModel::LiveModel(Context& ctx, std::string model_dir, std::size_t chunk_rays, RenderSettings render)
+    : ctx_(ctx), model_dir_(std::move(model_dir)), chunk_rays_(chunk_rays), render_(render) {
   require(fs::is_directory(model_dir_), "model folder '" + model_dir_ + "' does not exist");
 }
 
@@ -79,10 +79,14 @@ void LiveModel::refresh() {
   loaded_checkpoint_ = checkpoint;
   loaded_config_ = config;
   try {
-    const TrainConfig on_disk = read_model_config(model_dir_);
-    // The same model (a resumed run rewrites config.json with another length: result_differences is
-    // empty): the pipeline stays and only a new checkpoint's weights are loaded into it.
-    if (ready() && on_disk.result_differences(model_->config).empty()) {
+    const TrainConfig on_disk = render_.applied_to(read_model_config(model_dir_));  // as load_model holds it
+    // The same model rendered alike (a resumed run rewrites config.json with another length: result_differences
+    // is empty): the pipeline stays and only a new checkpoint's weights are loaded into it.
+    const auto renders_alike = [&] {
+      return on_disk.render_supersample == model_->config.render_supersample &&
+             on_disk.render_march_samples == model_->config.render_march_samples;
+    };
+    if (ready() && on_disk.result_differences(model_->config).empty() && renders_alike()) {
       if (!new_checkpoint) return;
       const Checkpoint latest = read_model_checkpoint(model_dir_);
       try {
@@ -94,7 +98,7 @@ void LiveModel::refresh() {
     } else {
       // Another model (or the first): cameras and pipeline from its config, kept only once both load.
       auto [cameras, source] = find_cameras(on_disk);
-      auto fresh = std::make_unique<LoadedModel>(load_model(ctx_, model_dir_, cameras.background, chunk_rays_));
+      auto fresh = std::make_unique<LoadedModel>(load_model(ctx_, model_dir_, cameras.background, chunk_rays_, render_));
       model_ = std::move(fresh);
       cameras_ = std::move(cameras);
       camera_source_ = source;

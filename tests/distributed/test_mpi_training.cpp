@@ -104,13 +104,19 @@ TEST_CASE("two ranks train the run one process trains at the same global batch",
   // The PSNR check stops before the hash model takes off (~150 steps at this batch): from there on any
   // two roundings of a training drift apart (1 process / 2 / 3 ranks at 800 steps: 27.15 / 27.02 dB,
   // README), and 0.05 dB would be a coin toss, not a test.
+  // The hash cases render as they train (--render-supersample 0 --render-march-samples 0): the preset's finer
+  // rendering costs each young, mostly occupied model's evaluations ~4.5x and changes nothing a rank does; the
+  // shared-eval test below renders with it.
   const std::vector<Case> cases = {
-      {"hash-skip", "--preset cpu-hash-skip --batch-rays 1024 --march-budget 130 --batch-samples 0", 100, 1e-4},
+      {"hash-skip",
+       "--preset cpu-hash-skip --batch-rays 1024 --march-budget 130 --batch-samples 0 --render-supersample 0 "
+       "--render-march-samples 0",
+       100, 1e-4},
       // 2 x 2 rays per pixel from the first step: each rank's sub-pixel rays, backgrounds and march jitter are
       // keyed by the pixel's index in the global batch, so the ranks trace one process's rays.
       {"hash-skip-supersampled",
        "--preset cpu-hash-skip --batch-rays 512 --march-budget 130 --batch-samples 0 --supersample 2 "
-       "--supersample-after 0",
+       "--supersample-after 0 --render-supersample 0 --render-march-samples 0",
        60, 1e-4},
       {"vanilla", "--preset cpu --batch-rays 256 --samples 16 --fine-samples 16", 40, 1e-5},
   };

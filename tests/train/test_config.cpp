@@ -3,6 +3,7 @@
 #include <filesystem>
 
 #include "nerfcl/train/config.h"
+#include "nerfcl/train/model_io.h"
 #include "nerfcl/util/error.h"
 
 using namespace nerfcl;
@@ -15,9 +16,23 @@ TEST_CASE("default config validates and round-trips through JSON", "[train][conf
   config.batch_rays = 777;
   config.hierarchical = false;
   config.density_activation = "softplus";
+  config.render_supersample = 3;
+  config.render_march_samples = 512;
   const TrainConfig back = TrainConfig::from_json(config.to_json());
   CHECK(back.to_json() == config.to_json());
   CHECK(back.batch_rays == 777);
+  CHECK(back.render_supersample == 3);
+  CHECK(back.render_march_samples == 512);
+  // A model saved before rendering had its own settings renders as it trained.
+  const TrainConfig older = TrainConfig::from_json(nlohmann::json::object());
+  CHECK(older.render_supersample == 0);
+  CHECK(older.render_march_samples == 0);
+  // Rendering's settings are not a different run: a resume may change them.
+  CHECK(back.result_differences(TrainConfig::from_json(config.to_json())).empty());
+  TrainConfig plain = back;
+  plain.render_supersample = 0;
+  plain.render_march_samples = 0;
+  CHECK(back.result_differences(plain).empty());
 }
 
 TEST_CASE("config rejects unknown fields, wrong types and out-of-range values", "[train][config]") {
@@ -58,4 +73,26 @@ TEST_CASE("every shipped config in configs/ loads and validates", "[train][confi
     ++count;
   }
   CHECK(count >= 3);
+}
+
+TEST_CASE("rendering settings replace a saved model's own where given", "[train][config]") {
+  TrainConfig saved;
+  saved.supersample = 2;
+  saved.render_supersample = 3;
+  saved.render_march_samples = 512;
+  RenderSettings keep;  // -1, -1: the model's own
+  CHECK(keep.applied_to(saved).to_json() == saved.to_json());
+  RenderSettings fast;
+  fast.supersample = 0;  // as trained
+  fast.march_samples = 0;
+  const TrainConfig as_trained = fast.applied_to(saved);
+  CHECK(as_trained.render_supersample == 0);
+  CHECK(as_trained.render_march_samples == 0);
+  RenderSettings one;
+  one.supersample = 1;
+  CHECK(one.applied_to(saved).render_supersample == 1);
+  CHECK(one.applied_to(saved).render_march_samples == 512);
+  RenderSettings bad;
+  bad.supersample = 9;
+  CHECK_THROWS_WITH(bad.applied_to(saved), Catch::Contains("render_supersample"));
 }

@@ -102,6 +102,13 @@ TrainConfig small_resume_config() {
   return c;
 }
 
+// config with `change` applied is refused by validate(), naming `field`.
+void check_refused(TrainConfig config, const std::function<void(TrainConfig&)>& change, const char* field) {
+  change(config);
+  INFO(field);
+  CHECK_THROWS_WITH(config.validate(), Catch::Contains(field));
+}
+
 // Trains c straight into `straight`, and into `resumed` interrupted after step 6 (then runs `between`)
 // and resumed to the end.
 void train_straight_and_resumed(Context& ctx, const TrainConfig& c, const fs::path& straight, const fs::path& resumed,
@@ -491,7 +498,19 @@ TEST_CASE("a refined march step applies from its step on, across a resume, and i
   LoadedModel model = load_model(ctx, straight.string(), {1, 1, 1});
   REQUIRE(model.pipeline->march_pass() != nullptr);
   CHECK(model.pipeline->march_pass()->step_size() == march_step_at(model.config, 8));
+  CHECK(model.pipeline->march_pass()->render_step_size() == march_step_at(model.config, 8));  // renders as trained
   CHECK(march_step_at(model.config, 8) < 0.51f * march_step_at(model.config, 0));
+  // eval / render / view --render-march-samples 256: the same model renders with box diagonal / 256.
+  RenderSettings finer;
+  finer.march_samples = 256;
+  LoadedModel finer_model = load_model(ctx, straight.string(), {1, 1, 1}, 0, finer);
+  CHECK(finer_model.config.render_march_samples == 256);
+  CHECK(finer_model.pipeline->march_pass()->step_size() == march_step_at(model.config, 8));
+  CHECK(finer_model.pipeline->march_pass()->render_step_size() ==
+        Approx(march_step_at(model.config, 8) / 2).epsilon(1e-6));  // / 256 against the refined / 128
+  finer.march_samples = 3;
+  CHECK_THROWS_WITH(load_model(ctx, straight.string(), {1, 1, 1}, 0, finer),
+                    Catch::Contains("render_march_samples"));
   // The refinement changes what is trained: the same run without it ends elsewhere.
   TrainConfig plain = c;
   plain.march_refined_samples = 0;
@@ -620,13 +639,90 @@ TEST_CASE("supersampling starts at its step: bit-identical before, elsewhere aft
   CHECK(model.pipeline->subpixels() == 4);  // trained to step 12 >= 8: renders 2 x 2 rays per pixel
   CHECK(model.pipeline->capacity_pixels() == std::size_t(single.batch_rays));
   // Config errors.
-  TrainConfig bad = later;
-  bad.supersample = 5;
-  CHECK_THROWS_WITH(bad.validate(), Catch::Contains("supersample"));
-  bad = later;
-  bad.supersample_after = -1;
-  CHECK_THROWS_WITH(bad.validate(), Catch::Contains("supersample_after"));
-  bad = later;
-  bad.pixel_jitter = true;
-  CHECK_THROWS_WITH(bad.validate(), Catch::Contains("pixel_jitter"));
+  check_refused(later, [](TrainConfig& c) { c.supersample = 5; }, "supersample");
+  check_refused(later, [](TrainConfig& c) { c.supersample_after = -1; }, "supersample_after");
+  check_refused(later, [](TrainConfig& c) { c.pixel_jitter = true; }, "pixel_jitter");
+}
+
+TEST_CASE("rendering's own settings: s x s centre rays per pixel and a finer march step; training unchanged",
+          "[skip][supersample][render]") {
+  // supersample 2 from step 0 (training: 4 rays per pixel, step diagonal / 64); rendering with render_supersample
+  // 3 (9 rays per pixel) and render_march_samples 128 (step diagonal / 128). Against a pipeline without the render
+  // settings: the same training step bit for bit, and its renders as trained.
+  Context& ctx = testing::test_context();
+  const std::size_t pixels = 18, train_rays = pixels * 4;
+  TrainConfig trained = chunk_test_config();
+  trained.march_budget = 160;  // a ray crosses the fully occupied box in at most ~128 steps of diagonal / 128
+  trained.supersample = 2;
+  trained.batch_rays = int(pixels);
+  trained.batch_samples = 0;
+  TrainConfig rendered = trained;
+  rendered.render_supersample = 3;
+  rendered.render_march_samples = 128;
+  CHECK(rendered.result_differences(trained).empty());  // a resume may change how a model renders
+  NerfPipeline plain(ctx, trained, pixels, {1, 1, 1}), fine(ctx, rendered, pixels, {1, 1, 1});
+  REQUIRE(fine.subpixels() == 4);
+  REQUIRE(fine.render_subpixels() == 9);
+  CHECK(plain.render_subpixels() == 4);
+  CHECK(fine.capacity_rays() == train_rays);
+  CHECK(fine.render_capacity_pixels() == train_rays / 9);
+  const float coarse_step = march_step_at(trained, 0);
+  CHECK(fine.march_pass()->step_size() == coarse_step);
+  CHECK(fine.march_pass()->render_step_size() == Approx(coarse_step / 2).epsilon(1e-6));
+  CHECK(plain.march_pass()->render_step_size() == coarse_step);
+
+  // Training: one step on both, bit-identical parameters after it.
+  const HostRays host = make_rays(train_rays);
+  const std::vector<float> target = testing::random_floats(pixels * 3, 0.0f, 1.0f, 41);
+  DeviceBuffer<float> target_dev(ctx, target, "test.target");
+  for (NerfPipeline* p : {&plain, &fine}) {
+    upload_rays(host, 0, train_rays, p->rays());
+    REQUIRE(p->forward(train_rays, true, RandomKey{5, 1}) == train_rays);
+    p->loss(train_rays, target_dev);
+    p->backward_and_step(train_rays, 1);
+  }
+  CHECK(plain.coarse_field().state(true) == fine.coarse_field().state(true));
+
+  // A sample's delta is dt |d| (ray_march.h): rendering marches with diagonal / 128, training with / 64.
+  auto check_steps = [&](NerfPipeline& p, std::size_t rays, float dt) {
+    const MarchPass& march = *p.march_pass();
+    const std::vector<float> delta = march.kept().delta.download();
+    const std::vector<cl_uint> owner = march.kept().sample_ray.download();
+    REQUIRE(march.kept_samples() > rays);
+    for (std::size_t i = 0; i < march.kept_samples(); ++i) {
+      const float* d = &host.d[3 * owner[i]];
+      const double length = std::sqrt(double(d[0]) * d[0] + double(d[1]) * d[1] + double(d[2]) * d[2]);
+      REQUIRE(delta[i] == Approx(dt * length).epsilon(1e-5));  // float dt times a float norm
+    }
+  };
+  check_steps(fine, train_rays, coarse_step);  // the training forward above
+  const std::size_t render_pixels = fine.render_capacity_pixels(), render_rays = render_pixels * 9;
+  upload_rays(host, 0, render_rays, fine.rays());
+  REQUIRE(fine.forward(render_rays, false, RandomKey{}) == render_rays);
+  check_steps(fine, render_rays, fine.march_pass()->render_step_size());
+  // A pixel is the mean of its 9 rays' colours (double sum of the pipeline's own ray colours; float rounding
+  // of a mean of 9 values in [0, 1]: a few 1e-7).
+  const std::vector<float> ray_rgb = fine.final_composite().rgb.download();
+  const std::vector<float> pixel_rgb = fine.pixel_values(render_pixels).rgb.download();
+  for (std::size_t q = 0; q < render_pixels; ++q)
+    for (std::size_t c = 0; c < 3; ++c) {
+      double mean = 0;
+      for (std::size_t i = 0; i < 9; ++i) mean += ray_rgb[(q * 9 + i) * 3 + c];
+      REQUIRE(std::fabs(pixel_rgb[q * 3 + c] - mean / 9.0) <= 1e-6);
+    }
+  // Renders take whole pixels of 9 rays (68 rays are 17 training pixels, not whole render pixels); the plain
+  // pipeline still renders 4 per pixel with the training step.
+  CHECK_THROWS_WITH(fine.forward(train_rays - 4, false, RandomKey{}), Catch::Contains("not whole pixels"));
+  upload_rays(host, 0, train_rays, plain.rays());
+  REQUIRE(plain.forward(train_rays, false, RandomKey{}) == train_rays);
+  check_steps(plain, train_rays, coarse_step);
+  // A model that traces one ray per pixel renders one (the default preset with --supersample 1).
+  TrainConfig single = rendered;
+  single.supersample = 1;
+  NerfPipeline one_ray(ctx, single, pixels, {1, 1, 1});
+  CHECK(one_ray.render_subpixels() == 1);
+  // Config errors.
+  check_refused(rendered, [](TrainConfig& c) { c.render_supersample = 5; }, "render_supersample");
+  check_refused(rendered, [](TrainConfig& c) { c.render_supersample = -1; }, "render_supersample");
+  check_refused(rendered, [](TrainConfig& c) { c.render_march_samples = 4; }, "render_march_samples");
 }

@@ -29,6 +29,9 @@ struct TrainConfig {
                                            // (the model renders as it trained at its checkpoint's step)
   bool supersample_jitter = true;          // training's s x s rays: a random point of each sub-pixel cell (true)
                                            // or the cells' centres, the rays rendering traces (false)
+  int render_supersample = 0;              // rendering a model that trains supersampled (at its step): s x s centre
+                                           // rays per pixel (0: its training's s; 1-4; a model that traces one ray
+                                           // per pixel renders one); a finer box filter costs s^2 rays per pixel
 
   // --- model ---
   std::string model = "vanilla";            // "vanilla": the seed's MLP; "hash": hash grid + small MLPs
@@ -67,6 +70,9 @@ struct TrainConfig {
   int march_refine_after = 0;          // from this training step on, the step is box diagonal /
   int march_refined_samples = 0;       // this instead (0: never): a coarse step while the young grid is
                                        // mostly occupied, a finer one once it holds the object
+  int render_march_samples = 0;        // with skipping, rendering's (eval, render, view, held-out scores)
+                                       // marching step: box diagonal / this (0: the training step at the
+                                       // model's step); a finer quadrature of the same density field
   int march_budget = 64;               // samples per ray a step allocates (batch_rays * this in all); rays
                                        // whose marched samples do not fit are left for a later chunk
   int batch_samples = 0;               // skipping: samples per training step (nerfacc's target sample
@@ -111,7 +117,8 @@ struct TrainConfig {
 
   // Fields whose values differ from `other` among those that change what a run computes: every field
   // but the run's length (steps, epochs, time_budget), its outputs (eval_*, checkpoint_every,
-  // log_every, max_test_views) and the device. A resumed run with none is the same run.
+  // log_every, max_test_views), the device and rendering's settings (render_supersample,
+  // render_march_samples). A resumed run with none is the same run.
   std::vector<std::string> result_differences(const TrainConfig& other) const;
 
   int position_dim() const { return 3 * 2 * position_levels + (include_input ? 3 : 0); }

@@ -39,9 +39,12 @@ class MarchPass {
   OccupancyGrid& grid() { return grid_; }
   const OccupancyGrid& grid() const { return grid_; }
   // Marches with the step of training step `step` (march_step_at) from now on: the trainer calls it every
-  // step, a loaded model at its checkpoint's step, so evaluation renders with the step it trained with.
+  // step, a loaded model at its checkpoint's step, so evaluation renders with the step it trained with
+  // unless the config sets render_march_samples (render_step_size()).
   void set_step(std::uint64_t step);
-  float step_size() const { return march_.dt_min; }
+  // The training march's step at the current step, and the step a render (training = false) marches with.
+  float step_size() const { return training_step_; }
+  float render_step_size() const { return render_step_ > 0 ? render_step_ : training_step_; }
 
   // Renders rays [0, n), `group` consecutive rays per pixel (n a multiple of it): returns how many of them (a
   // prefix of whole pixels, >= 1 pixel when n >= 1) had all their marched samples fit the sample capacity
@@ -100,6 +103,8 @@ class MarchPass {
   // The step schedule (march_step_at's two steps and the switch) and the training sample target of the
   // global batch (batch_samples of batch_rays rays; 0: the capacity): all a forward needs of the config.
   float initial_step_ = 0, refined_step_ = 0;
+  float training_step_ = 0;  // the step set_step chose
+  float render_step_ = 0;    // box diagonal / render_march_samples (0: render with training_step_)
   std::uint64_t refine_after_ = 0;
   std::uint64_t batch_samples_ = 0, batch_rays_ = 1;
   std::size_t ray_samples_ = 0;  // see the constructor

@@ -45,7 +45,17 @@ struct LoadedModel {
   std::unique_ptr<NerfPipeline> pipeline;
   bool chunk_reduced = false;  // the chunk is smaller than asked, for the device's memory limits
 };
+// Rendering settings that replace a saved model's own (its config's render_supersample, render_march_samples)
+// where >= 0; 0 renders as the model trained. eval, render and view take them as --render-supersample and
+// --render-march-samples, to trade a model's render quality for speed or the other way.
+struct RenderSettings {
+  int supersample = -1;
+  int march_samples = -1;
+  // config with these settings in place, validated (throws Error naming the field).
+  TrainConfig applied_to(TrainConfig config) const;
+};
+// render replaces the model's rendering settings (model.config holds them as applied).
 LoadedModel load_model(Context& ctx, const std::string& model_dir, const std::array<float, 3>& background,
-                       std::size_t capacity_rays = 0);
+                       std::size_t capacity_rays = 0, const RenderSettings& render = {});
 
 }  // namespace nerfcl

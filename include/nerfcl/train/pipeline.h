@@ -50,7 +50,7 @@ class NerfPipeline {
 
   // The most rays one forward may take.
   std::size_t capacity_rays() const { return capacity_; }
-  // The most pixels one forward may take at the current step (capacity_rays() / subpixels()).
+  // The most pixels one training forward may take at the current step (capacity_rays() / subpixels()).
   std::size_t capacity_pixels() const { return capacity_ / subpixels(); }
   // Training step `step` from now on (the trainer calls it every step, a loaded model at its checkpoint's step):
   // the rays per pixel (supersample^2 from supersample_after on, else 1) and the march step (MarchPass::set_step).
@@ -58,6 +58,11 @@ class NerfPipeline {
   // Rays per pixel side (s) and per pixel (K = s^2) at the current step: ray K q + i belongs to pixel q.
   cl_uint subpixel_side() const { return subpixel_side_; }
   std::size_t subpixels() const { return std::size_t(subpixel_side_) * subpixel_side_; }
+  // The same for rendering (a forward with training = false): render_supersample once the model trains
+  // supersampled and that is set, else the training's side; and the most pixels one render forward takes.
+  cl_uint render_subpixel_side() const;
+  std::size_t render_subpixels() const { return std::size_t(render_subpixel_side()) * render_subpixel_side(); }
+  std::size_t render_capacity_pixels() const { return capacity_ / render_subpixels(); }
   const TrainConfig& config() const { return config_; }
   bool hierarchical() const { return fine_field_ != nullptr; }
   RayBuffers& rays() { return rays_; }
@@ -75,7 +80,8 @@ class NerfPipeline {
   DeviceBuffer<float>& pixel_background() { return subpixels() > 1 ? pixel_background_ : ray_background_; }
   // Training forwards/backwards composite over ray_background() (true) or the fixed background.
   void set_random_background(bool on) { random_background_ = on; }
-  // Renders rays [0, n) of rays() (n a multiple of subpixels()): training adds jitter and density noise and
+  // Renders rays [0, n) of rays() (n a multiple of subpixels(), or of render_subpixels() when not training;
+  // rendering marches with render_march_samples' step when set): training adds jitter and density noise and
   // keeps what backward needs. Returns how many rays were rendered: n, or with skipping a prefix of whole
   // pixels whose samples fit the capacity (>= 1 pixel when n >= 1; render the rest in another call).
   std::size_t forward(std::size_t n, bool training, RandomKey key);
@@ -86,8 +92,8 @@ class NerfPipeline {
   PassBuffers& coarse_pass() { return coarse_; }
 
   // Per-pixel colour, depth and opacity of the first `pixels` pixels of the last forward: the final
-  // composite's values when a pixel is one ray, else the mean of its rays (subpixel_mean) in the pipeline's
-  // own buffers.
+  // composite's values when a pixel is one ray, else the mean of its rays (subpixel_mean; the last forward's
+  // rays per pixel) in the pipeline's own buffers.
   struct PixelValues {
     const DeviceBuffer<float>& rgb;    // [pixels*3]
     const DeviceBuffer<float>& depth;  // [pixels]
@@ -139,11 +145,14 @@ class NerfPipeline {
   LossWorkspace loss_workspace_;
   DeviceBuffer<float> ray_background_;    // [capacity*3] behind each ray
   DeviceBuffer<float> pixel_background_;  // [capacity_pixels*3] behind each pixel, when a pixel may be several rays
-  // Supersampled pixels' means and the loss gradient of their colours ([capacity_pixels*3], [capacity_pixels]).
+  // Supersampled pixels' means and the loss gradient of their colours ([pixels*3], [pixels]: the training batch's
+  // pixels; the means with render_supersample set hold capacity_ pixels, which a render with fewer rays per pixel
+  // than training's may take).
   DeviceBuffer<float> pixel_rgb_, pixel_grad_, pixel_depth_, pixel_acc_;
   bool random_background_ = false;
   float loss_gradient_scale_ = 1.0f;
   std::size_t last_rays_ = 0;
+  std::size_t last_per_pixel_ = 1;  // rays per pixel of the last forward (training's or rendering's)
   RandomKey last_key_{};
   bool last_training_ = false;
   StepProfiler* profiler_ = nullptr;

@@ -27,8 +27,9 @@ class LiveModel {
  public:
   // model_dir must exist; its config and checkpoint may appear later (a run that is starting).
   // chunk_rays: rays per render pass (0: the training batch, as `nerfcl render`, so frames match its
-  // files exactly; a bigger chunk amortises per-pass costs where the device has the memory).
-  LiveModel(Context& ctx, std::string model_dir, std::size_t chunk_rays = 0);
+  // files exactly; a bigger chunk amortises per-pass costs where the device has the memory). render replaces
+  // the model's rendering settings (faster or finer frames than `nerfcl render` gives by default).
+  LiveModel(Context& ctx, std::string model_dir, std::size_t chunk_rays = 0, RenderSettings render = {});
 
   // Loads the newest durable checkpoint when checkpoint.bin (or, between a save's two renames, its
   // previous copy) is another file than the one loaded. A checkpoint that fails to load leaves the
@@ -69,6 +70,7 @@ class LiveModel {
   Context& ctx_;
   std::string model_dir_;
   std::size_t chunk_rays_;
+  RenderSettings render_;
   std::unique_ptr<LoadedModel> model_;
   std::optional<FileIdentity> loaded_checkpoint_, loaded_config_;
   std::optional<ModelCameras> cameras_;
