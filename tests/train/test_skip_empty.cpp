@@ -650,7 +650,8 @@ TEST_CASE("rendering's own settings: s x s centre rays per pixel and a finer mar
   // 3 (9 rays per pixel) and render_march_samples 128 (step diagonal / 128). Against a pipeline without the render
   // settings: the same training step bit for bit, and its renders as trained.
   Context& ctx = testing::test_context();
-  const std::size_t pixels = 18, train_rays = pixels * 4;
+  // Oclgrind: 9 pixels (36 training rays, renders of 4 pixels of 9 rays), every check kept.
+  const std::size_t pixels = testing::lane_size(18, 9), train_rays = pixels * 4;
   TrainConfig trained = chunk_test_config();
   trained.march_budget = 160;  // a ray crosses the fully occupied box in at most ~128 steps of diagonal / 128
   trained.supersample = 2;
