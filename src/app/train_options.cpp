@@ -175,10 +175,10 @@ void apply_train_config_options(const cxxopts::ParseResult& p, TrainConfig& c) {
 }
 
 void add_render_options(cxxopts::Options& options) {
-  options.add_options("rendering")(
-      "render-supersample", "S x S centre rays per pixel of a supersampled model (0: as it trained)",
-      cxxopts::value<int>())("render-march-samples", "march step: box diagonal / this (0: the training step)",
-                             cxxopts::value<int>());
+  options.add_options("rendering")("render-supersample",
+                                   "S x S centre rays per pixel of a supersampled model (0: as it trained)",
+                                   cxxopts::value<int>())(
+      "render-march-samples", "march step: box diagonal / this (0: the training step)", cxxopts::value<int>());
 }
 
 RenderSettings render_settings(const cxxopts::ParseResult& parsed) {

@@ -64,8 +64,8 @@ TrainConfig TrainConfig::from_json(const nlohmann::json& json, const TrainConfig
 
 std::vector<std::string> TrainConfig::result_differences(const TrainConfig& other) const {
   static const std::set<std::string> free_to_change = {
-      "steps",      "epochs",           "time_budget", "eval_every",     "eval_every_seconds",
-      "eval_views", "checkpoint_every", "log_every",   "max_test_views", "device",
+      "steps", "epochs", "time_budget", "eval_every", "eval_every_seconds", "eval_views", "checkpoint_every",
+      "log_every", "max_test_views", "device",
       // rendering's settings change what a model renders, not what it trains
       "render_supersample", "render_march_samples"};
   const nlohmann::json mine = to_json(), theirs = other.to_json();
@@ -112,7 +112,8 @@ void TrainConfig::validate() const {
   check_choice("background", background, {"auto", "white", "black"});
   check_choice("train_background", train_background, {"fixed", "random"});
   check_range("supersample", supersample, 1, 4);  // = kMaxSupersample (render/supersample.h)
-  require(supersample_after >= 0, "option supersample_after must be >= 0 (got " + std::to_string(supersample_after) + ")");
+  require(supersample_after >= 0,
+          "option supersample_after must be >= 0 (got " + std::to_string(supersample_after) + ")");
   check_range("render_supersample", render_supersample, 0, 4);
   require(supersample == 1 || !pixel_jitter, "supersample > 1 places its own rays in each pixel: drop pixel_jitter");
   require(std::isfinite(near_plane) && std::isfinite(far_plane), "near/far must be finite");

@@ -88,7 +88,7 @@ MarchPass::MarchPass(Context& ctx, const TrainConfig& config, std::size_t rays, 
       batch_rays_(static_cast<std::uint64_t>(std::max(1, config.batch_rays))),
       ray_samples_(ray_samples > 0 ? std::min(ray_samples, sample_capacity) : sample_capacity) {
   require(config.near_plane >= 0 && config.far_plane > config.near_plane, "skip_empty needs resolved near/far bounds");
-  training_step_ = march_.dt_min = march_step(config);
+  training_step_ = march_step(config);  // forward hands the march its step (training's or rendering's)
   if (config.render_march_samples > 0) render_step_ = march_step_for(config, config.render_march_samples);
   march_.contraction = config_contraction(config);
   // One ray never emits more than the whole capacity, so a forward always completes at least one ray.
@@ -99,7 +99,6 @@ MarchPass::MarchPass(Context& ctx, const TrainConfig& config, std::size_t rays, 
 
 void MarchPass::set_step(std::uint64_t step) {
   training_step_ = step >= refine_after_ ? refined_step_ : initial_step_;  // = march_step_at(config, step)
-  march_.dt_min = training_step_;
 }
 
 std::size_t MarchPass::forward(Context& ctx, const RayBuffers& rays, std::size_t n, RadianceField& field,

@@ -98,7 +98,8 @@ void LiveModel::refresh() {
     } else {
       // Another model (or the first): cameras and pipeline from its config, kept only once both load.
       auto [cameras, source] = find_cameras(on_disk);
-      auto fresh = std::make_unique<LoadedModel>(load_model(ctx_, model_dir_, cameras.background, chunk_rays_, render_));
+      auto fresh =
+          std::make_unique<LoadedModel>(load_model(ctx_, model_dir_, cameras.background, chunk_rays_, render_));
       model_ = std::move(fresh);
       cameras_ = std::move(cameras);
       camera_source_ = source;

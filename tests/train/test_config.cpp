@@ -27,12 +27,13 @@ TEST_CASE("default config validates and round-trips through JSON", "[train][conf
   const TrainConfig older = TrainConfig::from_json(nlohmann::json::object());
   CHECK(older.render_supersample == 0);
   CHECK(older.render_march_samples == 0);
-  // Rendering's settings are not a different run: a resume may change them.
-  CHECK(back.result_differences(TrainConfig::from_json(config.to_json())).empty());
+  // Rendering's settings are not a different run: a resume may change them (a training field still is).
   TrainConfig plain = back;
   plain.render_supersample = 0;
   plain.render_march_samples = 0;
   CHECK(back.result_differences(plain).empty());
+  plain.batch_rays = 778;
+  CHECK(back.result_differences(plain) == std::vector<std::string>{"batch_rays"});
 }
 
 TEST_CASE("config rejects unknown fields, wrong types and out-of-range values", "[train][config]") {

@@ -103,7 +103,7 @@ TrainConfig small_resume_config() {
 }
 
 // config with `change` applied is refused by validate(), naming `field`.
-void check_refused(TrainConfig config, const std::function<void(TrainConfig&)>& change, const char* field) {
+void check_refused(TrainConfig config, const char* field, const std::function<void(TrainConfig&)>& change) {
   change(config);
   INFO(field);
   CHECK_THROWS_WITH(config.validate(), Catch::Contains(field));
@@ -509,8 +509,7 @@ TEST_CASE("a refined march step applies from its step on, across a resume, and i
   CHECK(finer_model.pipeline->march_pass()->render_step_size() ==
         Approx(march_step_at(model.config, 8) / 2).epsilon(1e-6));  // / 256 against the refined / 128
   finer.march_samples = 3;
-  CHECK_THROWS_WITH(load_model(ctx, straight.string(), {1, 1, 1}, 0, finer),
-                    Catch::Contains("render_march_samples"));
+  CHECK_THROWS_WITH(load_model(ctx, straight.string(), {1, 1, 1}, 0, finer), Catch::Contains("render_march_samples"));
   // The refinement changes what is trained: the same run without it ends elsewhere.
   TrainConfig plain = c;
   plain.march_refined_samples = 0;
@@ -639,9 +638,9 @@ TEST_CASE("supersampling starts at its step: bit-identical before, elsewhere aft
   CHECK(model.pipeline->subpixels() == 4);  // trained to step 12 >= 8: renders 2 x 2 rays per pixel
   CHECK(model.pipeline->capacity_pixels() == std::size_t(single.batch_rays));
   // Config errors.
-  check_refused(later, [](TrainConfig& c) { c.supersample = 5; }, "supersample");
-  check_refused(later, [](TrainConfig& c) { c.supersample_after = -1; }, "supersample_after");
-  check_refused(later, [](TrainConfig& c) { c.pixel_jitter = true; }, "pixel_jitter");
+  check_refused(later, "supersample", [](TrainConfig& c) { c.supersample = 5; });
+  check_refused(later, "supersample_after", [](TrainConfig& c) { c.supersample_after = -1; });
+  check_refused(later, "pixel_jitter", [](TrainConfig& c) { c.pixel_jitter = true; });
 }
 
 TEST_CASE("rendering's own settings: s x s centre rays per pixel and a finer march step; training unchanged",
@@ -723,7 +722,7 @@ TEST_CASE("rendering's own settings: s x s centre rays per pixel and a finer mar
   NerfPipeline one_ray(ctx, single, pixels, {1, 1, 1});
   CHECK(one_ray.render_subpixels() == 1);
   // Config errors.
-  check_refused(rendered, [](TrainConfig& c) { c.render_supersample = 5; }, "render_supersample");
-  check_refused(rendered, [](TrainConfig& c) { c.render_supersample = -1; }, "render_supersample");
-  check_refused(rendered, [](TrainConfig& c) { c.render_march_samples = 4; }, "render_march_samples");
+  check_refused(rendered, "render_supersample", [](TrainConfig& c) { c.render_supersample = 5; });
+  check_refused(rendered, "render_supersample", [](TrainConfig& c) { c.render_supersample = -1; });
+  check_refused(rendered, "render_march_samples", [](TrainConfig& c) { c.render_march_samples = 4; });
 }
