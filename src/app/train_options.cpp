@@ -36,7 +36,10 @@ void add_train_config_options(cxxopts::Options& options) {
     ("max-test-views", "held-out views loaded (0 = all)", cxxopts::value<int>())
     ("scene-space", "auto (NDC for a forward-facing LLFF / COLMAP capture, contract for a 360-degree "
      "capture without alpha, else world) | world | ndc (near/far become 0/1) | contract (unbounded)",
-     cxxopts::value<std::string>());
+     cxxopts::value<std::string>())
+    ("contract-inner-scale", "contracted space: the inner cube's half width as a multiple of the farthest "
+     "training camera's distance from where the cameras look (< 1: the cameras in the contracted shell)",
+     cxxopts::value<float>());
   options.add_options("model")
     ("model", "vanilla (the seed's MLP) | hash (multiresolution hash grid + small MLPs)", cxxopts::value<std::string>())
     ("hash-levels", "hash model: resolution levels", cxxopts::value<int>())
@@ -106,6 +109,7 @@ void apply_train_config_options(const cxxopts::ParseResult& p, TrainConfig& c) {
   set("far", c.far_plane);
   set("max-test-views", c.max_test_views);
   set("scene-space", c.scene_space);
+  set("contract-inner-scale", c.contract_inner_scale);
   set("model", c.model);
   set("hash-levels", c.hash_levels);
   set("hash-table-size", c.hash_log2_table_size);

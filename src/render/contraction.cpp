@@ -19,17 +19,18 @@ ContractionFrame ContractionFrame::from_values(const std::vector<float>& values)
   return {{values[0], values[1], values[2]}, values[3]};
 }
 
-ContractionFrame contraction_frame_around(const Scene& scene, const std::array<float, 3>& centre) {
+ContractionFrame contraction_frame_around(const Scene& scene, const std::array<float, 3>& centre, float camera_scale) {
   // The training views, so held-out views (and how many a run loads) do not move the frame.
   const std::vector<View>& views = !scene.train.empty() ? scene.train : !scene.test.empty() ? scene.test : scene.val;
   require(!views.empty(), "contraction frame of a scene without views");
   for (float c : centre) require(std::isfinite(c), "contraction frame: the centre is not finite");
+  require(camera_scale > 0 && std::isfinite(camera_scale), "contraction frame: the camera scale must be > 0");
   double half = 0;
   for (const View& view : views)
     for (int a = 0; a < 3; ++a)
       half = std::max(half, std::fabs(double(view.camera_to_world[static_cast<std::size_t>(a * 4 + 3)]) -
                                       centre[static_cast<std::size_t>(a)]));
-  half *= kContractedCameraMargin;
+  half *= camera_scale;
   if (!(half > 1e-6)) {
     const Aabb box = scene_box(scene, scene.near_plane, scene.far_plane);
     for (int a = 0; a < 3; ++a) half = std::max(half, 0.5 * (double(box.hi[a]) - box.lo[a]));

@@ -16,7 +16,7 @@ namespace nerfcl {
   X(data) X(downscale) X(background) X(train_background) X(pixel_jitter) X(supersample) X(supersample_after) X(supersample_jitter) X(render_supersample) X(near_plane) X(far_plane) X(max_test_views) \
   X(model) X(depth) X(width) X(skip_layer) X(view_dirs) X(view_width) X(position_levels) X(direction_levels) X(include_input) \
   X(density_activation) X(hash_levels) X(hash_log2_table_size) X(hash_finest_resolution) X(hash_learning_rate) X(scene_box) \
-  X(scene_space) X(ndc_frame) X(contract_frame) \
+  X(scene_space) X(ndc_frame) X(contract_frame) X(contract_inner_scale) \
   X(coarse_samples) X(fine_samples) X(hierarchical) X(density_noise) \
   X(skip_empty) X(occupancy_resolution) X(march_samples) X(march_refine_after) X(march_refined_samples) X(render_march_samples) X(march_budget) X(batch_samples) X(early_termination) X(occupancy_threshold) \
   X(occupancy_decay) X(occupancy_update_interval) X(occupancy_warmup) \
@@ -143,6 +143,7 @@ void TrainConfig::validate() const {
   require(ndc_frame.empty() || ndc_frame.size() == 15, "option ndc_frame needs 15 values (render/ndc.h)");
   require(contract_frame.empty() || contract_frame.size() == 4,
           "option contract_frame needs 4 values (render/contraction.h)");
+  check_range("contract_inner_scale", contract_inner_scale, 0.01f, 100.0f);
   require(scene_space != "contract" || skip_empty,
           "scene_space contract needs skip_empty: only the marcher places samples in contracted space");
   check_range("coarse_samples", coarse_samples, hierarchical ? 3 : 1, 4096);

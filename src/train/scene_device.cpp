@@ -66,7 +66,7 @@ void resolve_scene_space(TrainConfig& config, const Scene& scene) {
       for (const View& view : scene.train) poses.push_back(view.camera_to_world);
       require(!poses.empty(), "a contracted scene needs training views");
       const OrbitFrame orbit = orbit_frame(poses, scene.near_plane, scene.far_plane);
-      config.contract_frame = contraction_frame_around(scene, orbit.target).to_values();
+      config.contract_frame = contraction_frame_around(scene, orbit.target, config.contract_inner_scale).to_values();
     }
     const ContractionFrame frame = ContractionFrame::from_values(config.contract_frame);
     if (config.near_plane < 0) config.near_plane = scene.near_plane;

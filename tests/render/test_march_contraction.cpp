@@ -289,7 +289,7 @@ TEST_CASE("a contracted occupancy grid weighs each cell's density by the march's
   CHECK(weighted > 0);
 }
 
-TEST_CASE("the contraction frame: the training cameras' widest offset from the centre times the margin",
+TEST_CASE("the contraction frame: the training cameras' widest offset from the centre times the camera scale",
           "[occupancy][contract]") {
   Scene scene;
   const double centres[4][3] = {{1, 0, 0}, {-1, 2, 0}, {0, 0, 3}, {0, -2, -3}};
@@ -301,21 +301,23 @@ TEST_CASE("the contraction frame: the training cameras' widest offset from the c
   View held_out;  // far away, and not a training view: ignored
   held_out.camera_to_world = {1, 0, 0, 100, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
   scene.test.push_back(held_out);
-  const ContractionFrame frame = contraction_frame_around(scene, {0, 0, 0});
+  const ContractionFrame frame = contraction_frame_around(scene, {0, 0, 0}, 1.1f);
   CHECK(frame.centre == std::array<float, 3>{0, 0, 0});
-  CHECK(frame.unit == Approx(1.0 / (3.0 * kContractedCameraMargin)).epsilon(1e-6));
+  CHECK(frame.unit == Approx(1.0 / (3.0 * 1.1)).epsilon(1e-6));
   // About another centre: the widest offset is |-3 - 1| = 4 (the fourth camera's z).
-  const ContractionFrame shifted = contraction_frame_around(scene, {0.5f, 0, 1});
+  const ContractionFrame shifted = contraction_frame_around(scene, {0.5f, 0, 1}, 0.4f);
   CHECK(shifted.centre == std::array<float, 3>{0.5f, 0, 1});
-  CHECK(shifted.unit == Approx(1.0 / (4.0 * kContractedCameraMargin)).epsilon(1e-6));
+  CHECK(shifted.unit == Approx(1.0 / (4.0 * 0.4)).epsilon(1e-6));
   // Every camera on the centre: the scene box's half width (here the frustum hull of the four views).
   Scene one;
   one.near_plane = 1, one.far_plane = 2;
   one.train = {scene.train[0], scene.train[0]};
   one.train[0].intrinsics = one.train[1].intrinsics = {100, 100, 50, 50, 100, 100};
-  const ContractionFrame fallback = contraction_frame_around(one, {1, 0, 0});
+  const ContractionFrame fallback = contraction_frame_around(one, {1, 0, 0}, 0.4f);
   CHECK(fallback.unit > 0);
   CHECK(std::isfinite(fallback.unit));
+  CHECK_THROWS_WITH(contraction_frame_around(scene, {0, 0, 0}, 0.0f), Catch::Contains("camera scale must be > 0"));
+  CHECK_THROWS_WITH(contraction_frame_around(scene, {0, 0, 0}, NAN), Catch::Contains("camera scale must be > 0"));
   const ContractionFrame back = ContractionFrame::from_values(frame.to_values());
   CHECK(back.centre == frame.centre);
   CHECK(back.unit == frame.unit);

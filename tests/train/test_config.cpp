@@ -55,6 +55,9 @@ TEST_CASE("config rejects unknown fields, wrong types and out-of-range values", 
   config.epochs = 0;
   CHECK_THROWS_WITH(config.validate(), Catch::Contains("no length"));
   config = TrainConfig();
+  config.contract_inner_scale = 0;
+  CHECK_THROWS_WITH(config.validate(), Catch::Contains("contract_inner_scale"));
+  config = TrainConfig();
   config.learning_rate = 1e9f;
   CHECK_THROWS_WITH(config.validate(), Catch::Contains("learning_rate"));
   CHECK_THROWS_WITH(TrainConfig::load("/nonexistent/config.json"), Catch::Contains("cannot open config file"));

@@ -82,8 +82,8 @@ TEST_CASE("a 360-degree capture trains contracted by the auto rule, evaluates, a
   }
   const fs::path dir = fs::temp_directory_path() / "nerfcl_scene_space_contract";
   fs::remove_all(dir);
-  const std::string common =
-      " --data " + beer + " --downscale 16 --steps 60 --eval-every 0 --max-test-views 1 --no-progress";
+  const std::string loaded = " --data " + beer + " --downscale 16 --eval-every 0 --max-test-views 1 --no-progress";
+  const std::string common = loaded + " --steps 60";
   const auto contracted = run_nerfcl("train" + common + " --out " + (dir / "contract").string());
   INFO(contracted.output);
   REQUIRE(contracted.exit_code == 0);
@@ -121,6 +121,22 @@ TEST_CASE("a 360-degree capture trains contracted by the auto rule, evaluates, a
     for (int a = 0; a < 3; ++a)
       beyond_unit_cube = beyond_unit_cube || std::fabs(v[a] - config["contract_frame"][a].get<double>()) > 1.0;
   CHECK((half <= 1.0 || beyond_unit_cube));
+
+  // --contract-inner-scale sizes the inner cube about the same centre: half width in proportion to it.
+  const double preset_scale = config["contract_inner_scale"].get<double>();
+  const auto smaller =
+      run_nerfcl("train" + loaded + " --steps 2 --contract-inner-scale 0.125 --out " + (dir / "smaller").string());
+  INFO(smaller.output);
+  REQUIRE(smaller.exit_code == 0);
+  const nlohmann::json smaller_config = model_config(dir / "smaller");
+  for (int a = 0; a < 3; ++a) CHECK(smaller_config["contract_frame"][a] == config["contract_frame"][a]);
+  // Both units are 1 / (scale * the same float offset), each rounded once to float: 2 ulp of the ratio.
+  CHECK(smaller_config["contract_frame"][3].get<double>() / unit == Approx(preset_scale / 0.125).epsilon(1e-6));
+  const auto refused =
+      run_nerfcl("train" + loaded + " --steps 2 --contract-inner-scale 0 --out " + (dir / "zero").string());
+  CHECK(refused.exit_code != 0);
+  CHECK_THAT(refused.output, Catch::Contains("contract_inner_scale"));
+  CHECK_FALSE(fs::exists(dir / "zero" / "config.json"));
 
   const auto world = run_nerfcl("train" + common + " --scene-space world --out " + (dir / "world").string());
   INFO(world.output);

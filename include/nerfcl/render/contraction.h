@@ -27,11 +27,13 @@ constexpr float kContractedFar = 1e4f;
 
 // The inner cube of an unbounded capture, about a given centre (the caller's: resolve_scene_space takes the
 // point nearest every training camera's optical axis, where a capture's cameras look, as colmap2nerf
-// centres its scenes): half width = the largest |camera centre - centre|_inf over the training cameras,
-// times kContractedCameraMargin so that no camera sits on the inner cube's face (mip-NeRF 360's and
-// nerfstudio's auto-scaling: every camera inside the uncontracted region). A layout whose cameras all sit
-// on the centre takes the half width of the scene's own box (render/aabb.h scene_box).
-constexpr float kContractedCameraMargin = 1.1f;
-ContractionFrame contraction_frame_around(const Scene& scene, const std::array<float, 3>& centre);
+// centres its scenes): half width = camera_scale times the largest |camera centre - centre|_inf over the
+// training cameras. Above 1 every camera sits inside the uncontracted region (mip-NeRF 360's and
+// nerfstudio's auto-scaling; the scale 1.1 of nerfcl before session 16); below 1 the inner cube holds what
+// the cameras look at and the cameras sit in the contracted shell, as instant-ngp's unit cube holds the
+// object with the cameras outside it: the object then gets more of the grid's cells, the field's
+// resolution and the march's fine steps (train/config.h contract_inner_scale). A layout whose cameras all
+// sit on the centre takes the half width of the scene's own box (render/aabb.h scene_box).
+ContractionFrame contraction_frame_around(const Scene& scene, const std::array<float, 3>& centre, float camera_scale);
 
 }  // namespace nerfcl

@@ -56,6 +56,9 @@ struct TrainConfig {
   std::string scene_space = "auto";
   std::vector<float> ndc_frame;       // the resolved NDC frame (15 values, NdcSpace::to_values) when "ndc"
   std::vector<float> contract_frame;  // the resolved contraction (4 values, ContractionFrame) when "contract"
+  float contract_inner_scale = 1.1f;  // a new frame's inner half width: this times the farthest training camera's
+                                      // |offset|_inf from where they look (render/contraction.h; < 1: the
+                                      // cameras in the contracted shell, the inner cube on what they see)
 
   // --- sampling ---
   int coarse_samples = 64;     // stratified samples per ray (N_c)
