@@ -14,6 +14,8 @@
 //   dL/dtau_i = T_{i+1} g_i - S_i,  S_i = sum_{j>i} w_j g_j   (suffix sum, accumulated back to front)
 //   dL/draw_i = dL/dtau_i delta_i act'(x_i),  dL/dc_i = w_i gC.
 // bg enters only through g_j's constant term, so a per-ray bg changes nothing else in the backward.
+// A loss may also depend on the weights themselves (the distortion loss, distortion.cl): with gW_j = dL/dw_j
+// given per sample (has_grad_weights), g_j gains + gW_j and the same two lines hold.
 // Early termination (eps > 0): samples with T_i < eps get w_i = 0 and zero gradients, and every sum runs
 // over the included samples only, which is the exact gradient of the truncated sum.
 // Last-sample delta (1e10 |d|, at most 1e30) is finite and tau = 0 whenever sigma = 0 or delta = 0,
@@ -103,7 +105,8 @@ __kernel void composite_forward(__global const uint* ray_offset, __global const 
 // composite_backward: per ray, pass 1 (front to back) recomputes x_i, tau_i, T_{i+1}, w_i exactly as the
 // forward and parks T_{i+1} in grad_raw_sigma[s], w_i and delta_i act'(x_i) in grad_sample_rgb[3s..3s+1];
 // pass 2 (back to front) accumulates S_i and writes dL/draw_i, dL/dc_i over them. Shapes: as forward, plus
-// grad_rgb [rays*3], grad_depth, grad_acc [rays] (read only when has_depth / has_acc), grad_raw_sigma
+// grad_rgb [rays*3], grad_depth, grad_acc [rays] (read only when has_depth / has_acc), grad_weights
+// [n_samples] (read only when has_grad_weights), grad_raw_sigma
 // [n_samples], grad_sample_rgb [n_samples*3]. Invalid layouts write nothing.
 __kernel void composite_backward(__global const uint* ray_offset, __global const uint* ray_count,
                                  __global const uint* keys, const uint rays, const uint n_samples,
@@ -113,7 +116,8 @@ __kernel void composite_backward(__global const uint* ray_offset, __global const
                                  const float bg_g, const float bg_b, __global const float* ray_background,
                                  const int has_ray_background, const float termination, __global const float* grad_rgb,
                                  __global const float* grad_depth, const int has_depth, __global const float* grad_acc,
-                                 const int has_acc, __global float* grad_raw_sigma, __global float* grad_sample_rgb) {
+                                 const int has_acc, __global const float* grad_weights, const int has_grad_weights,
+                                 __global float* grad_raw_sigma, __global float* grad_sample_rgb) {
   const uint r = get_global_id(0);
   if (r >= rays) return;
   const uint first = ray_offset[r], count = ray_count[r], key = keys[r];
@@ -141,7 +145,7 @@ __kernel void composite_backward(__global const uint* ray_offset, __global const
     grad_sample_rgb[3 * s + 1] = optical_depth_derivative(sigma, ds) * density_activation_derivative(x, activation);
   }
 
-  // Pass 2: g_i = <gC, c_i> + gD t_i + (gA - <gC, bg>).
+  // Pass 2: g_i = <gC, c_i> + gD t_i + (gA - <gC, bg>) (+ gW_i).
   const float3 g_colour = (float3)(grad_rgb[3 * r], grad_rgb[3 * r + 1], grad_rgb[3 * r + 2]);
   const float g_depth = has_depth ? grad_depth[r] : 0.0f;
   const float3 bg = composite_background(r, bg_r, bg_g, bg_b, ray_background, has_ray_background);
@@ -152,7 +156,8 @@ __kernel void composite_backward(__global const uint* ray_offset, __global const
     const float next_transmittance = grad_raw_sigma[s];
     const float w = grad_sample_rgb[3 * s];
     const float chain = grad_sample_rgb[3 * s + 1];
-    const float g = dot(g_colour, (float3)(rgb[3 * s], rgb[3 * s + 1], rgb[3 * s + 2])) + g_depth * t[s] + g_constant;
+    const float g = dot(g_colour, (float3)(rgb[3 * s], rgb[3 * s + 1], rgb[3 * s + 2])) + g_depth * t[s] + g_constant +
+                    (has_grad_weights ? grad_weights[s] : 0.0f);
     const float grad_tau = next_transmittance * g - suffix;
     suffix += w * g;
     grad_raw_sigma[s] = chain == 0.0f ? 0.0f : grad_tau * chain;

@@ -74,9 +74,12 @@ void add_train_config_options(cxxopts::Options& options) {
     ("render-march-samples", "rendering's march step: box diagonal / this (0: the training step)",
      cxxopts::value<int>())
     ("early-termination", "stop a ray once transmittance < this (0: off)", cxxopts::value<float>())
-    ("occupancy-threshold", "opacity over one step above which a cell is occupied", cxxopts::value<float>())
+    ("occupancy-threshold", "opacity over one step above which a cell is occupied (< 0: by the scene, 0.05 in a "
+     "contracted capture, else 0.01)", cxxopts::value<float>())
     ("occupancy-update-interval", "grid update every N steps", cxxopts::value<int>())
-    ("occupancy-warmup", "steps during which every cell is probed", cxxopts::value<int>());
+    ("occupancy-warmup", "steps during which every cell is probed", cxxopts::value<int>())
+    ("distortion-weight", "weight of the distortion loss on each ray's weights (mip-NeRF 360; 0: off)",
+     cxxopts::value<float>());
   options.add_options("optimisation")
     ("batch-rays", "rays per step", cxxopts::value<int>())
     ("batching", "all (shuffled across images) | image (one image per step)", cxxopts::value<std::string>())
@@ -160,6 +163,7 @@ void apply_train_config_options(const cxxopts::ParseResult& p, TrainConfig& c) {
   set("occupancy-threshold", c.occupancy_threshold);
   set("occupancy-update-interval", c.occupancy_update_interval);
   set("occupancy-warmup", c.occupancy_warmup);
+  set("distortion-weight", c.distortion_weight);
   set("batch-rays", c.batch_rays);
   set("batching", c.batching);
   set("lr", c.learning_rate);

@@ -96,7 +96,7 @@ void composite_backward(Context& context, const SampleLayout& layout, const RayB
                         const DeviceBuffer<float>& delta, const DeviceBuffer<float>& t, const CompositeParams& params,
                         const DeviceBuffer<float>& grad_rgb, const DeviceBuffer<float>* grad_depth,
                         const DeviceBuffer<float>* grad_acc, DeviceBuffer<float>& grad_raw_sigma,
-                        DeviceBuffer<float>& grad_sample_rgb) {
+                        DeviceBuffer<float>& grad_sample_rgb, const DeviceBuffer<float>* grad_weights) {
   const char* routine = "composite_backward";
   check_params(routine, params);
   std::size_t samples = check_inputs(routine, layout, rays_in, rays, raw_sigma, rgb, delta, t);
@@ -104,16 +104,19 @@ void composite_backward(Context& context, const SampleLayout& layout, const RayB
   detail::require_size(routine, grad_rgb, rays * 3);
   if (grad_depth) detail::require_size(routine, *grad_depth, rays);
   if (grad_acc) detail::require_size(routine, *grad_acc, rays);
+  if (grad_weights) detail::require_size(routine, *grad_weights, samples);
   // Absent upstream gradients are flagged off; grad_rgb stands in as a valid, never-read buffer.
   const DeviceBuffer<float>& depth_arg = grad_depth ? *grad_depth : grad_rgb;
   const DeviceBuffer<float>& acc_arg = grad_acc ? *grad_acc : grad_rgb;
+  const DeviceBuffer<float>& weights_arg = grad_weights ? *grad_weights : grad_rgb;
   context.run(context.kernel("render/composite.cl", "composite_backward"), {rays, context.default_local_size()},
               layout.ray_offset, layout.ray_count, rays_in.keys, static_cast<cl_uint>(rays),
               static_cast<cl_uint>(samples), raw_sigma, rgb, delta, t, density_activation_code(params.activation),
               params.noise_std, params.key.seed, params.key.step, params.background[0], params.background[1],
               params.background[2], ray_background_arg(routine, params, rays, grad_rgb),
               cl_int(params.ray_background ? 1 : 0), params.termination_threshold, grad_rgb, depth_arg,
-              cl_int(grad_depth ? 1 : 0), acc_arg, cl_int(grad_acc ? 1 : 0), grad_raw_sigma, grad_sample_rgb);
+              cl_int(grad_depth ? 1 : 0), acc_arg, cl_int(grad_acc ? 1 : 0), weights_arg, cl_int(grad_weights ? 1 : 0),
+              grad_raw_sigma, grad_sample_rgb);
 }
 
 }  // namespace nerfcl

@@ -49,6 +49,8 @@ OccupancyConfig occupancy_config(const TrainConfig& config, std::size_t chunk) {
   OccupancyConfig grid;
   grid.resolution = config.occupancy_resolution;
   grid.decay = config.occupancy_decay;
+  require(config.occupancy_threshold > 0,
+          "occupancy_threshold is still 'by the scene' (< 0): resolve_scene_space resolves it before a grid is built");
   grid.opacity_threshold = config.occupancy_threshold;
   // The opacity threshold refers to one step of the initial march (a density threshold that a refined
   // step leaves unchanged, so refining does not empty cells).
@@ -81,6 +83,8 @@ MarchPass::MarchPass(Context& ctx, const TrainConfig& config, std::size_t rays, 
       grad_raw_sigma_(ctx, sample_capacity, "march.grad_raw_sigma"),
       grad_sample_rgb_(ctx, sample_capacity * 3, "march.grad_sample_rgb"),
       loss_(ctx, 1, "march.loss"),
+      distortion_ray_loss_(ctx, config.distortion_weight > 0 ? rays : 1, "march.distortion_loss"),
+      grad_weights_(ctx, config.distortion_weight > 0 ? sample_capacity : 1, "march.grad_weights"),
       initial_step_(march_step(config)),
       refined_step_(march_step_at(config, UINT64_MAX)),  // the initial step when nothing is refined
       refine_after_(static_cast<std::uint64_t>(config.march_refine_after)),
@@ -95,6 +99,11 @@ MarchPass::MarchPass(Context& ctx, const TrainConfig& config, std::size_t rays, 
   march_.max_steps = static_cast<cl_uint>(std::min<std::size_t>(sample_capacity, UINT32_MAX));
   visibility_.activation = activation_of(config);
   visibility_.transmittance_threshold = config.early_termination;
+  distortion_.space = march_.contraction ? DistortionSpace::Inverse : DistortionSpace::Linear;
+  distortion_.near = config.near_plane;
+  distortion_.far = config.far_plane;
+  require(config.distortion_weight == 0 || !march_.contraction || config.near_plane > 0,
+          "distortion_weight in a contracted scene needs near > 0 (distances are normalised in 1/t)");
 }
 
 void MarchPass::set_step(std::uint64_t step) {
@@ -168,6 +177,7 @@ std::size_t MarchPass::forward(Context& ctx, const RayBuffers& rays, std::size_t
   }
   marched_samples_ = marched_.samples;
   active_ = &marched_;
+  distortion_pending_ = false;
   mark("march");
   if (visibility_.transmittance_threshold > 0) {
     // Early termination: density alone at every marched sample, then keep those still visible.
@@ -187,11 +197,23 @@ std::size_t MarchPass::forward(Context& ctx, const RayBuffers& rays, std::size_t
   return rays_done_;
 }
 
+void MarchPass::distortion(Context& ctx, const RayBuffers& rays, float scale) {
+  require(active_ != nullptr, "MarchPass::distortion needs a forward");
+  require(grad_weights_.size() >= active_->samples && distortion_ray_loss_.size() >= rays_done_,
+          "MarchPass::distortion: the pass was built without distortion_weight");
+  distortion_.scale = scale;
+  distortion_loss(ctx, active_->layout, rays, rays_done_, active_->t, active_->delta, composite_.weights, distortion_,
+                  distortion_ray_loss_, grad_weights_);
+  distortion_pending_ = true;
+  mark("distortion loss");
+}
+
 bool MarchPass::backward(Context& ctx, const RayBuffers& rays, RadianceField& field, const CompositeParams& params) {
   require(active_ != nullptr, "MarchPass::backward needs a forward");
   if (active_->samples == 0) return false;
   composite_backward(ctx, active_->layout, rays, rays_done_, raw_sigma_, sample_rgb_, active_->delta, active_->t,
-                     params, grad_ray_rgb_, nullptr, nullptr, grad_raw_sigma_, grad_sample_rgb_);
+                     params, grad_ray_rgb_, nullptr, nullptr, grad_raw_sigma_, grad_sample_rgb_,
+                     distortion_pending_ ? &grad_weights_ : nullptr);
   mark("composite backward");
   field.backward(grad_raw_sigma_, grad_sample_rgb_, active_->samples);
   mark("field backward");

@@ -199,6 +199,10 @@ void NerfPipeline::loss(std::size_t n, const DeviceBuffer<float>& target) {
   if (march_) {
     pixel_loss(march_->composite().rgb, march_->grad_ray_rgb(), march_->loss());
     mark("loss");
+    // The distortion loss is a mean over every rank's rays: per ray lambda / (K pixels) of this rank's share.
+    if (config_.distortion_weight > 0 && pixels > 0)
+      march_->distortion(ctx_, sampled_rays(),
+                         scale * config_.distortion_weight / static_cast<float>(per_pixel * pixels));
     return;
   }
   pixel_loss(coarse_.composite.rgb, coarse_.grad_ray_rgb, coarse_.loss);

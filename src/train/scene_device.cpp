@@ -59,6 +59,8 @@ void resolve_scene_space(TrainConfig& config, const Scene& scene) {
                 " space, where the box is in that space's units: say --scene-space world (a world box) or " +
                 config.scene_space + " (a box in its units)");
   }
+  if (config.occupancy_threshold < 0)
+    config.occupancy_threshold = config.scene_space == "contract" ? kContractedOccupancyThreshold : kOccupancyThreshold;
   if (config.scene_space == "contract") {
     if (config.contract_frame.empty()) {
       // Centred where the training cameras look: the point nearest their optical axes (model_cameras.h).

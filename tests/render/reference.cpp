@@ -147,6 +147,27 @@ double composite_ray_loss(const PackedRays& p, const CompositeSettings& s, std::
   return gc[0] * colour[0] + gc[1] * colour[1] + gc[2] * colour[2] + gd * depth + ga * acc;
 }
 
+double distortion_loss(const double* t, const double* delta, const double* w, std::size_t n, double norm, bool inverse,
+                       double near, double far) {
+  auto normalised = [&](double depth) {  // s(t), clamped to [0, 1]
+    const double s =
+        inverse ? (depth <= 0 ? 0.0 : (1 / near - 1 / depth) / (1 / near - 1 / far)) : (depth - near) / (far - near);
+    return std::min(1.0, std::max(0.0, s));
+  };
+  std::vector<double> m(n), u(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const double a = normalised(t[i]), b = normalised(t[i] + delta[i] / norm);
+    m[i] = 0.5 * (a + b);
+    u[i] = b - a;
+  }
+  double loss = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t j = 0; j < n; ++j) loss += w[i] * w[j] * std::fabs(m[i] - m[j]);
+    loss += w[i] * w[i] * u[i] / 3;
+  }
+  return loss;
+}
+
 std::vector<double> sample_pdf(const std::vector<double>& t, const std::vector<double>& w, const std::vector<double>& u,
                                std::vector<double>* slope) {
   const std::size_t nc = t.size();

@@ -73,6 +73,12 @@ CompositeResult composite(const PackedRays& p, const CompositeSettings& s);
 double composite_ray_loss(const PackedRays& p, const CompositeSettings& s, std::size_t r, const double* gc, double gd,
                           double ga);
 
+// mip-NeRF 360's distortion loss of one ray by its pairwise double sum (kernels/render/distortion.cl states it):
+// samples [t_i, t_i + delta_i / |d|] (n of them, |d| = norm) mapped to s in [0, 1] (linear over [near, far],
+// or in 1/t when inverse), L = sum_ij w_i w_j |m_i - m_j| + 1/3 sum_i w_i^2 (b_i - a_i).
+double distortion_loss(const double* t, const double* delta, const double* w, std::size_t n, double norm, bool inverse,
+                       double near, double far);
+
 // The seed's sample_pdf for one ray, in double: fine depths (unsorted order = order of u) given the
 // coarse depths t [nc], weights w [nc] and u [nf]; also the interpolation slope |dt/du| of each sample.
 std::vector<double> sample_pdf(const std::vector<double>& t, const std::vector<double>& w, const std::vector<double>& u,

@@ -37,6 +37,7 @@ TEST_CASE("nerfcl rejects bad commands and options with a message and a non-zero
       {"train --skip-empty --march-samples 2 --out " + out.string(), "march_samples"},
       {"train --skip-empty --no-skip-empty --out " + out.string(), "contradict"},
       {"train --skip-empty --early-termination 0.9 --out " + out.string(), "early_termination"},
+      {"train --skip-empty --distortion-weight -1 --out " + out.string(), "distortion_weight"},
       {"train --render-supersample 5 --out " + out.string(), "render_supersample"},
       {"train --render-march-samples 3 --out " + out.string(), "render_march_samples"},
       {"eval --model /nonexistent/model --render-supersample -2", "--render-supersample must be in [0, 4]"},

@@ -1,5 +1,6 @@
 // TrainConfig: defaults are valid, JSON round-trips, bad values and unknown fields are rejected.
 #include <catch2/catch.hpp>
+#include <cmath>
 #include <filesystem>
 
 #include "nerfcl/train/config.h"
@@ -57,6 +58,22 @@ TEST_CASE("config rejects unknown fields, wrong types and out-of-range values", 
   config = TrainConfig();
   config.contract_inner_scale = 0;
   CHECK_THROWS_WITH(config.validate(), Catch::Contains("contract_inner_scale"));
+  config = TrainConfig();
+  config.occupancy_threshold = -1;  // "by the scene": resolve_scene_space sets it
+  CHECK_NOTHROW(config.validate());
+  config.occupancy_threshold = std::nanf("");
+  CHECK_THROWS_WITH(config.validate(), Catch::Contains("occupancy_threshold"));
+  config.occupancy_threshold = 1.5f;
+  CHECK_THROWS_WITH(config.validate(), Catch::Contains("occupancy_threshold"));
+  config = TrainConfig();
+  config.skip_empty = true;
+  config.hierarchical = false;
+  config.distortion_weight = -0.01f;
+  CHECK_THROWS_WITH(config.validate(), Catch::Contains("distortion_weight"));
+  config.distortion_weight = 0.01f;
+  CHECK_NOTHROW(config.validate());
+  config.skip_empty = false;  // the stratified passes have no distortion loss
+  CHECK_THROWS_WITH(config.validate(), Catch::Contains("distortion_weight needs skip_empty"));
   config = TrainConfig();
   config.learning_rate = 1e9f;
   CHECK_THROWS_WITH(config.validate(), Catch::Contains("learning_rate"));

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "nerfcl/mesh/triangle_mesh.h"
+#include "nerfcl/train/scene_device.h"
 #include "support/test_context.h"
 
 using nerfcl::testing::run_nerfcl;
@@ -36,6 +37,8 @@ TEST_CASE("fern trains in NDC by the auto rule, world space on request", "[train
   CHECK(config["near_plane"] == 0.0);
   CHECK(config["far_plane"] == 1.0);
   CHECK(config["scene_box"] == nlohmann::json({-1.5, -1.5, -1.0, 1.5, 1.5, 1.0}));
+  // The default preset's occupancy threshold "by the scene" (< 0): the bounded-scene value here.
+  CHECK(config["occupancy_threshold"].get<float>() == nerfcl::kOccupancyThreshold);
   // The NDC frame's near plane: 0.75 of fern's smallest near bound, of which the loader's near plane is 0.9.
   const auto info = run_nerfcl("info --data " + fern + " --downscale 3");
   REQUIRE(info.exit_code == 0);
@@ -94,6 +97,8 @@ TEST_CASE("a 360-degree capture trains contracted by the auto rule, evaluates, a
   CHECK(unit > 0);
   CHECK(config["scene_box"] == nlohmann::json({-2.0, -2.0, -2.0, 2.0, 2.0, 2.0}));
   CHECK(config["far_plane"].get<double>() == Approx(1e4 / unit).epsilon(1e-5));
+  // The default preset's occupancy threshold "by the scene": the contracted capture's value.
+  CHECK(config["occupancy_threshold"].get<float>() == nerfcl::kContractedOccupancyThreshold);
   const auto eval = run_nerfcl("eval --model " + (dir / "contract").string() + " --max-views 1 --json " +
                                (dir / "contract.json").string());
   INFO(eval.output);
@@ -125,10 +130,12 @@ TEST_CASE("a 360-degree capture trains contracted by the auto rule, evaluates, a
   // --contract-inner-scale sizes the inner cube about the same centre: half width in proportion to it.
   const double preset_scale = config["contract_inner_scale"].get<double>();
   const auto smaller =
-      run_nerfcl("train" + loaded + " --steps 2 --contract-inner-scale 0.125 --out " + (dir / "smaller").string());
+      run_nerfcl("train" + loaded + " --steps 2 --contract-inner-scale 0.125 --occupancy-threshold 0.02 --out " +
+                 (dir / "smaller").string());
   INFO(smaller.output);
   REQUIRE(smaller.exit_code == 0);
   const nlohmann::json smaller_config = model_config(dir / "smaller");
+  CHECK(smaller_config["occupancy_threshold"].get<float>() == 0.02f);  // a value given wins over "by the scene"
   for (int a = 0; a < 3; ++a) CHECK(smaller_config["contract_frame"][a] == config["contract_frame"][a]);
   // Both units are 1 / (scale * the same float offset), each rounded once to float: 2 ulp of the ratio.
   CHECK(smaller_config["contract_frame"][3].get<double>() / unit == Approx(preset_scale / 0.125).epsilon(1e-6));
@@ -143,5 +150,6 @@ TEST_CASE("a 360-degree capture trains contracted by the auto rule, evaluates, a
   REQUIRE(world.exit_code == 0);
   CHECK(model_config(dir / "world")["scene_space"] == "world");
   CHECK(model_config(dir / "world")["contract_frame"].empty());
+  CHECK(model_config(dir / "world")["occupancy_threshold"].get<float>() == nerfcl::kOccupancyThreshold);
   fs::remove_all(dir);
 }

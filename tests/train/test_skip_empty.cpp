@@ -29,6 +29,13 @@ namespace {
 // leaves 4.3 dB for another device's rounding (it changes the whole trajectory; not measured elsewhere) and
 // sits 8.6 dB over the trivial predictor (the white background alone, 9.4 dB).
 constexpr double kSkipThresholdPsnr = 18.0;
+// The e2e run again with the distortion loss at this weight: its held-out rays' mean distortion must fall
+// below this fraction of the run without it. Measured on PoCL: 0.0131 -> 0.0078 (0.59; at weight 0.1 only
+// 0.94, the floor of a surface one march step deep, u / 3 per opaque ray, is most of it), PSNR about 21 dB, still
+// past kSkipThresholdPsnr. 0.8 leaves room for another device's trajectory; a loss that does not reach the
+// densities (or an unscaled one that wrecks the fit) fails one check or the other.
+constexpr float kE2eDistortionWeight = 1.0f;
+constexpr double kE2eDistortionRatio = 0.8;
 
 using testing::tiny_network;
 
@@ -57,6 +64,40 @@ HostRays make_rays(std::size_t n) {
   }
   return rays;
 }
+// The mean distortion (ref::distortion_loss, unit weight, linear over the model's [near, far]) of every ray of
+// held-out view 0 as the model in dir renders it (in chunks, as render_view): how spread each ray's weight is.
+double held_out_distortion(Context& ctx, const fs::path& dir) {
+  LoadedModel model = load_model(ctx, dir.string(), {1, 1, 1});
+  Scene scene = load_scene(model.config.data, scene_load_options(model.config, {"test"}));
+  scene.test.resize(1);
+  DeviceSplit split(ctx, scene.test, "test", false, scene.background);
+  NerfPipeline& p = *model.pipeline;
+  REQUIRE(p.render_subpixels() == 1);
+  const std::size_t pixels = split.pixels_per_image();
+  double sum = 0;
+  for (std::size_t first = 0; first < pixels;) {
+    const std::size_t want = std::min(p.render_capacity_pixels(), pixels - first);
+    rays_generate_range(ctx, split.cameras, 0, static_cast<cl_uint>(first), want, p.rays());
+    const std::size_t n = p.forward(want, /*training=*/false, RandomKey{});
+    REQUIRE(n > 0);
+    const PackedSamples& kept = p.march_pass()->kept();
+    const std::vector<cl_uint> offset = kept.layout.ray_offset.download(), count = kept.layout.ray_count.download();
+    const std::vector<float> t = kept.t.download(), delta = kept.delta.download();
+    const std::vector<float> w = p.final_composite().weights.download(), d = p.rays().directions.download();
+    for (std::size_t r = 0; r < n; ++r) {
+      const std::vector<double> tr(t.begin() + offset[r], t.begin() + offset[r] + count[r]);
+      const std::vector<double> dr(delta.begin() + offset[r], delta.begin() + offset[r] + count[r]);
+      const std::vector<double> wr(w.begin() + offset[r], w.begin() + offset[r] + count[r]);
+      const double norm = std::sqrt(double(d[3 * r]) * d[3 * r] + double(d[3 * r + 1]) * d[3 * r + 1] +
+                                    double(d[3 * r + 2]) * d[3 * r + 2]);
+      sum += testing::ref::distortion_loss(tr.data(), dr.data(), wr.data(), count[r], norm, false,
+                                           model.config.near_plane, model.config.far_plane);
+    }
+    first += n;
+  }
+  return sum / double(pixels);
+}
+
 // Uploads rays [first, first + count) of host into the first slots of the device rays.
 void upload_rays(const HostRays& host, std::size_t first, std::size_t count, RayBuffers& rays) {
   rays.origins.upload(host.o.data() + first * 3, count * 3);
@@ -444,6 +485,19 @@ TEST_CASE("skipping trains the lego past a measured PSNR with few samples per ra
   Checkpoint stripped = checkpoint;
   stripped.bytes.clear();
   CHECK_THROWS_WITH(restore_checkpoint(stripped, *model.pipeline, false), Catch::Contains("occupancy grid"));
+
+  // The same run with the distortion loss (kernels/render/distortion.cl): the held-out rays' weights end less
+  // spread along them, at a PSNR still past the threshold.
+  c.distortion_weight = kE2eDistortionWeight;
+  const fs::path with_loss = fresh_dir("e2e_distortion");
+  options.out_dir = with_loss.string();
+  const TrainResult distorted = train(ctx, c, options);
+  REQUIRE(distorted.status == TrainStatus::Finished);
+  const double spread = held_out_distortion(ctx, dir), tighter = held_out_distortion(ctx, with_loss);
+  INFO("held-out distortion " << spread << " without the loss, " << tighter << " with it; PSNR "
+                              << distorted.test_psnr);
+  CHECK(distorted.test_psnr > kSkipThresholdPsnr);
+  CHECK(tighter < kE2eDistortionRatio * spread);
 }
 
 TEST_CASE("a skipping run resumed after an interruption ends bit-exact, occupancy grid included", "[skip][resume]") {

@@ -53,13 +53,14 @@ void composite_forward(Context& context, const SampleLayout& layout, const RayBu
                        CompositeOutputs& out);
 
 // Gradients of a loss L w.r.t. raw_sigma [S] and the sample colours [S*3], given dL/drgb [R*3] and
-// optionally dL/ddepth [R] and dL/dacc [R] (nullptr = zero). Same inputs and params as the forward.
+// optionally dL/ddepth [R], dL/dacc [R] and dL/dw [S] of a loss on the weights themselves (the distortion
+// loss; nullptr = zero). Same inputs and params as the forward.
 // O(samples) per ray (two passes, suffix sums; grad_raw_sigma and grad_sample_rgb double as scratch).
 void composite_backward(Context& context, const SampleLayout& layout, const RayBuffers& rays_in, std::size_t rays,
                         const DeviceBuffer<float>& raw_sigma, const DeviceBuffer<float>& rgb,
                         const DeviceBuffer<float>& delta, const DeviceBuffer<float>& t, const CompositeParams& params,
                         const DeviceBuffer<float>& grad_rgb, const DeviceBuffer<float>* grad_depth,
                         const DeviceBuffer<float>* grad_acc, DeviceBuffer<float>& grad_raw_sigma,
-                        DeviceBuffer<float>& grad_sample_rgb);
+                        DeviceBuffer<float>& grad_sample_rgb, const DeviceBuffer<float>* grad_weights = nullptr);
 
 }  // namespace nerfcl

@@ -84,10 +84,15 @@ struct TrainConfig {
                                        // the rest are not trained this step. 0, or more than the capacity
                                        // batch_rays * march_budget: that capacity. Rendering uses the capacity.
   float early_termination = 1e-4f;     // drop samples once transmittance < this (0 = off)
-  float occupancy_threshold = 0.01f;   // a cell is occupied when its opacity over one step exceeds this
+  float occupancy_threshold = 0.01f;   // a cell is occupied when its opacity over one step exceeds this;
+                                       // < 0: by the scene (resolve_scene_space: kContractedOccupancyThreshold
+                                       // in a contracted capture, kOccupancyThreshold elsewhere)
   float occupancy_decay = 0.95f;       // decayed running maximum of each cell's density
   int occupancy_update_interval = 16;  // grid update every this many steps
   int occupancy_warmup = 256;          // steps during which every cell is probed at each update
+  float distortion_weight = 0.0f;      // lambda of the distortion loss (mip-NeRF 360) on each trained ray's
+                                       // weights, mean over the step's rays, in normalised distance (linear
+                                       // over [near, far]; 1/t in a contracted scene); 0 = off
 
   // --- optimisation ---
   int batch_rays = 1024;             // rays per step

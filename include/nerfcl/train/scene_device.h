@@ -28,8 +28,15 @@ std::vector<float> resolve_scene_box(const Scene& scene, float near_plane, float
 // contraction frame (render/contraction.h) about the point nearest the training cameras' optical axes
 // (orbit_frame's target), the contracted cube as the box and far = kContractedFar inner
 // half widths (near stays the scene's). A scene_box given with "auto" that resolves to either is refused
-// (its units would be ambiguous). Call before near/far and the box are resolved from the scene.
+// (its units would be ambiguous). A negative occupancy_threshold (the default preset's "by the scene")
+// becomes kContractedOccupancyThreshold in contracted space, kOccupancyThreshold in the others. Call before
+// near/far and the box are resolved from the scene.
 void resolve_scene_space(TrainConfig& config, const Scene& scene);
+// The occupancy thresholds "by the scene" resolves to (opacity over one step of the initial march). A
+// contracted capture's grid holds its whole surroundings; at 0.01 a third to a half of its cells stay
+// occupied by faint density between the cameras and the surfaces, which every ray then samples.
+constexpr float kOccupancyThreshold = 0.01f;
+constexpr float kContractedOccupancyThreshold = 0.05f;
 
 struct DeviceSplit {
   // background: Scene::background, the colour the views' images were composited over at load (random-
