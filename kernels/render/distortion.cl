@@ -17,8 +17,9 @@
 //   dL/dw_i = 2 (m_i P_i - Q_i) + 2 (Q'_i - m_i P'_i) + (2/3) w_i u_i
 // Both sums are exact running sums (pass 1 front to back parks the prefix term in grad_weights, pass 2 back
 // to front adds the suffix term), so nothing is recovered by subtracting totals.
-// Outputs are scaled by `scale` (the loss weight over the rays of the batch): loss[r] = scale L_r,
-// grad_weights[s] = scale dL_r/dw_s. A NaN weight or depth makes the ray's loss and gradients NaN.
+// Outputs are scaled by `scale` (the loss weight over the rays of the batch): loss[r] = scale L_r (written
+// only when has_loss: training needs the gradient alone), grad_weights[s] = scale dL_r/dw_s. A NaN weight or
+// depth makes the ray's loss and gradients NaN.
 
 #define NERFCL_DISTORTION_LINEAR 0
 #define NERFCL_DISTORTION_INVERSE 1
@@ -35,17 +36,18 @@ static inline float distortion_distance(const float t, const int space, const fl
 }
 
 // distortion_loss: shapes ray_offset, ray_count [rays]; directions [rays*3]; t, delta, weights, grad_weights
-// [n_samples]; loss [rays]. Rays whose layout leaves the buffers get a NaN loss and write no gradient.
+// [n_samples]; loss [rays] (when has_loss). Rays whose layout leaves the buffers get a NaN loss and write no
+// gradient.
 __kernel void distortion_loss(__global const uint* ray_offset, __global const uint* ray_count, const uint rays,
                               const uint n_samples, __global const float* directions, __global const float* t,
                               __global const float* delta, __global const float* weights, const int space,
-                              const float near, const float far, const float scale, __global float* loss,
-                              __global float* grad_weights) {
+                              const float near, const float far, const float scale, const int has_loss,
+                              __global float* loss, __global float* grad_weights) {
   const uint r = get_global_id(0);
   if (r >= rays) return;
   const uint first = ray_offset[r], count = ray_count[r];
   if (!(first <= n_samples && count <= n_samples - first)) {
-    loss[r] = NAN;
+    if (has_loss) loss[r] = NAN;
     return;
   }
   const float3 d = vload3(r, directions);
@@ -64,7 +66,7 @@ __kernel void distortion_loss(__global const uint* ray_offset, __global const ui
     prefix_w += w;
     prefix_wm += w * m;
   }
-  loss[r] = scale * total;
+  if (has_loss) loss[r] = scale * total;
 
   // Pass 2 (back to front): add the suffix term 2 (Q'_i - m_i P'_i) and scale.
   float suffix_w = 0.0f, suffix_wm = 0.0f;

@@ -10,7 +10,7 @@ namespace nerfcl {
 
 void distortion_loss(Context& context, const SampleLayout& layout, const RayBuffers& rays_in, std::size_t rays,
                      const DeviceBuffer<float>& t, const DeviceBuffer<float>& delta, const DeviceBuffer<float>& weights,
-                     const DistortionParams& params, DeviceBuffer<float>& loss, DeviceBuffer<float>& grad_weights) {
+                     const DistortionParams& params, DeviceBuffer<float>& grad_weights, DeviceBuffer<float>* loss) {
   const char* routine = "distortion_loss";
   require(std::isfinite(params.near) && std::isfinite(params.far) && params.near < params.far,
           "distortion_loss: needs finite bounds near < far");
@@ -21,13 +21,14 @@ void distortion_loss(Context& context, const SampleLayout& layout, const RayBuff
   detail::require_size(routine, layout.ray_offset, rays);
   detail::require_size(routine, layout.ray_count, rays);
   detail::require_size(routine, rays_in.directions, rays * 3);
-  detail::require_size(routine, loss, rays);
+  if (loss) detail::require_size(routine, *loss, rays);
   const std::size_t samples =
       std::min({t.size(), delta.size(), weights.size(), grad_weights.size(), std::size_t(UINT32_MAX)});
   const cl_int space = params.space == DistortionSpace::Inverse ? 1 : 0;  // NERFCL_DISTORTION_*
   context.run(context.kernel("render/distortion.cl", "distortion_loss"), {rays, context.default_local_size()},
               layout.ray_offset, layout.ray_count, static_cast<cl_uint>(rays), static_cast<cl_uint>(samples),
-              rays_in.directions, t, delta, weights, space, params.near, params.far, params.scale, loss, grad_weights);
+              rays_in.directions, t, delta, weights, space, params.near, params.far, params.scale, cl_int(loss ? 1 : 0),
+              loss ? *loss : grad_weights, grad_weights);  // grad_weights: a never-written stand-in
 }
 
 }  // namespace nerfcl

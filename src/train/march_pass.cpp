@@ -83,7 +83,6 @@ MarchPass::MarchPass(Context& ctx, const TrainConfig& config, std::size_t rays, 
       grad_raw_sigma_(ctx, sample_capacity, "march.grad_raw_sigma"),
       grad_sample_rgb_(ctx, sample_capacity * 3, "march.grad_sample_rgb"),
       loss_(ctx, 1, "march.loss"),
-      distortion_ray_loss_(ctx, config.distortion_weight > 0 ? rays : 1, "march.distortion_loss"),
       grad_weights_(ctx, config.distortion_weight > 0 ? sample_capacity : 1, "march.grad_weights"),
       initial_step_(march_step(config)),
       refined_step_(march_step_at(config, UINT64_MAX)),  // the initial step when nothing is refined
@@ -199,11 +198,11 @@ std::size_t MarchPass::forward(Context& ctx, const RayBuffers& rays, std::size_t
 
 void MarchPass::distortion(Context& ctx, const RayBuffers& rays, float scale) {
   require(active_ != nullptr, "MarchPass::distortion needs a forward");
-  require(grad_weights_.size() >= active_->samples && distortion_ray_loss_.size() >= rays_done_,
+  require(grad_weights_.size() >= active_->samples,
           "MarchPass::distortion: the pass was built without distortion_weight");
   distortion_.scale = scale;
   distortion_loss(ctx, active_->layout, rays, rays_done_, active_->t, active_->delta, composite_.weights, distortion_,
-                  distortion_ray_loss_, grad_weights_);
+                  grad_weights_);
   distortion_pending_ = true;
   mark("distortion loss");
 }

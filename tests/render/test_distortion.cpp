@@ -52,10 +52,15 @@ DistortionRun run_distortion(Context& ctx, const ref::PackedRays& p, const std::
   DeviceBuffer<float> w(ctx, to_floats(weights), "test.weights");
   DeviceBuffer<float> loss = poisoned_floats(ctx, p.rays(), "test.distortion_loss");
   DeviceBuffer<float> grad = poisoned_floats(ctx, p.samples, "test.grad_weights");
-  distortion_loss(ctx, d.layout, d.rays, p.rays(), d.t, d.delta, w, params, loss, grad);
+  distortion_loss(ctx, d.layout, d.rays, p.rays(), d.t, d.delta, w, params, grad, &loss);
   DistortionRun run{loss.download(), grad.download()};
   CHECK(guard_damage(run.loss, p.rays()) == 0);
   CHECK(guard_damage(run.grad, p.samples) == 0);
+  // Training asks for the gradient alone: the same gradient bit for bit, and the poisoned stand-in untouched.
+  DeviceBuffer<float> alone = poisoned_floats(ctx, p.samples, "test.grad_weights_alone");
+  distortion_loss(ctx, d.layout, d.rays, p.rays(), d.t, d.delta, w, params, alone);
+  const std::vector<float> alone_host = alone.download();
+  CHECK(same_bits(alone_host.data(), run.grad.data(), alone_host.size()));
   return run;
 }
 
@@ -166,9 +171,8 @@ TEST_CASE("distortion gradients reach the densities through composite_backward",
       CompositeOutputs out(ctx, p.rays(), p.samples, "test.composite");
       const CompositeParams cp = composite_params(s);
       composite_forward(ctx, d.layout, d.rays, p.rays(), d.raw_sigma, d.rgb, d.delta, d.t, cp, out);
-      DeviceBuffer<float> loss = poisoned_floats(ctx, p.rays(), "test.distortion_loss");
       DeviceBuffer<float> grad_w = poisoned_floats(ctx, p.samples, "test.grad_weights");
-      distortion_loss(ctx, d.layout, d.rays, p.rays(), d.t, d.delta, out.weights, params, loss, grad_w);
+      distortion_loss(ctx, d.layout, d.rays, p.rays(), d.t, d.delta, out.weights, params, grad_w);  // as training
       DeviceBuffer<float> g_colour(ctx, std::vector<float>(3 * p.rays(), 0.0f), "test.grad_rgb");
       DeviceBuffer<float> grad_raw = poisoned_floats(ctx, p.samples, "test.grad_raw_sigma");
       DeviceBuffer<float> grad_rgb = poisoned_floats(ctx, 3 * p.samples, "test.grad_sample_rgb");
@@ -253,7 +257,7 @@ TEST_CASE("distortion_loss refuses bounds it cannot normalise over", "[render][d
   DeviceBuffer<float> w(ctx, std::vector<float>(p.samples + 1, 0.1f), "test.weights");
   DeviceBuffer<float> loss(ctx, 2, "test.loss"), grad(ctx, p.samples + 1, "test.grad");
   auto run = [&](DistortionParams params) {
-    distortion_loss(ctx, d.layout, d.rays, 2, d.t, d.delta, w, params, loss, grad);
+    distortion_loss(ctx, d.layout, d.rays, 2, d.t, d.delta, w, params, grad, &loss);
   };
   CHECK_THROWS_WITH(run({DistortionSpace::Linear, 4.0f, 2.0f, 1.0f}), Catch::Contains("near < far"));
   CHECK_THROWS_WITH(run({DistortionSpace::Inverse, 0.0f, 2.0f, 1.0f}), Catch::Contains("near > 0"));

@@ -21,11 +21,13 @@ struct DistortionParams {
   float scale = 1;          // loss weight over the batch's rays: loss[r] = scale L_r
 };
 
-// Per ray r: loss[r] = scale L_r of its packed samples (t, delta [S] as the march writes them, weights [S]
-// from composite_forward) and grad_weights[s] = scale dL_r/dw_s at its samples, for composite_backward.
-// Rays whose layout leaves the sample buffers get a NaN loss.
+// Per ray r: grad_weights[s] = scale dL_r/dw_s at its packed samples (t, delta [S] as the march writes them,
+// weights [S] from composite_forward), for composite_backward, and loss[r] = scale L_r when loss is given
+// (nullptr: not computed into anything; training needs the gradient alone). Rays whose layout leaves the
+// sample buffers get a NaN loss.
 void distortion_loss(Context& context, const SampleLayout& layout, const RayBuffers& rays_in, std::size_t rays,
                      const DeviceBuffer<float>& t, const DeviceBuffer<float>& delta, const DeviceBuffer<float>& weights,
-                     const DistortionParams& params, DeviceBuffer<float>& loss, DeviceBuffer<float>& grad_weights);
+                     const DistortionParams& params, DeviceBuffer<float>& grad_weights,
+                     DeviceBuffer<float>* loss = nullptr);
 
 }  // namespace nerfcl

@@ -58,8 +58,8 @@ class MarchPass {
   std::size_t forward(Context& ctx, const RayBuffers& rays, std::size_t n, RadianceField& field,
                       const CompositeParams& params, bool training, RandomKey key,
                       const DeviceBuffer<float>* view_directions = nullptr, std::size_t group = 1);
-  // The distortion loss of the last forward's rays, scale L_r per ray (scale: the loss weight over the step's
-  // rays), whose weight gradients the next backward adds to grad_ray_rgb's. Distances are normalised over
+  // The distortion loss's weight gradients of the last forward's rays (scale: the loss weight over the step's
+  // rays), which the next backward adds to grad_ray_rgb's. Distances are normalised over
   // [near, far] of the config, linearly, or in 1/t when contracted (DistortionSpace).
   void distortion(Context& ctx, const RayBuffers& rays, float scale);
   // Gradients of the last forward's rays from grad_ray_rgb (and the distortion loss, when distortion ran
@@ -104,10 +104,9 @@ class MarchPass {
   DeviceBuffer<float> sample_rgb_;     // [S*3]
   CompositeOutputs composite_;
   DeviceBuffer<float> grad_ray_rgb_, grad_raw_sigma_, grad_sample_rgb_, loss_;
-  DistortionParams distortion_;              // its space and bounds (scale set per step)
-  DeviceBuffer<float> distortion_ray_loss_;  // [R] scale L_r of the last distortion() (only when enabled)
-  DeviceBuffer<float> grad_weights_;         // [S] its dL/dw
-  bool distortion_pending_ = false;          // distortion() ran after the last forward
+  DistortionParams distortion_;       // its space and bounds (scale set per step)
+  DeviceBuffer<float> grad_weights_;  // [S] dL/dw of the last distortion() (sized only when enabled)
+  bool distortion_pending_ = false;   // distortion() ran after the last forward
   std::size_t rays_done_ = 0, rays_counted_ = 0, marched_samples_ = 0;
   std::uint64_t probes_ = 0;
   // The step schedule (march_step_at's two steps and the switch) and the training sample target of the
