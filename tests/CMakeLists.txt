@@ -16,6 +16,10 @@ foreach(area IN LISTS NERFCL_TEST_AREAS)
   add_test(NAME ${area} COMMAND nerfcl_tests "[${area}]" --durations yes)
   set_tests_properties(${area} PROPERTIES TIMEOUT 1800)
 endforeach()
+if(NERFCL_LEAN)  # the bundle's test binary (cmake/lean.cmake) and its image back-end's cases
+  nerfcl_lean_executable(nerfcl_tests)
+  add_test(NAME image_io COMMAND nerfcl_tests ${NERFCL_LEAN_IMAGE_TEST_FILTER} --durations yes)
+endif()
 # A fresh build has no ctest timing history: start the long areas first (seconds measured here), so
 # `ctest -j2` does not end with one of them running alone.
 foreach(entry IN ITEMS "distributed=299" "train=221" "skip=151" "view=119")
@@ -51,7 +55,7 @@ target_compile_definitions(nerfcl_tests PRIVATE NERFCL_MPI_LAUNCH="${NERFCL_MPI_
 # The strict-device lane: kernel-level areas and a few training steps on Oclgrind (when installed),
 # labelled "strict" so `ctest -LE strict` is the PoCL suite and `ctest -L strict` the lane.
 find_program(NERFCL_OCLGRIND oclgrind)
-if(NERFCL_OCLGRIND)
+if(NERFCL_OCLGRIND AND NOT NERFCL_LEAN)
   # Left to PoCL: the Linear/MLP cases, the fitting runs and all but one training run (each builds and
   # simulates several CLBlast GEMM kernels, minutes per case); the layers run on Oclgrind inside
   # strict_step, ten whole training steps of a small hash model ([strict-step]).

@@ -139,6 +139,28 @@ std::string number(double v, int digits) {
   return text;
 }
 
+// The benchmark bundle's runs (bench/bundle/run.sh) in a file: "main_job", each budget's held-out PSNR over
+// every test view (`nerfcl eval`'s mean; "-" where a run failed), and "seed", milliseconds per training step.
+std::string main_job_column(const nlohmann::json& r) {
+  std::string text;
+  for (const auto& job : r.value("main_job", nlohmann::json::array())) {
+    const nlohmann::json eval = job.value("eval", nlohmann::json::object());
+    const double psnr = eval.is_object() && eval.contains("psnr_mean") && eval["psnr_mean"].is_number()
+                            ? eval["psnr_mean"].get<double>()
+                            : NAN;
+    text += (text.empty() ? "" : " · ") + number(psnr, 2) + " (" + number(job.value("budget_s", NAN), 0) + " s)";
+  }
+  return text.empty() ? "-" : text;
+}
+
+std::string seed_column(const nlohmann::json& r) {
+  const nlohmann::json seed = r.value("seed", nlohmann::json::object());
+  const nlohmann::json run = seed.value("run", nlohmann::json::object());
+  if (!run.is_object() || run.value("steps", 0.0) <= 0) return "-";
+  return number(1000.0 * run.value("seconds", NAN) / run.value("steps", 0.0), 0) + " (" +
+         number(run.value("steps", 0.0), 0) + " steps)";
+}
+
 int run_bench_merge(int argc, char** argv) {
   cxxopts::Options options(argv[0], "merge `bench all` files into the cross-vendor markdown table");
   options.add_options()("out", "write the table to FILE (default: print it)", cxxopts::value<std::string>())(
@@ -150,8 +172,9 @@ int run_bench_merge(int argc, char** argv) {
   nerfcl::require(parsed.count("files") > 0, "bench merge needs at least one `bench all` JSON file");
   std::ostringstream table;
   table << "| device | driver | CLBlast | SGEMM 2048³ GFLOP/s | copy GB/s | step-weighted GEMM GFLOP/s (OpenBLAS) "
-           "| default step ms (fresh) | rays/s | held-out PSNR (budget) | git, date |\n";
-  table << "|---|---|---|---|---|---|---|---|---|---|\n";
+           "| default step ms (fresh) | rays/s | held-out PSNR (budget) | git, date | main job PSNR, all test views "
+           "(budget) | seed ms/step |\n";
+  table << "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const std::string& name : parsed["files"].as<std::vector<std::string>>()) {
     const nlohmann::json r = read_json(name);
     const nlohmann::json step = r.value("step", nlohmann::json::object());
@@ -164,7 +187,8 @@ int run_bench_merge(int argc, char** argv) {
           << " | " << number(roof.value("gemm_gflops", NAN), 1) << " | " << number(roof.value("bandwidth_gbs", NAN), 1)
           << " | " << number(ours, 1) << " (" << number(blas, 1) << ") | " << number(step.value("step_ms", NAN), 1)
           << " | " << number(step.value("rays_per_second", NAN), 0) << " | " << quality << " | "
-          << r.value("git_revision", "?") << ", " << r.value("date", "?").substr(0, 10) << " |\n";
+          << r.value("git_revision", "?") << ", " << r.value("date", "?").substr(0, 10) << " | " << main_job_column(r)
+          << " | " << seed_column(r) << " |\n";
   }
   if (parsed.count("out")) {
     nerfcl::write_file_atomic(parsed["out"].as<std::string>(), table.str());

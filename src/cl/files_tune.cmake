@@ -7,8 +7,10 @@ list(APPEND NERFCL_TEST_AREAS tune)
 list(APPEND NERFCL_APP_SOURCES src/app/cmd_tune.cpp src/app/cmd_bench.cpp)
 list(APPEND NERFCL_BENCHES bench/bench_gemm.cpp)
 
-# OpenBLAS (optional): the benchmark's reference. Debian's libopenblas-dev ships openblas.pc.
-pkg_check_modules(OPENBLAS IMPORTED_TARGET openblas)
+# OpenBLAS (optional, not in the lean build): the benchmark's reference. Debian's libopenblas-dev ships openblas.pc.
+if(NOT NERFCL_LEAN)
+  pkg_check_modules(OPENBLAS IMPORTED_TARGET openblas)
+endif()
 if(OPENBLAS_FOUND)
   set_property(SOURCE src/cl/tune_measure.cpp APPEND PROPERTY COMPILE_DEFINITIONS NERFCL_HAVE_CBLAS)
   set_property(SOURCE src/cl/tune_measure.cpp APPEND PROPERTY INCLUDE_DIRECTORIES ${OPENBLAS_INCLUDE_DIRS})

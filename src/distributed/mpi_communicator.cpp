@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <limits>
 
+#include "nerfcl/util/build_variant.h"
 #include "nerfcl/util/error.h"
 
 #ifdef NERFCL_WITH_MPI
@@ -182,6 +183,9 @@ std::unique_ptr<Communicator> make_process_communicator(int* argc, char*** argv)
 #else
 
 std::unique_ptr<Communicator> make_process_communicator(int*, char***) {
+  if (launched_by_mpi() && kLeanBuild)
+    throw Error(std::string("this lean nerfcl has no MPI but was started by mpirun: data-parallel runs need ") +
+                kFullBuild);
   if (launched_by_mpi())
     throw Error("this nerfcl was built without MPI (install libopenmpi-dev and rebuild) but was started by mpirun");
   return make_single_process();

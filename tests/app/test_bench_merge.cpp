@@ -39,6 +39,19 @@ TEST_CASE("bench merge turns bench all files into one table row per device", "[b
   CHECK_THAT(table,
              Catch::Contains("| Test GPU | 1.0 | 1.5.3 | 82.7 | 30.4 | 16.0 (32.0) | 72.5 | 28225 | 24.50 (60 s) | "
                              "abc1234, 2026-12-15 |"));
+  // A benchmark bundle's file (bench/bundle/run.sh) adds the main job's evaluations and the seed's steps:
+  // 5 s / 20 steps = 250 ms per step; a failed run (no eval) shows "-".
+  file["main_job"] = {{{"budget_s", 120}, {"eval", {{"psnr_mean", 32.604}}}},
+                      {{"budget_s", 600}, {"eval", {{"psnr_mean", 35.0}}}},
+                      {{"budget_s", 900}, {"eval", nullptr}}};
+  file["seed"] = {{"steps", 20}, {"run", {{"steps", 20}, {"seconds", 5.0}}}};
+  std::ofstream(dir / "bundle.json") << file.dump();
+  const testing::CommandResult bundle = testing::run_nerfcl("bench merge '" + (dir / "bundle.json").string() + "'");
+  INFO(bundle.output);
+  REQUIRE(bundle.exit_code == 0);
+  CHECK_THAT(bundle.output, Catch::Contains("| abc1234, 2026-12-15 | 32.60 (120 s) · 35.00 (600 s) · - (900 s) | "
+                                            "250 (20 steps) |"));
+  CHECK_THAT(table, Catch::Contains("| abc1234, 2026-12-15 | - | - |"));  // a plain `bench all` file
   // A missing file is an error naming it.
   const testing::CommandResult missing = testing::run_nerfcl("bench merge '" + (dir / "none.json").string() + "'");
   CHECK(missing.exit_code != 0);
