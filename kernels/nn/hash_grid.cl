@@ -43,7 +43,7 @@ static inline void hash_grid_axis(const float x, const uint resolution, uint* ce
 // Entry of lattice vertex (x, y, z) within its level: dense row-major index, or the spatial hash
 // x·1 ⊕ y·2654435761 ⊕ z·805459861 (uint32 arithmetic, wrapping) mod entries (a power of two).
 static inline uint hash_grid_entry(const uint x, const uint y, const uint z, const uint resolution, const uint entries,
-                            const uint dense) {
+                                   const uint dense) {
   if (dense) {
     const uint s = resolution + 1u;
     return x + s * (y + s * z);
@@ -54,7 +54,7 @@ static inline uint hash_grid_entry(const uint x, const uint y, const uint z, con
 // Corner c (bit 0: +x, bit 1: +y, bit 2: +z) of the cell: its entry and trilinear weight
 //   w_c = Π_axis (bit ? frac : rest)   (rest = 1 - frac).
 static inline uint hash_grid_corner(const uint c, const uint* cell, const float* frac, const float* rest,
-                             const uint resolution, const uint entries, const uint dense, float* weight) {
+                                    const uint resolution, const uint entries, const uint dense, float* weight) {
   const uint bx = c & 1u, by = (c >> 1) & 1u, bz = (c >> 2) & 1u;
   *weight = (bx ? frac[0] : rest[0]) * (by ? frac[1] : rest[1]) * (bz ? frac[2] : rest[2]);
   return hash_grid_entry(cell[0] + bx, cell[1] + by, cell[2] + bz, resolution, entries, dense);
@@ -63,8 +63,8 @@ static inline uint hash_grid_corner(const uint c, const uint* cell, const float*
 // The cell of point i at a level of resolution N (hash_grid_axis on each axis), and dL/dfeatures of that
 // point and level l: the part both backward kernels share.
 static inline void hash_grid_point(__global const float* points, const uint i, const uint resolution,
-                                   __global const float* grad, const uint ld, const uint col, const uint l,
-                                   uint* cell, float* frac, float* rest, float* dy) {
+                                   __global const float* grad, const uint ld, const uint col, const uint l, uint* cell,
+                                   float* frac, float* rest, float* dy) {
   for (int a = 0; a < 3; ++a) hash_grid_axis(points[3 * i + a], resolution, &cell[a], &frac[a], &rest[a]);
   __global const float* src = grad + i * ld + col + l * NN_HASH_F;
   for (int f = 0; f < NN_HASH_F; ++f) dy[f] = src[f];
@@ -106,7 +106,7 @@ __kernel void hash_grid_forward(__global const float* points, const uint n, cons
 static inline long hash_grid_fixed(const float v, const float scale) {
   const float x = clamp(v * scale, -0x1.0p62f, 0x1.0p62f);
   const float r = x >= 0.0f ? (x < 0x1.0p23f ? (x + 0x1.0p23f) - 0x1.0p23f : x)
-                             : (x > -0x1.0p23f ? (x - 0x1.0p23f) + 0x1.0p23f : x);
+                            : (x > -0x1.0p23f ? (x - 0x1.0p23f) + 0x1.0p23f : x);
   return (long)r;
 }
 
@@ -144,9 +144,8 @@ static inline void hash_grid_accumulate(__global long* accumulator, const uint k
 // contribution raises *flag instead. Shapes: points [n*3], levels [n_levels*4], grad [as forward's
 // out], accumulator long[entries*F] (zeroed by the host), flag uint[1] (zeroed by the host).
 __kernel void hash_grid_backward(__global const float* points, const uint n, const uint n_levels,
-                                 __global const uint* levels, __global const float* grad, const uint ld,
-                                 const uint col, const float scale, __global long* accumulator,
-                                 __global uint* flag) {
+                                 __global const uint* levels, __global const float* grad, const uint ld, const uint col,
+                                 const float scale, __global long* accumulator, __global uint* flag) {
   const uint g = get_global_id(0);
   if (g >= n * n_levels) return;
   const uint l = g / n, i = g - l * n;
@@ -196,16 +195,24 @@ static inline void hash_grid_accumulate_owned(__global long* accumulator, const 
 // work-items write the same entry, and the integer sums equal hash_grid_backward's bit for bit (the same
 // rounding of each contribution, exact addition). For devices with few compute units whose atomics cost a
 // locked read-modify-write each (CPUs): a level's table stays in cache while its work-item walks.
-// Shapes: as hash_grid_backward; launched as n_levels * stripes work-items, one per work-group.
+// With track = 1 it also lists the entries it touched, for the table's sparse Adam (hash_adam.cl): the
+// first non-zero contribution to entry k = offset + e sets marks[k] and appends k to list g,
+// touched[segments[g] ..], whose length it stores in counts[g] (marks and counts are clear on entry; list g
+// has room for every entry the work-item owns). Shapes: as hash_grid_backward, marks uchar[entries of the
+// table], touched uint[Σ list sizes], segments and counts uint[n_levels * stripes]; launched as
+// n_levels * stripes work-items, one per work-group.
 __kernel void hash_grid_backward_owned(__global const float* points, const uint n, const uint n_levels,
                                        __global const uint* levels, __global const float* grad, const uint ld,
                                        const uint col, const float scale, const uint stripes,
-                                       __global long* accumulator, __global uint* flag) {
+                                       __global long* accumulator, __global uint* flag, const uint track,
+                                       __global uchar* marks, __global uint* touched, __global const uint* segments,
+                                       __global uint* counts) {
   const uint g = get_global_id(0);
   if (g >= n_levels * stripes) return;
   const uint l = g / stripes, p = g - l * stripes;
   const uint resolution = levels[4 * l], offset = levels[4 * l + 1], entries = levels[4 * l + 2],
              dense = levels[4 * l + 3];
+  uint listed = 0u;
   int bad = 0;
   for (uint i = 0; i < n; ++i) {
     uint cell[3];
@@ -222,10 +229,16 @@ __kernel void hash_grid_backward_owned(__global const float* points, const uint 
           continue;
         }
         const long q = hash_grid_fixed(v, scale);
-        if (q != 0) hash_grid_accumulate_owned(accumulator, (offset + e) * NN_HASH_F + f, q, &bad);
+        if (q == 0) continue;
+        hash_grid_accumulate_owned(accumulator, (offset + e) * NN_HASH_F + f, q, &bad);
+        if (track && !marks[offset + e]) {
+          marks[offset + e] = (uchar)1;
+          touched[segments[g] + listed++] = offset + e;
+        }
       }
     }
   }
+  if (track) counts[g] = listed;
   if (bad) atomic_or((volatile __global uint*)flag, 1u);
 }
 

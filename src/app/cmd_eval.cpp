@@ -28,7 +28,9 @@ int run_eval(int argc, char** argv) {
       "data", "scene to score against (default: the training scene)", cxxopts::value<std::string>())(
       "split", "train | val | test", cxxopts::value<std::string>()->default_value("test"))(
       "max-views", "score only the first N views (0 = all)", cxxopts::value<int>()->default_value("0"))(
-      "json", "write the results as JSON to FILE", cxxopts::value<std::string>())(
+      "every", "score every K-th view of the split (0, K, 2K, ...; the Blender protocol's 25 of 200 test views: 8)",
+      cxxopts::value<int>()->default_value("1"))("json", "write the results as JSON to FILE",
+                                                 cxxopts::value<std::string>())(
       "device", "OpenCL device: index or name substring", cxxopts::value<std::string>());
   nerfcl::app::add_render_options(options);
   const auto parsed_or_help = nerfcl::app::parse_command_line(options, argc, argv);
@@ -39,12 +41,15 @@ int run_eval(int argc, char** argv) {
   const std::string split = parsed["split"].as<std::string>();
   const int max_views = parsed["max-views"].as<int>();
   if (max_views < 0) throw nerfcl::Error("--max-views must be >= 0");
+  const int every = parsed["every"].as<int>();
+  if (every < 1) throw nerfcl::Error("--every must be >= 1");
 
   const nerfcl::RenderSettings render = nerfcl::app::render_settings(parsed);
   nerfcl::TrainConfig config = render.applied_to(nerfcl::read_model_config(model_dir));  // bad values: before any work
   const std::string data = parsed.count("data") ? parsed["data"].as<std::string>() : config.data;
   nerfcl::LoadOptions load = nerfcl::scene_load_options(config, {split});
   load.max_views_per_split = max_views;
+  load.view_every = every;
   const nerfcl::Scene scene = nerfcl::load_scene(nerfcl::app::resolve_project_path(data), load);
   const std::vector<nerfcl::View>& views = scene.split(split);
   if (views.empty()) throw nerfcl::Error("split '" + split + "' of '" + data + "' has no views");
@@ -108,6 +113,7 @@ int run_eval(int argc, char** argv) {
     if (!alone) json["ranks"] = ranks.size();
     json["device"] = ctx->info().device_name;
     json["split"] = split;
+    json["every"] = every;
     json["data"] = data;
     json["model_step"] = model.progress.step;
     nerfcl::write_file_atomic(parsed["json"].as<std::string>(), json.dump(2) + "\n");

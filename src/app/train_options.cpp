@@ -46,6 +46,8 @@ void add_train_config_options(cxxopts::Options& options) {
     ("hash-table-size", "hash model: log2 of entries per level", cxxopts::value<int>())
     ("hash-finest-resolution", "hash model: cells across the box at the finest level", cxxopts::value<int>())
     ("hash-lr", "hash model: Adam learning rate", cxxopts::value<float>())
+    ("hash-sparse-update", "hash model: Adam steps only the table entries each step's gradient touched (lazy Adam)")
+    ("no-hash-sparse-update", "hash model: Adam steps every table entry every step")
     ("depth", "hidden layers of the position MLP", cxxopts::value<int>())
     ("width", "width of those layers", cxxopts::value<int>())
     ("skip-layer", "layer after which gamma(x) is concatenated again (-1: none)", cxxopts::value<int>())
@@ -71,6 +73,8 @@ void add_train_config_options(cxxopts::Options& options) {
      cxxopts::value<int>())
     ("march-refine-after", "from this training step on, march with --march-refined-samples", cxxopts::value<int>())
     ("march-refined-samples", "the finer step: box diagonal / this (0: keep --march-samples)", cxxopts::value<int>())
+    ("render-early-termination", "rendering's early termination: drop samples once transmittance < T (0: off; "
+     "< 0: as training)", cxxopts::value<float>())
     ("render-march-samples", "rendering's march step: box diagonal / this (0: the training step)",
      cxxopts::value<int>())
     ("early-termination", "stop a ray once transmittance < this (0: off)", cxxopts::value<float>())
@@ -78,6 +82,7 @@ void add_train_config_options(cxxopts::Options& options) {
      "contracted capture, else 0.01)", cxxopts::value<float>())
     ("occupancy-update-interval", "grid update every N steps", cxxopts::value<int>())
     ("occupancy-warmup", "steps during which every cell is probed", cxxopts::value<int>())
+    ("occupancy-decay", "each grid update keeps max(this x a cell's density, the new probe)", cxxopts::value<float>())
     ("distortion-weight", "weight of the distortion loss on each ray's weights (mip-NeRF 360; 0: off)",
      cxxopts::value<float>());
   options.add_options("optimisation")
@@ -95,6 +100,8 @@ void add_train_config_options(cxxopts::Options& options) {
     ("eval-every", "held-out PSNR every N steps (0: off)", cxxopts::value<std::int64_t>())
     ("eval-every-seconds", "... and every this many seconds of training (0: off)", cxxopts::value<double>())
     ("eval-views", "held-out views scored periodically and at the end", cxxopts::value<int>())
+    ("eval-pixels", "most pixels a periodic evaluation renders per view (a fixed lattice; 0: whole views)",
+     cxxopts::value<int>())
     ("checkpoint-every", "checkpoint every N steps", cxxopts::value<std::int64_t>())
     ("log-every", "metrics row every N steps", cxxopts::value<std::int64_t>());
   // clang-format on
@@ -103,6 +110,12 @@ void add_train_config_options(cxxopts::Options& options) {
 void apply_train_config_options(const cxxopts::ParseResult& p, TrainConfig& c) {
   auto set = [&](const char* name, auto& field) {
     if (p.count(name)) field = p[name].as<std::decay_t<decltype(field)>>();
+  };
+  // --x / --no-x: either sets the field, both together are refused.
+  auto set_switch = [&](const std::string& name, bool& field) {
+    const bool on = p.count(name) > 0, off = p.count("no-" + name) > 0;
+    if (on && off) throw Error("--" + name + " and --no-" + name + " contradict each other");
+    if (on || off) field = on;
   };
   set("data", c.data);
   set("downscale", c.downscale);
@@ -118,22 +131,18 @@ void apply_train_config_options(const cxxopts::ParseResult& p, TrainConfig& c) {
   set("hash-table-size", c.hash_log2_table_size);
   set("hash-finest-resolution", c.hash_finest_resolution);
   set("hash-lr", c.hash_learning_rate);
+  set_switch("hash-sparse-update", c.hash_sparse_update);
   set("depth", c.depth);
   set("width", c.width);
   set("skip-layer", c.skip_layer);
   if (p.count("no-view-dirs")) c.view_dirs = false;
-  if (p.count("pixel-jitter") && p.count("no-pixel-jitter"))
-    throw Error("--pixel-jitter and --no-pixel-jitter contradict each other");
-  if (p.count("pixel-jitter")) c.pixel_jitter = true;
-  if (p.count("no-pixel-jitter")) c.pixel_jitter = false;
+  set_switch("pixel-jitter", c.pixel_jitter);
   set("supersample", c.supersample);
   set("supersample-after", c.supersample_after);
-  if (p.count("supersample-jitter") && p.count("no-supersample-jitter"))
-    throw Error("--supersample-jitter and --no-supersample-jitter contradict each other");
-  if (p.count("supersample-jitter")) c.supersample_jitter = true;
-  if (p.count("no-supersample-jitter")) c.supersample_jitter = false;
+  set_switch("supersample-jitter", c.supersample_jitter);
   set("render-supersample", c.render_supersample);
   set("render-march-samples", c.render_march_samples);
+  set("render-early-termination", c.render_early_termination);
   set("view-width", c.view_width);
   set("position-levels", c.position_levels);
   set("direction-levels", c.direction_levels);
@@ -163,6 +172,7 @@ void apply_train_config_options(const cxxopts::ParseResult& p, TrainConfig& c) {
   set("occupancy-threshold", c.occupancy_threshold);
   set("occupancy-update-interval", c.occupancy_update_interval);
   set("occupancy-warmup", c.occupancy_warmup);
+  set("occupancy-decay", c.occupancy_decay);
   set("distortion-weight", c.distortion_weight);
   set("batch-rays", c.batch_rays);
   set("batching", c.batching);
@@ -177,6 +187,7 @@ void apply_train_config_options(const cxxopts::ParseResult& p, TrainConfig& c) {
   set("eval-every", c.eval_every);
   set("eval-every-seconds", c.eval_every_seconds);
   set("eval-views", c.eval_views);
+  set("eval-pixels", c.eval_pixels);
   set("checkpoint-every", c.checkpoint_every);
   set("log-every", c.log_every);
   if (p.count("epochs") && !p.count("steps")) c.steps = 0;  // --epochs alone means epochs
@@ -186,13 +197,20 @@ void add_render_options(cxxopts::Options& options) {
   options.add_options("rendering")("render-supersample",
                                    "S x S centre rays per pixel of a supersampled model (0: as it trained)",
                                    cxxopts::value<int>())(
-      "render-march-samples", "march step: box diagonal / this (0: the training step)", cxxopts::value<int>());
+      "render-march-samples", "march step: box diagonal / this (0: the training step)", cxxopts::value<int>())(
+      "render-early-termination", "drop samples once transmittance < T (0: off; the model's setting if absent)",
+      cxxopts::value<float>());
 }
 
 RenderSettings render_settings(const cxxopts::ParseResult& parsed) {
   RenderSettings settings;
   if (parsed.count("render-supersample")) settings.supersample = parsed["render-supersample"].as<int>();
   if (parsed.count("render-march-samples")) settings.march_samples = parsed["render-march-samples"].as<int>();
+  if (parsed.count("render-early-termination")) {
+    settings.early_termination = parsed["render-early-termination"].as<float>();
+    if (!(settings.early_termination >= 0.0f && settings.early_termination <= 0.5f))
+      throw Error("--render-early-termination must be in [0, 0.5]");
+  }
   // A negative value would mean "the model's own": refuse it rather than ignore it.
   if (parsed.count("render-supersample") && settings.supersample < 0)
     throw Error("--render-supersample must be in [0, 4]");

@@ -96,7 +96,7 @@ Scene load_blender_scene(const std::string& folder, const LoadOptions& options) 
     const std::string json_path = transforms_path(folder, split);
     if (!detail::split_requested(options, split) || !fs::exists(json_path, ec)) continue;
     const BlenderTransforms transforms = read_transforms(json_path);
-    const std::size_t keep = detail::views_to_keep(options, transforms.frames.size());
+    const std::vector<std::size_t> kept = detail::views_kept(options, transforms.frames.size());
     if (reference_name.empty()) {
       // The first image fixes the scene's size; every other frame must match it.
       const ImageHeader header = read_image_header(blender_image_path(folder, transforms.frames[0].file_path));
@@ -107,9 +107,9 @@ Scene load_blender_scene(const std::string& folder, const LoadOptions& options) 
     const Intrinsics full = split_intrinsics(transforms, reference_width, reference_height);
     detail::downscaled_intrinsics(full, options.downscale, "scene '" + folder + "'");  // fail before decoding
     std::vector<View>& views = scene.split(split);
-    views.resize(keep);
-    detail::parallel_for(keep, options.threads, [&](std::size_t i) {
-      const BlenderFrame& frame = transforms.frames[i];
+    views.resize(kept.size());
+    detail::parallel_for(kept.size(), options.threads, [&](std::size_t i) {
+      const BlenderFrame& frame = transforms.frames[kept[i]];
       const Image image = read_image(blender_image_path(folder, frame.file_path));
       views[i] = detail::make_view(blender_view_name(frame.file_path), frame.transform_matrix, full, image,
                                    scene.background, options.downscale, reference_name);

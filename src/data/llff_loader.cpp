@@ -157,7 +157,9 @@ Scene load_llff_scene(const std::string& folder, const LoadOptions& options) {
     std::vector<std::size_t> members;
     for (std::size_t i = 0; i < index.files.size(); ++i)
       if (is_test_index(i) == (std::string(split) == "test")) members.push_back(i);
-    members.resize(detail::views_to_keep(options, members.size()));
+    std::vector<std::size_t> all = std::move(members);
+    members.clear();
+    for (std::size_t k : detail::views_kept(options, all.size())) members.push_back(all[k]);
     std::vector<View>& views = scene.split(split);
     views.resize(members.size());
     const std::string reference_name = view_name(index, 0);

@@ -25,9 +25,13 @@ bool split_requested(const LoadOptions& options, const std::string& split) {
   return std::find(options.splits.begin(), options.splits.end(), split) != options.splits.end();
 }
 
-std::size_t views_to_keep(const LoadOptions& options, std::size_t available) {
-  if (options.max_views_per_split <= 0) return available;
-  return std::min(available, static_cast<std::size_t>(options.max_views_per_split));
+std::vector<std::size_t> views_kept(const LoadOptions& options, std::size_t available) {
+  const std::size_t every = static_cast<std::size_t>(std::max(1, options.view_every));
+  std::vector<std::size_t> kept;
+  for (std::size_t i = 0; i < available; i += every) kept.push_back(i);
+  if (options.max_views_per_split > 0 && kept.size() > static_cast<std::size_t>(options.max_views_per_split))
+    kept.resize(static_cast<std::size_t>(options.max_views_per_split));
+  return kept;
 }
 
 void parallel_for(std::size_t count, int threads, const std::function<void(std::size_t)>& fn) {
@@ -269,7 +273,9 @@ Scene load_indexed_scene(const std::string& path, const SceneIndex& index, const
     std::vector<const IndexedView*> members;
     for (const IndexedView& view : index.views)
       if (view.split == split) members.push_back(&view);
-    members.resize(views_to_keep(options, members.size()));
+    std::vector<const IndexedView*> all = std::move(members);
+    members.clear();
+    for (std::size_t k : views_kept(options, all.size())) members.push_back(all[k]);
     std::vector<View>& views = scene.split(split);
     views.resize(members.size());
     parallel_for(members.size(), options.threads, [&](std::size_t k) {

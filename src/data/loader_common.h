@@ -17,8 +17,9 @@ namespace nerfcl::detail {
 
 // True when `split` is listed in options.splits.
 bool split_requested(const LoadOptions& options, const std::string& split);
-// The number of views of a split of `available` views that options keep (max_views_per_split).
-std::size_t views_to_keep(const LoadOptions& options, std::size_t available);
+// The indices of the views of a split of `available` views that options keep, in order: every
+// view_every-th (0, K, 2K, ...), then the first max_views_per_split of those.
+std::vector<std::size_t> views_kept(const LoadOptions& options, std::size_t available);
 
 // Runs fn(i) for i in [0, count) on up to `threads` threads (0 = hardware concurrency, at most 8).
 // If any call throws, no new calls start and the exception of the lowest failed index is rethrown

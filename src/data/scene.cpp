@@ -113,6 +113,7 @@ void validate_load_options(const LoadOptions& options) {
       throw Error("unknown split '" + split + "' (train, val or test)");
   if (options.max_views_per_split < 0)
     throw Error("max_views_per_split must be >= 0, got " + std::to_string(options.max_views_per_split));
+  if (options.view_every < 1) throw Error("view_every must be >= 1, got " + std::to_string(options.view_every));
   if (options.llff_factor < 1 || options.llff_factor > 64)
     throw Error("llff_factor must be in [1, 64], got " + std::to_string(options.llff_factor));
   if (options.threads < 0) throw Error("threads must be >= 0, got " + std::to_string(options.threads));

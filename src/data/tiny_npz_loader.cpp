@@ -95,11 +95,11 @@ Scene load_tiny_npz_archive(const NpzArchive& archive, const std::string& path, 
     const bool is_train = std::string(split) == "train";
     const std::size_t first = is_train ? 0 : train;
     const std::size_t available = is_train ? train : index.count - train;
-    const std::size_t keep = detail::views_to_keep(options, available);
+    const std::vector<std::size_t> kept = detail::views_kept(options, available);
     std::vector<View>& views = scene.split(split);
-    views.resize(keep);
-    detail::parallel_for(keep, options.threads, [&](std::size_t k) {
-      const std::size_t i = first + k;
+    views.resize(kept.size());
+    detail::parallel_for(kept.size(), options.threads, [&](std::size_t k) {
+      const std::size_t i = first + kept[k];
       Image image;
       image.width = index.width;
       image.height = index.height;

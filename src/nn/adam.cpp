@@ -125,10 +125,7 @@ void Adam::step(DeviceBuffer<float>& params, const DeviceBuffer<float>& grads, f
                                                                  "' holds fewer than " + std::to_string(count_) +
                                                                  " values");
   ++steps_;
-  const double t = static_cast<double>(steps_);
-  // Bias corrections in double: 1 - β^t loses all digits in float once β^t is near 1 (small t).
-  const double bias1 = 1.0 - std::pow(double(config_.beta1), t);
-  const double bias2 = 1.0 - std::pow(double(config_.beta2), t);
+  const auto [bias1, bias2] = bias_corrections();
   const float inv_sqrt_bias2 = static_cast<float>(1.0 / std::sqrt(bias2));
   cl::Kernel& kernel = ctx_.kernel("nn/adam.cl", "adam_step");
   for (std::size_t slot = 0; slot < groups_.size(); ++slot) {
@@ -139,6 +136,18 @@ void Adam::step(DeviceBuffer<float>& params, const DeviceBuffer<float>& grads, f
              static_cast<cl_uint>(g.count), config_.beta1, config_.beta2, g.epsilon, g.weight_decay, step_size,
              inv_sqrt_bias2, status_, static_cast<cl_uint>(slot));
   }
+}
+
+std::pair<double, double> Adam::bias_corrections() const {
+  // In double: 1 - β^t loses all digits in float once β^t is near 1 (small t).
+  const double t = static_cast<double>(steps_);
+  return {1.0 - std::pow(double(config_.beta1), t), 1.0 - std::pow(double(config_.beta2), t)};
+}
+
+Adam::StepScalars Adam::last_step_scalars(float lr) const {
+  require(steps_ >= 1, "Adam::last_step_scalars: no step taken yet");
+  const auto [bias1, bias2] = bias_corrections();
+  return {static_cast<float>(double(lr) / bias1), static_cast<float>(1.0 / std::sqrt(bias2))};
 }
 
 std::vector<float> Adam::download_state() const {

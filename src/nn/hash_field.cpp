@@ -52,6 +52,7 @@ nlohmann::json HashFieldConfig::to_json() const {
           {"color_hidden_layers", color_hidden_layers},
           {"color_hidden_width", color_hidden_width},
           {"outside_raw_sigma", outside_raw_sigma},
+          {"sparse_table_update", sparse_table_update},
           {"adam", adam.to_json()},
           {"schedule", schedule.to_json()}};
 }
@@ -76,6 +77,8 @@ HashFieldConfig HashFieldConfig::from_json(const nlohmann::json& json) {
       read_key(value, key, c.color_hidden_width);
     else if (key == "outside_raw_sigma")
       read_key(value, key, c.outside_raw_sigma);
+    else if (key == "sparse_table_update")
+      read_key(value, key, c.sparse_table_update);
     else if (key == "adam")
       c.adam = AdamConfig::from_json(value);
     else if (key == "schedule")
@@ -183,7 +186,12 @@ HashField::HashField(Context& ctx, const HashFieldConfig& config, const std::arr
   // table); biases and the table get plain Adam.
   adam_ = std::make_unique<Adam>(ctx, parameter_count_, config_.adam);
   const float eps = config_.adam.epsilon, wd = config_.adam.weight_decay;
-  std::vector<AdamParameterGroup> groups = {{0, config_.grid.parameter_count(), 1.0f, eps, 0.0f, "hash table"}};
+  // The table is Adam's own group, or stepped by the sparse update beside it (nn/hash_adam.h).
+  std::vector<AdamParameterGroup> groups;
+  if (config_.sparse_table_update)
+    table_adam_ = std::make_unique<HashTableAdam>(ctx, *grid_);
+  else
+    groups.push_back({0, config_.grid.parameter_count(), 1.0f, eps, 0.0f, "hash table"});
   for (const std::vector<Linear>* mlp : {&density_layers_, &color_layers_})
     for (std::size_t l = 0; l < mlp->size(); ++l) {
       const Linear& layer = (*mlp)[l];
@@ -309,7 +317,10 @@ void HashField::backward(const DeviceBuffer<float>& grad_raw_sigma, const Device
     layer.backward(ctx_, params_, grads_, saved_density_[k], dy, dz, {{dx, false}}, g.partial);
     dy = dx;
   }
-  grid_->backward(train_->unit, n, g.features, config_.grid.output_dim(), 0, grads_, 0);
+  if (table_adam_)
+    grid_->backward_sparse(train_->unit, n, g.features, config_.grid.output_dim(), 0, *table_adam_);
+  else
+    grid_->backward(train_->unit, n, g.features, config_.grid.output_dim(), 0, grads_, 0);
 }
 
 void HashField::density(const DeviceBuffer<float>& points, std::size_t n, DeviceBuffer<float>& raw_sigma) {
@@ -327,12 +338,22 @@ GradientArrays HashField::gradient_arrays() {
   return arrays;
 }
 
-void HashField::gradients_summed() { grid_->convert_accumulated(grads_, 0); }
+void HashField::gradients_summed() {
+  if (table_adam_)
+    table_adam_->drop_lists();  // the sums are every rank's; this rank's lists name only its own entries
+  else
+    grid_->convert_accumulated(grads_, 0);
+}
 
-void HashField::optimizer_step(std::uint64_t step) { adam_->step(params_, grads_, config_.schedule.at(step)); }
+void HashField::optimizer_step(std::uint64_t step) {
+  const float lr = config_.schedule.at(step);
+  adam_->step(params_, grads_, lr);
+  if (table_adam_) table_adam_->step(*grid_, params_, 0, *adam_, lr);
+}
 
 std::string HashField::non_finite_parameters() const {
-  const std::optional<AdamNonFinite> flagged = adam_->non_finite();
+  std::optional<AdamNonFinite> flagged = table_adam_ ? table_adam_->non_finite() : std::nullopt;
+  if (!flagged) flagged = adam_->non_finite();
   return flagged ? flagged->describe() : "";
 }
 
@@ -385,6 +406,10 @@ void HashField::load_state(const std::map<std::string, std::vector<float>>& arra
   // Everything checked: now change the field.
   params_.upload(all);
   if (with_optimizer) adam_->upload_state(moments, adam_steps);
+  if (table_adam_) {
+    if (table_adam_->pending()) table_adam_->discard(*grid_);  // a backward of the weights replaced
+    if (with_optimizer) table_adam_->clear_non_finite();
+  }
   saved_valid_ = false;
 }
 

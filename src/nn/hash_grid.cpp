@@ -6,6 +6,7 @@
 #include <limits>
 #include <string>
 
+#include "nerfcl/nn/hash_adam.h"
 #include "nerfcl/shared/philox.h"
 
 namespace nerfcl {
@@ -186,18 +187,46 @@ void HashGrid::backward(const DeviceBuffer<float>& points, std::size_t n, const 
   check_window(routine, grad_features, n, ld, col, encoding_.output_dim());
   require(n * levels <= std::numeric_limits<cl_uint>::max(), routine + ": n * levels exceeds 32-bit indexing");
   accumulator().fill(cl_long(0));
+  accumulate(points, n, grad_features, ld, col, nullptr);
+  convert_accumulated(grad_table, grad_offset);
+}
+
+void HashGrid::backward_sparse(const DeviceBuffer<float>& points, std::size_t n,
+                               const DeviceBuffer<float>& grad_features, std::size_t ld, std::size_t col,
+                               HashTableAdam& update) {
+  const std::string routine = "hash_grid_backward_sparse";
+  require(points.size() >= n * 3, routine + ": buffer '" + points.name() + "' has " + std::to_string(points.size()) +
+                                      " elements, needs " + std::to_string(n * 3));
+  check_window(routine, grad_features, n, ld, col, encoding_.output_dim());
+  require(n * static_cast<std::size_t>(encoding_.levels) <= std::numeric_limits<cl_uint>::max(),
+          routine + ": n * levels exceeds 32-bit indexing");
+  if (update.pending()) update.discard(*this);  // a backward whose update never came: its sums are not ours
+  accumulator();                                // allocated (zeroed) on first use; the update keeps it clear
+  accumulate(points, n, grad_features, ld, col, update.lists_kept() ? &update : nullptr);
+  update.accumulated(update.lists_kept());
+}
+
+void HashGrid::accumulate(const DeviceBuffer<float>& points, std::size_t n, const DeviceBuffer<float>& grad_features,
+                          std::size_t ld, std::size_t col, HashTableAdam* lists) {
+  const std::size_t levels = static_cast<std::size_t>(encoding_.levels);
   nonfinite_.fill(cl_uint(0));
+  if (n == 0) return;
   const float scale = std::ldexp(1.0f, encoding_.gradient_fraction_bits);
-  if (n > 0 && owned_stripes_ > 0) {
+  if (owned_stripes_ > 0) {
+    // Without lists the kernel never reads its list arguments: any buffer stands in for them.
+    DeviceBuffer<cl_uint>& none = nonfinite_;
     ctx_.run(ctx_.kernel(kKernelFile, "hash_grid_backward_owned", defines()), {levels * owned_stripes_, 1}, points,
              static_cast<cl_uint>(n), static_cast<cl_uint>(levels), levels_, grad_features, static_cast<cl_uint>(ld),
-             static_cast<cl_uint>(col), scale, static_cast<cl_uint>(owned_stripes_), accumulator_, nonfinite_);
-  } else if (n > 0) {
+             static_cast<cl_uint>(col), scale, static_cast<cl_uint>(owned_stripes_), accumulator_, nonfinite_,
+             cl_uint(lists ? 1 : 0), lists ? lists->marks().raw() : none.raw(),
+             lists ? lists->entries().raw() : none.raw(), lists ? lists->segments().raw() : none.raw(),
+             lists ? lists->counts().raw() : none.raw());
+  } else {
+    require(!lists, "hash_grid_backward: lists need the owned backward");
     ctx_.run(ctx_.kernel(kKernelFile, "hash_grid_backward", defines()), {n * levels, ctx_.default_local_size()}, points,
              static_cast<cl_uint>(n), static_cast<cl_uint>(levels), levels_, grad_features, static_cast<cl_uint>(ld),
              static_cast<cl_uint>(col), scale, accumulator_, nonfinite_);
   }
-  convert_accumulated(grad_table, grad_offset);
 }
 
 DeviceBuffer<cl_long>& HashGrid::accumulator() {

@@ -15,13 +15,13 @@ namespace nerfcl {
 #define NERFCL_TRAIN_CONFIG_FIELDS(X) \
   X(data) X(downscale) X(background) X(train_background) X(pixel_jitter) X(supersample) X(supersample_after) X(supersample_jitter) X(render_supersample) X(near_plane) X(far_plane) X(max_test_views) \
   X(model) X(depth) X(width) X(skip_layer) X(view_dirs) X(view_width) X(position_levels) X(direction_levels) X(include_input) \
-  X(density_activation) X(hash_levels) X(hash_log2_table_size) X(hash_finest_resolution) X(hash_learning_rate) X(scene_box) \
+  X(density_activation) X(hash_levels) X(hash_log2_table_size) X(hash_finest_resolution) X(hash_learning_rate) X(hash_sparse_update) X(scene_box) \
   X(scene_space) X(ndc_frame) X(contract_frame) X(contract_inner_scale) \
   X(coarse_samples) X(fine_samples) X(hierarchical) X(density_noise) \
-  X(skip_empty) X(occupancy_resolution) X(march_samples) X(march_refine_after) X(march_refined_samples) X(render_march_samples) X(march_budget) X(batch_samples) X(early_termination) X(occupancy_threshold) \
+  X(skip_empty) X(occupancy_resolution) X(march_samples) X(march_refine_after) X(march_refined_samples) X(render_march_samples) X(march_budget) X(batch_samples) X(early_termination) X(render_early_termination) X(occupancy_threshold) \
   X(occupancy_decay) X(occupancy_update_interval) X(occupancy_warmup) X(distortion_weight) \
   X(batch_rays) X(batching) X(learning_rate) X(lr_decay_rate) X(lr_decay_steps) X(adam_epsilon) X(steps) X(epochs) X(time_budget) X(seed) \
-  X(eval_every) X(eval_every_seconds) X(eval_views) X(checkpoint_every) X(log_every) X(device)
+  X(eval_every) X(eval_every_seconds) X(eval_views) X(eval_pixels) X(checkpoint_every) X(log_every) X(device)
 // clang-format on
 
 std::string TrainConfig::batch_description() const {
@@ -64,10 +64,10 @@ TrainConfig TrainConfig::from_json(const nlohmann::json& json, const TrainConfig
 
 std::vector<std::string> TrainConfig::result_differences(const TrainConfig& other) const {
   static const std::set<std::string> free_to_change = {
-      "steps", "epochs", "time_budget", "eval_every", "eval_every_seconds", "eval_views", "checkpoint_every",
-      "log_every", "max_test_views", "device",
+      "steps", "epochs", "time_budget", "eval_every", "eval_every_seconds", "eval_views", "eval_pixels",
+      "checkpoint_every", "log_every", "max_test_views", "device",
       // rendering's settings change what a model renders, not what it trains
-      "render_supersample", "render_march_samples"};
+      "render_supersample", "render_march_samples", "render_early_termination"};
   const nlohmann::json mine = to_json(), theirs = other.to_json();
   std::vector<std::string> differences;
   for (const auto& item : mine.items())
@@ -111,19 +111,23 @@ void TrainConfig::validate() const {
   check_range("downscale", downscale, 1, 64);
   check_choice("background", background, {"auto", "white", "black"});
   check_choice("train_background", train_background, {"fixed", "random"});
-  check_range("supersample", supersample, 1, 4);  // = kMaxSupersample (render/supersample.h)
+  // -1 (kByTheScene, train/scene_scale.h): chosen from the scene's scale when a run resolves its config.
+  auto check_range_or_scene = [](const char* name, int value, int lo, int hi) {
+    if (value != -1) check_range(name, value, lo, hi);
+  };
+  check_range_or_scene("supersample", supersample, 1, 4);  // = kMaxSupersample (render/supersample.h)
   require(supersample_after >= 0,
           "option supersample_after must be >= 0 (got " + std::to_string(supersample_after) + ")");
-  check_range("render_supersample", render_supersample, 0, 4);
-  require(supersample == 1 || !pixel_jitter, "supersample > 1 places its own rays in each pixel: drop pixel_jitter");
+  check_range_or_scene("render_supersample", render_supersample, 0, 4);
+  require(supersample <= 1 || !pixel_jitter, "supersample > 1 places its own rays in each pixel: drop pixel_jitter");
   require(std::isfinite(near_plane) && std::isfinite(far_plane), "near/far must be finite");
   if (near_plane >= 0 && far_plane >= 0)
     require(far_plane > near_plane, "option far_plane must be greater than near_plane");
   check_range("max_test_views", max_test_views, 0, 100000);
   check_choice("model", model, {"vanilla", "hash"});
   check_range("hash_levels", hash_levels, 1, 32);
-  check_range("hash_log2_table_size", hash_log2_table_size, 4, 26);
-  check_range("hash_finest_resolution", hash_finest_resolution, 16, 1 << 16);
+  check_range_or_scene("hash_log2_table_size", hash_log2_table_size, 4, 26);
+  check_range_or_scene("hash_finest_resolution", hash_finest_resolution, 16, 1 << 16);
   check_range("hash_learning_rate", hash_learning_rate, 1e-8f, 1.0f);
   require(scene_box.empty() || scene_box.size() == 6, "option scene_box needs 6 values (lo xyz, hi xyz)");
   for (std::size_t i = 0; i < scene_box.size(); ++i)
@@ -151,14 +155,16 @@ void TrainConfig::validate() const {
   check_range("density_noise", density_noise, 0.0f, 1e4f);
   require(!(skip_empty && hierarchical),
           "skip_empty trains one network (nerfacc's MLP NeRF): set hierarchical to false (--no-hierarchical)");
-  check_range("occupancy_resolution", occupancy_resolution, 8, 512);
+  check_range_or_scene("occupancy_resolution", occupancy_resolution, 8, 512);
   check_range("march_samples", march_samples, 8, 1 << 16);
   check_range("march_budget", march_budget, 1, 1 << 16);
   check_range("batch_samples", batch_samples, 0, 1 << 30);
   check_range("march_refine_after", march_refine_after, 0, 1 << 30);
-  if (march_refined_samples != 0) check_range("march_refined_samples", march_refined_samples, 8, 1 << 16);
-  if (render_march_samples != 0) check_range("render_march_samples", render_march_samples, 8, 1 << 16);
+  if (march_refined_samples != 0) check_range_or_scene("march_refined_samples", march_refined_samples, 8, 1 << 16);
+  if (render_march_samples != 0) check_range_or_scene("render_march_samples", render_march_samples, 8, 1 << 16);
   check_range("early_termination", early_termination, 0.0f, 0.5f);
+  require(!std::isnan(render_early_termination), "option render_early_termination is NaN");
+  if (render_early_termination >= 0) check_range("render_early_termination", render_early_termination, 0.0f, 0.5f);
   require(!std::isnan(occupancy_threshold), "option occupancy_threshold is NaN");
   if (occupancy_threshold >= 0) check_range("occupancy_threshold", occupancy_threshold, 1e-6f, 0.999f);
   check_range("occupancy_decay", occupancy_decay, 0.0f, 1.0f);
@@ -179,6 +185,7 @@ void TrainConfig::validate() const {
   check_range<std::int64_t>("eval_every", eval_every, 0, std::int64_t(1) << 40);
   check_range("eval_every_seconds", eval_every_seconds, 0.0, 1e8);
   check_range("eval_views", eval_views, 0, 100000);
+  check_range("eval_pixels", eval_pixels, 0, 1 << 30);
   check_range<std::int64_t>("checkpoint_every", checkpoint_every, 1, std::int64_t(1) << 40);
   check_range<std::int64_t>("log_every", log_every, 1, std::int64_t(1) << 40);
 }

@@ -9,23 +9,74 @@
 
 namespace nerfcl {
 
+namespace {
+int lattice_side(int size, int stride) { return (size + stride - 1) / stride; }
+}  // namespace
+
+std::vector<float> pixel_lattice(const std::vector<float>& image, int width, int height, int channels, int stride) {
+  require(stride >= 1, "pixel_lattice: stride must be >= 1");
+  require(image.size() == std::size_t(width) * std::size_t(height) * std::size_t(channels),
+          "pixel_lattice: the image holds " + std::to_string(image.size()) + " values, not " +
+              std::to_string(std::size_t(width) * height * channels));
+  const int w = lattice_side(width, stride), h = lattice_side(height, stride), off = stride / 2;
+  std::vector<float> out;
+  out.reserve(std::size_t(w) * h * channels);
+  for (int j = 0; j < h; ++j) {
+    const int y = std::min(height - 1, j * stride + off);
+    for (int i = 0; i < w; ++i) {
+      const int x = std::min(width - 1, i * stride + off);
+      const std::size_t at = (std::size_t(y) * width + x) * std::size_t(channels);
+      out.insert(out.end(), image.begin() + std::ptrdiff_t(at), image.begin() + std::ptrdiff_t(at + channels));
+    }
+  }
+  return out;
+}
+
+int lattice_stride(int width, int height, std::size_t max_pixels) {
+  if (max_pixels == 0) return 1;
+  int stride = 1;
+  while (std::size_t(lattice_side(width, stride)) * std::size_t(lattice_side(height, stride)) > max_pixels) ++stride;
+  return stride;
+}
+
 RenderedView render_view(Context& ctx, NerfPipeline& pipeline, const DeviceBuffer<nerfcl_camera>& cameras,
-                         cl_uint index, int width, int height) {
+                         cl_uint index, int width, int height, int stride) {
+  require(stride >= 1, "render_view: stride must be >= 1");
   const auto start = std::chrono::steady_clock::now();
   RenderedView view;
-  view.width = width;
-  view.height = height;
-  const std::size_t pixels = static_cast<std::size_t>(width) * height;
+  view.width = lattice_side(width, stride);
+  view.height = lattice_side(height, stride);
+  std::vector<cl_uint> lattice;  // the global pixel ids of a strided render (empty for a whole view)
+  if (stride > 1) {
+    const std::size_t base = std::size_t(index) * std::size_t(width) * std::size_t(height);
+    require(base + std::size_t(width) * height <= std::numeric_limits<cl_uint>::max(),
+            "render_view: the split's pixel ids exceed 32 bits");
+    for (int j = 0; j < view.height; ++j)
+      for (int i = 0; i < view.width; ++i) {
+        const std::size_t x = std::min(width - 1, i * stride + stride / 2),
+                          y = std::min(height - 1, j * stride + stride / 2);
+        lattice.push_back(static_cast<cl_uint>(base + y * std::size_t(width) + x));
+      }
+  }
+  const std::size_t pixels = static_cast<std::size_t>(view.width) * view.height;
   view.rgb.resize(pixels * 3);
   view.depth.resize(pixels);
   view.acc.resize(pixels);
   // A supersampled model's pixel is the mean of its sub-pixel cells' centre rays (as it trained at its step, or
   // render_supersample's).
   const std::size_t chunk = pipeline.render_capacity_pixels(), per_pixel = pipeline.render_subpixels();
+  DeviceBuffer<cl_uint> ids;
+  if (!lattice.empty()) ids = DeviceBuffer<cl_uint>(ctx, std::min(chunk, pixels), "render.lattice_ids");
   for (std::size_t first = 0; first < pixels;) {
     const std::size_t want = std::min(chunk, pixels - first);
-    rays_generate_range(ctx, cameras, index, static_cast<cl_uint>(first), want, pipeline.rays(),
-                        pipeline.render_subpixel_side());
+    if (lattice.empty()) {
+      rays_generate_range(ctx, cameras, index, static_cast<cl_uint>(first), want, pipeline.rays(),
+                          pipeline.render_subpixel_side());
+    } else {
+      ids.upload(lattice.data() + first, want);
+      rays_generate_subpixels(ctx, cameras, ids, want, pipeline.render_subpixel_side(), 0, 0, 0, pipeline.rays(),
+                              /*jitter=*/false);
+    }
     // With skipping, a chunk whose samples overflow renders a prefix; the rest starts the next chunk.
     const std::size_t n = pipeline.forward(want * per_pixel, /*training=*/false, RandomKey{}) / per_pixel;
     require(n > 0, "render_view: a chunk rendered no pixels");
@@ -42,7 +93,7 @@ RenderedView render_view(Context& ctx, NerfPipeline& pipeline, const DeviceBuffe
 SharedScores evaluate_views_across(Communicator& comm, Context& ctx, NerfPipeline& pipeline,
                                    const std::vector<View>& views, const DeviceSplit& split, int count, bool with_ssim,
                                    std::vector<RenderedView>* renders,
-                                   const std::function<void(const ViewScore&)>& on_view) {
+                                   const std::function<void(const ViewScore&)>& on_view, int stride) {
   const std::size_t n = count <= 0 ? views.size() : std::min(views.size(), static_cast<std::size_t>(count));
   const std::size_t ranks = static_cast<std::size_t>(comm.size()), rank = static_cast<std::size_t>(comm.rank());
   // Per view: [scored, psnr, ssim, seconds], filled by its rank and zero elsewhere, so a rank-ordered
@@ -50,10 +101,12 @@ SharedScores evaluate_views_across(Communicator& comm, Context& ctx, NerfPipelin
   std::vector<double> table(n * 4, 0.0);
   for (std::size_t i = rank; i < n; i += ranks) {
     if (StopSignals::requested() != 0) break;
-    RenderedView render = render_view(ctx, pipeline, split.cameras, static_cast<cl_uint>(i), split.width, split.height);
-    ViewScore score{static_cast<int>(i), views[i].name,
-                    psnr_from_mse_value(mean_squared_error(render.rgb, views[i].rgb)),
-                    with_ssim ? ssim(render.rgb, views[i].rgb, split.width, split.height, 3) : 0.0, render.seconds};
+    RenderedView render =
+        render_view(ctx, pipeline, split.cameras, static_cast<cl_uint>(i), split.width, split.height, stride);
+    const std::vector<float> truth =
+        stride > 1 ? pixel_lattice(views[i].rgb, split.width, split.height, 3, stride) : views[i].rgb;
+    ViewScore score{static_cast<int>(i), views[i].name, psnr_from_mse_value(mean_squared_error(render.rgb, truth)),
+                    with_ssim ? ssim(render.rgb, truth, render.width, render.height, 3) : 0.0, render.seconds};
     table[4 * i] = 1.0;
     table[4 * i + 1] = score.psnr;
     table[4 * i + 2] = score.ssim;

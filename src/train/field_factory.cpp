@@ -31,6 +31,7 @@ std::unique_ptr<RadianceField> make_field(Context& ctx, const TrainConfig& confi
     field.grid.log2_table_size = config.hash_log2_table_size;
     field.grid.finest_resolution = config.hash_finest_resolution;
     field.schedule.initial = config.hash_learning_rate;
+    field.sparse_table_update = config.hash_sparse_update;
     field.schedule.decay_rate = config.lr_decay_rate;
     field.schedule.decay_steps = config.lr_decay_steps;
     const std::array<float, 3> lo{config.scene_box[0], config.scene_box[1], config.scene_box[2]};

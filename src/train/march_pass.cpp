@@ -74,8 +74,10 @@ MarchPass::MarchPass(Context& ctx, const TrainConfig& config, std::size_t rays, 
       t_near_(ctx, rays, "march.t_near"),
       t_far_(ctx, rays, "march.t_far"),
       marched_(ctx, rays, sample_capacity, "march.marched"),
-      kept_(ctx, rays, config.early_termination > 0 ? sample_capacity : 1, "march.kept"),
-      marched_sigma_(ctx, config.early_termination > 0 ? sample_capacity : 1, "march.marched_sigma"),
+      kept_(ctx, rays, std::max(config.early_termination, config.render_early_termination) > 0 ? sample_capacity : 1,
+            "march.kept"),
+      marched_sigma_(ctx, std::max(config.early_termination, config.render_early_termination) > 0 ? sample_capacity : 1,
+                     "march.marched_sigma"),
       raw_sigma_(ctx, sample_capacity, "march.raw_sigma"),
       sample_rgb_(ctx, sample_capacity * 3, "march.sample_rgb"),
       composite_(ctx, rays, sample_capacity, "march.composite"),
@@ -97,7 +99,9 @@ MarchPass::MarchPass(Context& ctx, const TrainConfig& config, std::size_t rays, 
   // One ray never emits more than the whole capacity, so a forward always completes at least one ray.
   march_.max_steps = static_cast<cl_uint>(std::min<std::size_t>(sample_capacity, UINT32_MAX));
   visibility_.activation = activation_of(config);
-  visibility_.transmittance_threshold = config.early_termination;
+  training_termination_ = config.early_termination;
+  render_termination_ =
+      config.render_early_termination >= 0 ? config.render_early_termination : config.early_termination;
   distortion_.space = march_.contraction ? DistortionSpace::Inverse : DistortionSpace::Linear;
   distortion_.near = config.near_plane;
   distortion_.far = config.far_plane;
@@ -124,6 +128,7 @@ std::size_t MarchPass::forward(Context& ctx, const RayBuffers& rays, std::size_t
   march_.jitter = training;
   march_.key = key;
   march_.dt_min = training ? training_step_ : render_step_size();
+  visibility_.transmittance_threshold = training ? training_termination_ : render_termination_;
   // Training: the share of the step's sample target that the n / group pixels of its batch_rays carry (all of
   // it for one rank: n / group = batch_rays), at least 1; integers, so every rank rounds the same way on any
   // device. Never more than ray_samples per ray of a pixel: the capacity a batch of single rays has, so a

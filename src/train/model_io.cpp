@@ -97,6 +97,7 @@ Checkpoint read_model_checkpoint(const std::string& model_dir) {
 TrainConfig RenderSettings::applied_to(TrainConfig config) const {
   if (supersample >= 0) config.render_supersample = supersample;
   if (march_samples >= 0) config.render_march_samples = march_samples;
+  if (early_termination >= 0) config.render_early_termination = early_termination;
   config.validate();
   return config;
 }

@@ -3,7 +3,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
+#include "nerfcl/nn/pixels8.h"
 #include "nerfcl/render/aabb.h"
 #include "nerfcl/render/contraction.h"
 #include "nerfcl/render/ndc.h"
@@ -86,8 +88,30 @@ void resolve_scene_space(TrainConfig& config, const Scene& scene) {
     config.scene_box = {-kNdcBoxHalfWidth, -kNdcBoxHalfWidth, -1.0f, kNdcBoxHalfWidth, kNdcBoxHalfWidth, 1.0f};
 }
 
+bool DeviceSplit::upload_levels(Context& ctx, const std::vector<View>& split, const std::string& name) {
+  const auto with_alpha = [](const View& view) { return !view.alpha.empty(); };
+  const bool all_alpha = std::all_of(split.begin(), split.end(), with_alpha);
+  if (!all_alpha && std::any_of(split.begin(), split.end(), with_alpha)) return false;
+  const int channels = all_alpha ? 4 : 3;
+  const std::size_t per_view = pixels_per_image() * static_cast<std::size_t>(channels);
+  // Each view is encoded and uploaded in turn (no second copy of the split on the host); one view that is
+  // not exactly 8-bit (a box-downscaled or float image) sends the whole split back to floats.
+  for (std::size_t i = 0; i < views; ++i) {
+    const std::optional<std::vector<std::uint8_t>> encoded = encode_levels(split[i], background);
+    if (!encoded) {
+      levels = DeviceBuffer<cl_uchar>();
+      return false;
+    }
+    if (i == 0) levels = DeviceBuffer<cl_uchar>(ctx, per_view * views, name + ".levels");
+    levels.upload(encoded->data(), encoded->size(), i * per_view);
+  }
+  level_channels = channels;
+  level_values = DeviceBuffer<float>(ctx, level_table(), name + ".level_values");
+  return true;
+}
+
 DeviceSplit::DeviceSplit(Context& ctx, const std::vector<View>& split, const std::string& name, bool upload_images,
-                         const std::array<float, 3>& composited_background)
+                         const std::array<float, 3>& composited_background, bool allow_levels)
     : background(composited_background) {
   require(!split.empty(), "split '" + name + "' has no views");
   width = split.front().intrinsics.width;
@@ -100,6 +124,7 @@ DeviceSplit::DeviceSplit(Context& ctx, const std::vector<View>& split, const std
     host_cameras.push_back(camera_from_view(view.camera_to_world, view.intrinsics));
   }
   cameras = DeviceBuffer<nerfcl_camera>(ctx, host_cameras, name + ".cameras");
+  if (upload_images && allow_levels && upload_levels(ctx, split, name)) return;
   if (upload_images) {
     images = DeviceBuffer<float>(ctx, total_pixels() * 3, name + ".images");
     for (std::size_t i = 0; i < views; ++i) images.upload(split[i].rgb, i * pixels_per_image() * 3);

@@ -1,6 +1,7 @@
 // Batches of rays and one enqueued training step.
 #include "nerfcl/train/train_step.h"
 
+#include "nerfcl/nn/pixels8.h"
 #include "nerfcl/shared/philox.h"
 
 namespace nerfcl {
@@ -80,10 +81,17 @@ void enqueue_train_step(Context& ctx, NerfPipeline& pipeline, const DeviceSplit&
     rays_generate(ctx, split.cameras, buffers.pixel_ids, batch, pipeline.rays());
   // Random backgrounds need the images' alpha; scenes without it train over their pixels as stored.
   const bool random_background = pipeline.config().train_background == "random" && split.has_alpha();
-  if (random_background)
+  const cl_uint first_ray = static_cast<cl_uint>(batches.first_ray());
+  if (random_background && split.stored_as_levels())
+    gather_pixels8_random_background(ctx, split.levels, split.level_channels, split.level_values, buffers.pixel_ids,
+                                     batch, split.background, seed, static_cast<cl_uint>(step), buffers.target,
+                                     pipeline.pixel_background(), first_ray);
+  else if (random_background)
     gather_pixels_random_background(ctx, split.images, split.alpha, buffers.pixel_ids, batch, split.background, seed,
-                                    static_cast<cl_uint>(step), buffers.target, pipeline.pixel_background(),
-                                    static_cast<cl_uint>(batches.first_ray()));
+                                    static_cast<cl_uint>(step), buffers.target, pipeline.pixel_background(), first_ray);
+  else if (split.stored_as_levels())
+    gather_pixels8(ctx, split.levels, split.level_channels, split.level_values, split.background, buffers.pixel_ids,
+                   batch, buffers.target);
   else
     gather_pixels(ctx, split.images, buffers.pixel_ids, batch, buffers.target);
   pipeline.set_random_background(random_background);

@@ -21,7 +21,9 @@
 #include "nerfcl/train/model_io.h"
 #include "nerfcl/train/progress.h"
 #include "nerfcl/train/rank_sync.h"
+#include "nerfcl/train/run_description.h"
 #include "nerfcl/train/run_lock.h"
+#include "nerfcl/train/scene_scale.h"
 #include "nerfcl/train/train_step.h"
 #include "nerfcl/util/stop_signals.h"
 
@@ -124,11 +126,8 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
     const std::string earlier = read_model_config(out.string()).scene_space;
     config.scene_space = earlier == "auto" ? "world" : earlier;
   }
-  resolve_scene_space(config, scene);
-  if (config.near_plane < 0) config.near_plane = scene.near_plane;
-  if (config.far_plane < 0) config.far_plane = scene.far_plane;
-  if (config.scene_box.empty()) config.scene_box = resolve_scene_box(scene, config.near_plane, config.far_plane);
-  config.validate();
+  resolve_config_from_scene(config, scene);
+  if (options.on_start) options.on_start(describe_training(config, scene));
   require(config.batch_rays >= comm.size(), "batch_rays = " + std::to_string(config.batch_rays) +
                                                 " gives some of the " + std::to_string(comm.size()) + " ranks no rays");
 
@@ -203,23 +202,27 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
 
   TrainStepBuffers step_buffers(ctx, batch);
 
-  auto evaluate = [&](std::int64_t step, bool save_render) -> EvalPoint {
+  // A periodic evaluation renders a fixed pixel lattice of each view (eval_pixels), the final one whole views.
+  auto evaluate = [&](std::int64_t step, bool final) -> EvalPoint {
     EvalPoint point{step, progress.elapsed_seconds, std::nan("")};
     if (!test_split || config.eval_views == 0) return point;
+    const int stride =
+        final ? 1 : lattice_stride(test_split->width, test_split->height, std::size_t(config.eval_pixels));
     std::vector<RenderedView> renders;  // this rank's views: rank 0 holds the first
-    const SharedScores shared =
-        evaluate_views_across(comm, ctx, pipeline, scene.test, *test_split, config.eval_views, false, &renders);
+    const SharedScores shared = evaluate_views_across(comm, ctx, pipeline, scene.test, *test_split, config.eval_views,
+                                                      false, &renders, {}, stride);
     if (shared.stop_signal != 0) {  // interrupted mid-evaluation: no score; the loop stops
       stop_signal = shared.stop_signal;
       return point;
     }
     const std::vector<ViewScore>& scores = shared.scores;
-    if (writer && save_render && !renders.empty())
+    if (writer && !renders.empty())
       write_image((out / "renders" / (step_name(step) + ".png")).string(),
                   to_image(renders.front().rgb, renders.front().width, renders.front().height));
     point.psnr = mean_psnr(scores);
     if (writer && !renders.empty()) {
-      point.constant_image = is_constant_render(renders.front().rgb, scene.test.front().rgb);
+      point.constant_image = is_constant_render(
+          renders.front().rgb, pixel_lattice(scene.test.front().rgb, test_split->width, test_split->height, 3, stride));
       point.background_psnr = constant_image_psnr(scene.test.front().rgb, scene.background);
     }
     return point;
@@ -370,7 +373,7 @@ TrainResult train(Context& ctx, TrainConfig config, const TrainOptions& options)
     if (eval_due || log_due) {
       MetricsRow row{progress.step, progress.elapsed_seconds, loss, last_psnr, -1.0};
       if (eval_due) {
-        const EvalPoint point = evaluate(progress.step, true);
+        const EvalPoint point = evaluate(progress.step, false);
         row.test_psnr = point.psnr;
         last_eval_time = progress.elapsed_seconds;
         result.evaluations.push_back(point);

@@ -84,7 +84,8 @@ void LiveModel::refresh() {
     // is empty): the pipeline stays and only a new checkpoint's weights are loaded into it.
     const auto renders_alike = [&] {
       return on_disk.render_supersample == model_->config.render_supersample &&
-             on_disk.render_march_samples == model_->config.render_march_samples;
+             on_disk.render_march_samples == model_->config.render_march_samples &&
+             on_disk.render_early_termination == model_->config.render_early_termination;
     };
     if (ready() && on_disk.result_differences(model_->config).empty() && renders_alike()) {
       if (!new_checkpoint) return;

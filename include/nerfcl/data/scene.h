@@ -58,6 +58,7 @@ struct LoadOptions {
   // Splits to decode; the others stay empty.
   std::vector<std::string> splits = {"train", "val", "test"};
   int max_views_per_split = 0;  // keep the first N views of each split; 0 = all
+  int view_every = 1;           // keep views 0, K, 2K, ... of each split (before max_views_per_split); 1 = all
   int llff_factor = 8;          // LLFF: read images_<factor>/ (1 = images/)
   int threads = 0;              // image decoding threads; 0 = hardware concurrency (max 8)
 };

@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "nerfcl/cl/context.h"
@@ -74,6 +75,16 @@ class Adam {
   std::optional<AdamNonFinite> non_finite() const;
   void clear_non_finite();
 
+  // An update of parameters outside every group, made beside step() with its step count (the hash
+  // table's sparse update, nn/hash_adam.h): the moments of the whole arena, and the coefficients of the
+  // last step() at learning rate lr (step_size = lr / (1 - β1^t), inv_sqrt_bias2 = 1 / sqrt(1 - β2^t)).
+  struct StepScalars {
+    float step_size = 0.0f, inv_sqrt_bias2 = 0.0f;
+  };
+  StepScalars last_step_scalars(float lr) const;
+  DeviceBuffer<float>& first_moments() { return m_; }
+  DeviceBuffer<float>& second_moments() { return v_; }
+
   std::uint64_t steps() const { return steps_; }
   std::size_t parameter_count() const { return count_; }
   const AdamConfig& config() const { return config_; }
@@ -90,6 +101,7 @@ class Adam {
   DeviceBuffer<float> m_, v_;
   DeviceBuffer<cl_uint> status_;  // [groups] adam.cl's sticky non-finite flags, one word per group
   std::uint64_t steps_ = 0;
+  std::pair<double, double> bias_corrections() const;  // 1 - β1^t, 1 - β2^t at t = steps_
 };
 
 }  // namespace nerfcl

@@ -12,6 +12,7 @@
 
 #include "nerfcl/nn/adam.h"
 #include "nerfcl/nn/field.h"
+#include "nerfcl/nn/hash_adam.h"
 #include "nerfcl/nn/hash_grid.h"
 #include "nerfcl/nn/linear.h"
 
@@ -34,6 +35,8 @@ struct HashFieldConfig {
   int color_hidden_layers = 2;       // hidden layers of the colour MLP (ReLU)
   int color_hidden_width = 64;       // their width
   float outside_raw_sigma = -20.0f;  // raw density of points outside the box (softplus(-20) = 2e-9)
+  bool sparse_table_update = false;  // Adam steps only the table entries the step's gradient touched (lazy Adam,
+                                     // nn/hash_adam.h); false: every entry every step, as Instant-NGP
   AdamConfig adam{0.9f, 0.99f, 1e-15f, 1e-6f};            // weight_decay applies to the MLP weight matrices only
   LearningRateSchedule schedule{1e-2f, 0.1f, 100000.0f};  // lr = 1e-2 · 0.1^(step / 1e5)
 
@@ -118,6 +121,7 @@ class HashField : public RadianceField {
   std::vector<Linear> density_layers_, color_layers_;
   DeviceBuffer<float> params_, grads_;
   std::unique_ptr<Adam> adam_;
+  std::unique_ptr<HashTableAdam> table_adam_;  // the table's update when sparse_table_update
   std::unique_ptr<Buffers> train_, inference_;
   std::unique_ptr<GradBuffers> grad_;
   std::vector<Linear::ForwardContext> saved_density_, saved_color_;

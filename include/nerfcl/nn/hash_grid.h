@@ -13,6 +13,8 @@
 
 namespace nerfcl {
 
+class HashTableAdam;
+
 // Shape of the encoding. Level l has resolution N_l = floor(N_min · b^l) with the per-level scale
 // b = exp((ln N_max - ln N_min) / (L - 1)) (b = 1 for L = 1), so N_0 = N_min and N_{L-1} = N_max.
 // Its lattice has (N_l + 1)^3 vertices; the level's table holds T_l = min(2^log2_table_size,
@@ -65,6 +67,8 @@ class HashGrid {
   // True when backward adds without atomics (Owned, or Auto on a CPU device), and in how many stripes per level.
   bool uses_owned_sums() const { return owned_stripes_ > 0; }
   std::size_t owned_stripes() const { return owned_stripes_; }
+  // The kernels' defines (features per level, accumulator layout), shared with hash_adam.cl.
+  Defines defines() const;
 
   // points [n*3] in [0, 1]^3 (values outside are clamped to the faces) ->
   //   features[i·ld + col + l·F + f] = Σ_{c in 8 corners} w_c(x_i) · table[table_offset + (index_l(c)·F + f)]
@@ -92,6 +96,12 @@ class HashGrid {
   void backward(const DeviceBuffer<float>& points, std::size_t n, const DeviceBuffer<float>& grad_features,
                 std::size_t ld, std::size_t col, DeviceBuffer<float>& grad_table, std::size_t grad_offset);
 
+  // The sums of backward for the table's sparse Adam (nn/hash_adam.h), which reads them from the
+  // accumulator: no float gradient is written, and the owned backward lists the entries it touched in
+  // update's buffers. The accumulator must be clear (update keeps it so; a pending update is discarded).
+  void backward_sparse(const DeviceBuffer<float>& points, std::size_t n, const DeviceBuffer<float>& grad_features,
+                       std::size_t ld, std::size_t col, HashTableAdam& update);
+
   // Data-parallel training: the fixed-point sums of the last backward (allocated and zeroed on first
   // use) and its non-finite flag, which ranks add up exactly; then convert_accumulated writes the
   // float gradient from them as backward does (so N ranks give the bits of one device).
@@ -117,7 +127,9 @@ class HashGrid {
   DeviceBuffer<cl_uint> levels_;       // [L*4]: N_l, level_offset (entries), T_l, dense flag
   DeviceBuffer<cl_long> accumulator_;  // [parameter_count()] fixed-point gradient sums
   DeviceBuffer<cl_uint> nonfinite_;    // [1] set when a contribution was NaN/inf
-  Defines defines() const;
+  // Runs the backward kernel into the accumulator (not cleared here), listing touched entries in lists.
+  void accumulate(const DeviceBuffer<float>& points, std::size_t n, const DeviceBuffer<float>& grad_features,
+                  std::size_t ld, std::size_t col, HashTableAdam* lists);
 };
 
 // True when the device reports cl_khr_int64_base_atomics.

@@ -18,9 +18,17 @@ struct RenderedView {
   double seconds = 0.0;      // wall time of the render, device work included
 };
 
-// Renders view `index` of cameras (all W x H), deterministically (no jitter, no noise).
+// Renders view `index` of cameras (all W x H), deterministically (no jitter, no noise). With stride s > 1 only
+// the lattice of pixels (s·i + s/2, s·j + s/2) is rendered, each as it is in the whole view: a
+// ceil(W / s) x ceil(H / s) image (pixel_lattice gives the same pixels of a stored image).
 RenderedView render_view(Context& ctx, NerfPipeline& pipeline, const DeviceBuffer<nerfcl_camera>& cameras,
-                         cl_uint index, int width, int height);
+                         cl_uint index, int width, int height, int stride = 1);
+
+// The lattice render_view renders at stride s, taken from a W x H image of `channels` values per pixel.
+std::vector<float> pixel_lattice(const std::vector<float>& image, int width, int height, int channels, int stride);
+// The smallest stride whose lattice of a W x H view holds at most max_pixels pixels (1 when max_pixels <= 0
+// or the whole view fits): a fixed subset of a large view that costs a bounded render.
+int lattice_stride(int width, int height, std::size_t max_pixels);
 
 struct ViewScore {
   int index = 0;
@@ -44,10 +52,11 @@ struct SharedScores {
   std::vector<ViewScore> scores;
   int stop_signal = 0;
 };
+// stride > 1 renders and scores each view's pixel lattice alone (render_view).
 SharedScores evaluate_views_across(Communicator& comm, Context& ctx, NerfPipeline& pipeline,
                                    const std::vector<View>& views, const DeviceSplit& split, int count, bool with_ssim,
                                    std::vector<RenderedView>* renders = nullptr,
-                                   const std::function<void(const ViewScore&)>& on_view = {});
+                                   const std::function<void(const ViewScore&)>& on_view = {}, int stride = 1);
 
 // Mean PSNR of scores (identical images count as +inf only if all are).
 double mean_psnr(const std::vector<ViewScore>& scores);

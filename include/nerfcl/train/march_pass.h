@@ -114,6 +114,7 @@ class MarchPass {
   float initial_step_ = 0, refined_step_ = 0;
   float training_step_ = 0;  // the step set_step chose
   float render_step_ = 0;    // box diagonal / render_march_samples (0: render with training_step_)
+  float training_termination_ = 0, render_termination_ = 0;  // early termination's transmittance, 0: off
   std::uint64_t refine_after_ = 0;
   std::uint64_t batch_samples_ = 0, batch_rays_ = 1;
   std::size_t ray_samples_ = 0;  // see the constructor

@@ -51,6 +51,7 @@ struct LoadedModel {
 struct RenderSettings {
   int supersample = -1;
   int march_samples = -1;
+  float early_termination = -1;  // render_early_termination (< 0: the model's)
   // config with these settings in place, validated (throws Error naming the field).
   TrainConfig applied_to(TrainConfig config) const;
 };

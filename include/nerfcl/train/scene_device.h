@@ -40,18 +40,29 @@ constexpr float kContractedOccupancyThreshold = 0.05f;
 
 struct DeviceSplit {
   // background: Scene::background, the colour the views' images were composited over at load (random-
-  // background training re-composites from it).
+  // background training re-composites from it). Uploaded images are stored as 8-bit levels when every
+  // view's pixels are exactly levels (nn/pixels8.h: an undownscaled 8-bit image) and allow_levels, else as
+  // floats.
   DeviceSplit(Context& ctx, const std::vector<View>& views, const std::string& name, bool upload_images,
-              const std::array<float, 3>& background);
+              const std::array<float, 3>& background, bool allow_levels = true);
   int width = 0, height = 0;
   std::size_t views = 0;
   std::size_t pixels_per_image() const { return static_cast<std::size_t>(width) * height; }
   std::size_t total_pixels() const { return pixels_per_image() * views; }
   DeviceBuffer<nerfcl_camera> cameras;  // [views]
-  DeviceBuffer<float> images;           // [views*H*W*3] when uploaded, else empty
-  DeviceBuffer<float> alpha;            // [views*H*W] when uploaded and every view has alpha, else empty
+  DeviceBuffer<float> images;           // [views*H*W*3] when uploaded as floats, else empty
+  DeviceBuffer<float> alpha;            // [views*H*W] when uploaded as floats and every view has alpha, else empty
+  DeviceBuffer<cl_uchar> levels;        // [views*H*W*level_channels] when uploaded as 8-bit levels, else empty
+  int level_channels = 0;               // 4 (straight colour + alpha) or 3; 0: not stored as levels
+  DeviceBuffer<float> level_values;     // [256] level_table() when stored as levels
   std::array<float, 3> background{};    // the colour the images were composited over (Scene::background)
-  bool has_alpha() const { return alpha.size() > 0; }
+  bool has_alpha() const { return alpha.size() > 0 || level_channels == 4; }
+  bool stored_as_levels() const { return level_channels > 0; }
+  std::size_t image_bytes() const { return images.bytes() + alpha.bytes() + levels.bytes(); }
+
+ private:
+  // Uploads the split as levels and returns true, or leaves nothing allocated and returns false.
+  bool upload_levels(Context& ctx, const std::vector<View>& split, const std::string& name);
 };
 
 }  // namespace nerfcl

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -42,6 +43,9 @@ struct TrainOptions {
   // With several ranks: also compare the replicas' weights every this many steps (0: only at
   // checkpoints and at the end); a drift is repaired by adopting rank 0's state, and said.
   std::int64_t replica_check_every = 0;
+  // Called once the config is resolved from the scene, before the device holds anything: the run's
+  // settings in words (train/run_description.h), for the start line.
+  std::function<void(const std::string&)> on_start;
 };
 
 // Steps timed before balance_by_speed re-splits the batch.
