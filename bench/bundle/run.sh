@@ -4,7 +4,8 @@
 # budgets (each scored by `nerfcl eval`) and the seed preset for a fixed number of steps, and writes one JSON
 # per device, with the same keys on every device, plus `nerfcl bench merge`'s table of them.
 #
-#   run.sh [--quick] [--device SEL] [--out DIR] [--write-icd] [--main-seconds A,B] [--seed-steps N]
+#   run.sh [--quick] [--device SEL] [--out DIR] [--write-icd] [--main-seconds A,B,...] [--tune-seconds N]
+#          [--seed-steps N]
 #
 # --quick        a smoke run of every step: a kernel-test subset, a 10 s tune at 8192 rows, a 10 s quality
 #                run, main jobs of 10 and 20 s scored on 5 views, 2 seed steps at 512 rays (minutes on a CPU)
@@ -12,7 +13,8 @@
 #                else every GPU, else every CPU device)
 # --out DIR      results folder (default: results/<UTC date-time>-<host> in the bundle)
 # --write-icd    always use an ICD vendors folder of the drivers found here, never the system's
-# --main-seconds the two main-job budgets (default 120,600)
+# --main-seconds the main job's budgets, one job each (default 120,600)
+# --tune-seconds `nerfcl tune`'s time limit (default its own, 300 s)
 # --seed-steps   steps of the seed preset (default 20)
 #
 # Exit status 0 when every step passed on every device; the JSON records each step's exit status.
@@ -28,6 +30,7 @@ results=""
 write_icd=0
 main_seconds=""
 seed_steps=""
+tune_seconds=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --quick) quick=1 ;;
@@ -36,6 +39,7 @@ while [ $# -gt 0 ]; do
     --write-icd) write_icd=1 ;;
     --main-seconds) main_seconds="${2:?--main-seconds needs A,B}"; shift ;;
     --seed-steps) seed_steps="${2:?--seed-steps needs a number}"; shift ;;
+    --tune-seconds) tune_seconds="${2:?--tune-seconds needs a number}"; shift ;;
     -h | --help) sed -n '2,/^set -uo/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;;
     *) echo "run.sh: unknown option '$1' (see run.sh --help)" >&2; exit 2 ;;
   esac
@@ -55,9 +59,13 @@ else
   main_seconds="${main_seconds:-120,600}"; eval_extra=()
   seed_steps="${seed_steps:-20}"; seed_extra=()
 fi
-[[ "$main_seconds" =~ ^[0-9]+,[0-9]+$ ]] || { echo "run.sh: --main-seconds wants A,B (whole seconds)" >&2; exit 2; }
+[[ "$main_seconds" =~ ^[1-9][0-9]*(,[1-9][0-9]*)*$ ]] || { echo "run.sh: --main-seconds wants A,B,... (whole seconds)" >&2; exit 2; }
+if [ -n "$tune_seconds" ]; then
+  [[ "$tune_seconds" =~ ^[1-9][0-9]*$ ]] || { echo "run.sh: --tune-seconds wants a positive number" >&2; exit 2; }
+  if [ $quick -eq 1 ]; then tune_extra=(--time-limit "$tune_seconds" --rows 8192); else tune_extra=(--time-limit "$tune_seconds"); fi
+fi
 [[ "$seed_steps" =~ ^[1-9][0-9]*$ ]] || { echo "run.sh: --seed-steps wants a positive number" >&2; exit 2; }
-budgets=("${main_seconds%,*}" "${main_seconds#*,}")
+IFS=, read -r -a budgets <<< "$main_seconds"
 
 [ -n "$results" ] || results="$here/results/$(date -u +%Y%m%d-%H%M%S)-$(uname -n)"
 mkdir -p "$results" || exit 1

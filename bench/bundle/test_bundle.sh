@@ -34,10 +34,11 @@ icds="$(cd "$work/results/icd" && ls)"
 
 # Same top-level keys as the kept full run (nlohmann's dump(2) and run.sh both indent them by two spaces).
 keys() { grep -oE '^  "[^"]+":' "$1" | sort; }
-reference="$(ls "$root"/bench/results/bundle/*.json | head -1)"
+reference="$(ls "$root"/bench/results/bundle/*.json | grep -v '/record\.json$' | head -1)"
 quick="$(ls "$work"/results/*.json | head -1)"
 if ! diff <(keys "$reference") <(keys "$quick"); then
-  echo "test_bundle: $quick and $reference have different top-level keys (above)" >&2
+  echo "test_bundle: $quick and $reference have different top-level keys (above); if run.sh or bench all" \
+    "changed them on purpose, replace the reference with a new full run (bench/results/bundle/record.json)" >&2
   exit 1
 fi
 grep -q '"exit": 0, "test_cases": [1-9]' "$quick" || { echo "test_bundle: no kernel test ran in $quick" >&2; exit 1; }

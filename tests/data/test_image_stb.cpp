@@ -2,6 +2,7 @@
 // OpenImageIO gives (hashes recorded from the full build), 16-bit PNGs read as value / 65535, readers follow
 // the extension and the signature, and the formats only the full build has are refused, naming it, with
 // nothing written. (The PNG/JPEG cases of test_image_io.cpp run here too: ctest entry image_io.)
+#include <algorithm>
 #include <catch2/catch.hpp>
 #include <cstdint>
 
@@ -15,9 +16,8 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// FNV-1a over the 8-bit levels (value * 255, exact for 8-bit files) in file order.
-std::uint64_t level_hash(const Image& image) {
-  std::uint64_t hash = 1469598103934665603ull;
+// FNV-1a over the 8-bit levels (value * 255, exact for 8-bit files) in file order, continuing from hash.
+std::uint64_t level_hash(const Image& image, std::uint64_t hash = 1469598103934665603ull) {
   for (float v : image.data) {
     hash ^= static_cast<std::uint64_t>(v * 255.0f + 0.5f);
     hash *= 1099511628211ull;
@@ -101,6 +101,16 @@ TEST_CASE("stb decodes the shipped PNGs to the levels OpenImageIO gives", "[data
     REQUIRE(image.channels == c.channels);
     CHECK(level_hash(image) == c.hash);
   }
+  // Every view of the main job's scene (125 PNGs), in path order, as one hash.
+  std::vector<std::string> files;
+  for (const char* split : {"train", "test"})
+    for (const auto& entry : fs::directory_iterator(std::string(NERFCL_SOURCE_DIR) + "/data/lego_100/" + split))
+      if (entry.path().extension() == ".png") files.push_back(entry.path().string());
+  std::sort(files.begin(), files.end());
+  REQUIRE(files.size() == 125);
+  std::uint64_t hash = 1469598103934665603ull;
+  for (const std::string& file : files) hash = level_hash(read_image(file), hash);
+  CHECK(hash == 0x98768bcb6d4200efull);
 }
 
 TEST_CASE("stb reads 16-bit PNGs as value / 65535", "[data][image_io][stb]") {
