@@ -19,7 +19,7 @@ namespace nerfcl {
   X(scene_space) X(ndc_frame) X(contract_frame) X(contract_inner_scale) \
   X(coarse_samples) X(fine_samples) X(hierarchical) X(density_noise) \
   X(skip_empty) X(occupancy_resolution) X(march_samples) X(march_refine_after) X(march_refined_samples) X(render_march_samples) X(march_budget) X(batch_samples) X(early_termination) X(render_early_termination) X(occupancy_threshold) \
-  X(occupancy_decay) X(occupancy_update_interval) X(occupancy_warmup) X(distortion_weight) \
+  X(occupancy_decay) X(occupancy_update_interval) X(occupancy_probe_fraction) X(occupancy_warmup) X(distortion_weight) \
   X(batch_rays) X(batching) X(learning_rate) X(lr_decay_rate) X(lr_decay_steps) X(adam_epsilon) X(steps) X(epochs) X(time_budget) X(seed) \
   X(eval_every) X(eval_every_seconds) X(eval_views) X(eval_pixels) X(checkpoint_every) X(log_every) X(device)
 // clang-format on
@@ -168,7 +168,9 @@ void TrainConfig::validate() const {
   require(!std::isnan(occupancy_threshold), "option occupancy_threshold is NaN");
   if (occupancy_threshold >= 0) check_range("occupancy_threshold", occupancy_threshold, 1e-6f, 0.999f);
   check_range("occupancy_decay", occupancy_decay, 0.0f, 1.0f);
-  check_range("occupancy_update_interval", occupancy_update_interval, 1, 1 << 20);
+  check_range_or_scene("occupancy_update_interval", occupancy_update_interval, 1, 1 << 20);
+  require(!std::isnan(occupancy_probe_fraction), "option occupancy_probe_fraction is NaN");
+  if (occupancy_probe_fraction != -1) check_range("occupancy_probe_fraction", occupancy_probe_fraction, 0.0f, 1.0f);
   check_range("occupancy_warmup", occupancy_warmup, 0, 1 << 30);
   check_range("distortion_weight", distortion_weight, 0.0f, 10.0f);
   require(distortion_weight == 0 || skip_empty, "distortion_weight needs skip_empty: the loss is on marched samples");

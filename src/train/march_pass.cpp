@@ -55,7 +55,11 @@ OccupancyConfig occupancy_config(const TrainConfig& config, std::size_t chunk) {
   // The opacity threshold refers to one step of the initial march (a density threshold that a refined
   // step leaves unchanged, so refining does not empty cells).
   grid.step_size = march_step(config);
+  require(config.occupancy_update_interval > 0 && config.occupancy_probe_fraction >= 0,
+          "occupancy_update_interval / occupancy_probe_fraction are still 'by the scene' (-1): resolve_scene_scale "
+          "resolves them before a grid is built");
   grid.update_interval = static_cast<std::uint32_t>(config.occupancy_update_interval);
+  grid.probe_fraction = config.occupancy_probe_fraction;
   grid.warmup_steps = static_cast<std::uint32_t>(config.occupancy_warmup);
   grid.chunk = std::max<std::size_t>(1, std::min<std::size_t>(65536, chunk));
   grid.activation = activation_of(config);

@@ -70,6 +70,12 @@ void resolve_scene_scale(TrainConfig& config, const Scene& scene) {
   config.occupancy_resolution = pick(config.occupancy_resolution, level >= 2 ? 128 : 64);
   config.march_refined_samples = pick(config.march_refined_samples, 256 << std::min(level, 2));
   config.render_march_samples = pick(config.render_march_samples, 512 << std::min(level, 1));
+  // A 128^3 grid has 8x the cells of a 64^3 one: updates half as often, probing 1/8 as large a fraction of the
+  // empty cells, keep the probes per step near the 64^3 grid's (bench step at level 3: the update was 41% of
+  // a step with 8 and 0.25).
+  const bool fine_grid = config.occupancy_resolution >= 128;
+  config.occupancy_update_interval = pick(config.occupancy_update_interval, fine_grid ? 16 : 8);
+  if (config.occupancy_probe_fraction == -1) config.occupancy_probe_fraction = fine_grid ? 0.25f / 8 : 0.25f;
   config.supersample = pick(config.supersample, level == 0 ? 2 : 1);
   config.render_supersample = pick(config.render_supersample, level == 0 ? 3 : 1);
 }

@@ -35,9 +35,11 @@ TrainConfig world_config() {
   TrainConfig c;
   c.scene_space = "world";
   c.scene_box = {-1.5f, -1.5f, -1.5f, 1.5f, 1.5f, 1.5f};
-  for (int* field : {&c.hash_finest_resolution, &c.hash_log2_table_size, &c.occupancy_resolution,
-                     &c.march_refined_samples, &c.render_march_samples, &c.supersample, &c.render_supersample})
+  for (int* field :
+       {&c.hash_finest_resolution, &c.hash_log2_table_size, &c.occupancy_resolution, &c.march_refined_samples,
+        &c.render_march_samples, &c.supersample, &c.render_supersample, &c.occupancy_update_interval})
     *field = kByTheScene;
+  c.occupancy_probe_fraction = kByTheScene;
   return c;
 }
 
@@ -77,12 +79,14 @@ TEST_CASE("detail level: powers of two of the reference box, clamped to [0, 3]",
 
 TEST_CASE("resolve_scene_scale: the values of each level, given values kept", "[train][scale]") {
   struct Expected {
-    int width, level, finest, table, grid, refined, render, ss, render_ss;
+    int width, level, finest, table, grid, refined, render, ss, render_ss, interval;
+    float probes;
   };
   // Widths whose box (3 f / 4 px) lands on levels 0-3: 100 -> 103 px, 200 -> 207, 400 -> 414, 800 -> 827.
-  for (const Expected& e :
-       {Expected{100, 0, 256, 16, 64, 256, 512, 2, 3}, Expected{200, 1, 512, 17, 64, 512, 1024, 1, 1},
-        Expected{400, 2, 1024, 18, 128, 1024, 1024, 1, 1}, Expected{800, 3, 2048, 19, 128, 1024, 1024, 1, 1}}) {
+  for (const Expected& e : {Expected{100, 0, 256, 16, 64, 256, 512, 2, 3, 8, 0.25f},
+                            Expected{200, 1, 512, 17, 64, 512, 1024, 1, 1, 8, 0.25f},
+                            Expected{400, 2, 1024, 18, 128, 1024, 1024, 1, 1, 16, 0.03125f},
+                            Expected{800, 3, 2048, 19, 128, 1024, 1024, 1, 1, 16, 0.03125f}}) {
     INFO("width " << e.width);
     const Scene scene = scene_of(e.width);
     TrainConfig c = world_config();
@@ -95,6 +99,8 @@ TEST_CASE("resolve_scene_scale: the values of each level, given values kept", "[
     CHECK(c.render_march_samples == e.render);
     CHECK(c.supersample == e.ss);
     CHECK(c.render_supersample == e.render_ss);
+    CHECK(c.occupancy_update_interval == e.interval);
+    CHECK(c.occupancy_probe_fraction == e.probes);
     CHECK_NOTHROW(c.validate());
     CHECK(describe_scene_scale(c, scene).find("detail level " + std::to_string(e.level)) != std::string::npos);
   }
@@ -125,4 +131,6 @@ TEST_CASE("the default preset's scale fields are by the scene and give the 100x1
   CHECK(preset.render_march_samples == 512);
   CHECK(preset.supersample == 2);
   CHECK(preset.render_supersample == 3);
+  CHECK(preset.occupancy_update_interval == 8);
+  CHECK(preset.occupancy_probe_fraction == 0.25f);
 }

@@ -69,33 +69,35 @@ struct TrainConfig {
   float density_noise = 0.0f;  // std of Gaussian noise on raw density while training
 
   // --- empty-space skipping (one network, nerfacc style; needs hierarchical = false) ---
-  bool skip_empty = false;              // march an occupancy grid instead of stratified samples
-  int occupancy_resolution = 128;       // grid cells per axis over the scene box
-  int march_samples = 512;              // marching step = box diagonal / this (candidates across the box)
-  int march_refine_after = 0;           // from this training step on, the step is box diagonal /
-  int march_refined_samples = 0;        // this instead (0: never): a coarse step while the young grid is
-                                        // mostly occupied, a finer one once it holds the object
-  int render_march_samples = 0;         // with skipping, rendering's (eval, render, view, held-out scores)
-                                        // marching step: box diagonal / this (0: the training step at the
-                                        // model's step); a finer quadrature of the same density field
-  int march_budget = 64;                // samples per ray a step allocates (batch_rays * this in all); rays
-                                        // whose marched samples do not fit are left for a later chunk
-  int batch_samples = 0;                // skipping: samples per training step (nerfacc's target sample
-                                        // batch): a step trains the prefix of its shuffled rays whose marched
-                                        // samples fit (a rank its share; a first ray above it alone, whole);
-                                        // the rest are not trained this step. 0, or more than the capacity
-                                        // batch_rays * march_budget: that capacity. Rendering uses the capacity.
-  float early_termination = 1e-4f;      // drop samples once transmittance < this (0 = off)
-  float render_early_termination = -1;  // rendering's (eval, render, view): the same, < 0: as training
-  float occupancy_threshold = 0.01f;    // a cell is occupied when its opacity over one step exceeds this;
-                                        // < 0: by the scene (resolve_scene_space: kContractedOccupancyThreshold
-                                        // in a contracted capture, kOccupancyThreshold elsewhere)
-  float occupancy_decay = 0.95f;        // decayed running maximum of each cell's density
-  int occupancy_update_interval = 16;   // grid update every this many steps
-  int occupancy_warmup = 256;           // steps during which every cell is probed at each update
-  float distortion_weight = 0.0f;       // lambda of the distortion loss (mip-NeRF 360) on each trained ray's
-                                        // weights, mean over the step's rays, in normalised distance (linear
-                                        // over [near, far]; 1/t in a contracted scene); 0 = off
+  bool skip_empty = false;                 // march an occupancy grid instead of stratified samples
+  int occupancy_resolution = 128;          // grid cells per axis over the scene box
+  int march_samples = 512;                 // marching step = box diagonal / this (candidates across the box)
+  int march_refine_after = 0;              // from this training step on, the step is box diagonal /
+  int march_refined_samples = 0;           // this instead (0: never): a coarse step while the young grid is
+                                           // mostly occupied, a finer one once it holds the object
+  int render_march_samples = 0;            // with skipping, rendering's (eval, render, view, held-out scores)
+                                           // marching step: box diagonal / this (0: the training step at the
+                                           // model's step); a finer quadrature of the same density field
+  int march_budget = 64;                   // samples per ray a step allocates (batch_rays * this in all); rays
+                                           // whose marched samples do not fit are left for a later chunk
+  int batch_samples = 0;                   // skipping: samples per training step (nerfacc's target sample
+                                           // batch): a step trains the prefix of its shuffled rays whose marched
+                                           // samples fit (a rank its share; a first ray above it alone, whole);
+                                           // the rest are not trained this step. 0, or more than the capacity
+                                           // batch_rays * march_budget: that capacity. Rendering uses the capacity.
+  float early_termination = 1e-4f;         // drop samples once transmittance < this (0 = off)
+  float render_early_termination = -1;     // rendering's (eval, render, view): the same, < 0: as training
+  float occupancy_threshold = 0.01f;       // a cell is occupied when its opacity over one step exceeds this;
+                                           // < 0: by the scene (resolve_scene_space: kContractedOccupancyThreshold
+                                           // in a contracted capture, kOccupancyThreshold elsewhere)
+  float occupancy_decay = 0.95f;           // decayed running maximum of each cell's density
+  int occupancy_update_interval = 16;      // grid update every this many steps
+  float occupancy_probe_fraction = 0.25f;  // after warm-up an update probes the occupied cells and each other cell
+                                           // with this probability
+  int occupancy_warmup = 256;              // steps during which every cell is probed at each update
+  float distortion_weight = 0.0f;          // lambda of the distortion loss (mip-NeRF 360) on each trained ray's
+                                           // weights, mean over the step's rays, in normalised distance (linear
+                                           // over [near, far]; 1/t in a contracted scene); 0 = off
 
   // --- optimisation ---
   int batch_rays = 1024;             // rays per step

@@ -33,6 +33,8 @@ int detail_level(double pixels);
 //   occupancy_resolution     64, 128 from level 2
 //   march_refined_samples    256 · 2^min(level, 2)  (the step the model trains at, about a pixel)
 //   render_march_samples     512 · 2^min(level, 1)
+//   occupancy_update_interval 8, 16 with a grid of 128^3 or more
+//   occupancy_probe_fraction  0.25, 0.25 / 8 with a grid of 128^3 or more
 //   supersample              2 at level 0 (a 100-pixel image's box filter), else 1
 //   render_supersample       3 at level 0, else 1
 // Call with the box, near/far and the scene space resolved (resolve_scene_space, resolve_scene_box).
