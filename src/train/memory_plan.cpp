@@ -9,6 +9,7 @@
 #include "nerfcl/nn/hash_grid.h"
 #include "nerfcl/nn/pixels8.h"
 #include "nerfcl/shared/layout.h"
+#include "nerfcl/train/train_step.h"
 
 namespace nerfcl {
 
@@ -73,7 +74,7 @@ MemoryPlan plan_training_memory(const TrainConfig& c, const Scene& scene) {
   const std::size_t image_bytes = levels ? pixels * (alpha ? 4 : 3) : pixels * (alpha ? 16 : 12);
   plan.train_images = image_bytes + (scene.train.size() + scene.test.size()) * sizeof(nerfcl_camera);
   plan.largest = image_bytes;
-  plan.shuffle = c.batching == "all" ? pixels * kUint : 0;
+  plan.shuffle = c.batching == "all" && pixels <= kStoredShufflePixels ? pixels * kUint : 0;
   plan.largest = std::max(plan.largest, plan.shuffle);
 
   // NerfPipeline (pipeline.cpp): R rays = batch pixels · s², S samples = R · samples per ray.
@@ -119,15 +120,17 @@ MemoryPlan plan_training_memory(const TrainConfig& c, const Scene& scene) {
   return plan;
 }
 
-void require_plan_fits(const MemoryPlan& plan, const DeviceInfo& device) {
+void require_plan_fits(const MemoryPlan& plan, const DeviceInfo& device, const TrainConfig& config) {
+  std::string shrink = "lower --batch-rays (now " + std::to_string(config.batch_rays) + ")";
+  if (config.skip_empty) shrink += ", --march-budget (now " + std::to_string(config.march_budget) + " samples/ray)";
+  shrink += " or --downscale the images";
   if (plan.total() > device.global_memory)
     throw Error("this run needs about " + plan.describe() + " of device memory, more than " + device.device_name +
-                "'s " + mib(device.global_memory) +
-                ": lower --batch-rays or --march-budget, or --downscale the images");
+                "'s " + mib(device.global_memory) + " of global memory: " + shrink);
   if (plan.largest > device.max_allocation)
     throw Error("this run needs a buffer of about " + mib(plan.largest) + " (of " + plan.describe() + "), more than " +
                 device.device_name + " allocates at once (" + mib(device.max_allocation) +
-                ", CL_DEVICE_MAX_MEM_ALLOC_SIZE): --downscale the images or lower --hash-table-size");
+                ", CL_DEVICE_MAX_MEM_ALLOC_SIZE): " + shrink + ", or lower --hash-table-size");
 }
 
 }  // namespace nerfcl

@@ -25,7 +25,11 @@ BatchSource::BatchSource(Context& ctx, const DeviceSplit& split, const TrainConf
       seed_(config.seed),
       per_image_(config.batching == "image"),
       batches_per_epoch_(0),
-      permutation_(ctx, per_image_ ? 0 : split.total_pixels(), "batch.permutation") {
+      permutation_(ctx, per_image_ || split.total_pixels() > kStoredShufflePixels ? 0 : split.total_pixels(),
+                   "batch.permutation") {
+  require(split.total_pixels() < (std::size_t(1) << 32),
+          "the training split has " + std::to_string(split.total_pixels()) +
+              " pixels; pixel ids are 32-bit, so at most 2^32 - 1 are trained: --downscale the images");
   const std::size_t pool = per_image_ ? split.pixels_per_image() : split.total_pixels();
   if (batch_ > pool)
     throw Error("batch_rays = " + std::to_string(batch_) + " exceeds the " + std::to_string(pool) +
@@ -44,12 +48,24 @@ void BatchSource::set_share(Slice share) {
 void BatchSource::draw(std::int64_t step, DeviceBuffer<cl_uint>& pixel_ids) {
   if (!per_image_) {
     const std::int64_t epoch = step / static_cast<std::int64_t>(batches_per_epoch_);
+    const bool stored = split_.total_pixels() <= kStoredShufflePixels;
     if (epoch != loaded_epoch_) {  // one upload per epoch, not per step
-      permutation_.upload(epoch_permutation(split_.total_pixels(), seed_, static_cast<std::uint32_t>(epoch)));
+      if (stored)
+        permutation_.upload(epoch_permutation(split_.total_pixels(), seed_, static_cast<std::uint32_t>(epoch)));
+      else
+        implicit_.emplace(split_.total_pixels(), seed_, static_cast<std::uint32_t>(epoch));
       loaded_epoch_ = epoch;
     }
     const std::size_t slice = static_cast<std::size_t>(step % static_cast<std::int64_t>(batches_per_epoch_)) * batch_;
-    if (share_.count > 0) pixel_ids.copy_from(permutation_, share_.count, slice + share_.first, 0);
+    if (share_.count == 0) return;
+    if (stored) {
+      pixel_ids.copy_from(permutation_, share_.count, slice + share_.first, 0);
+      return;
+    }
+    std::vector<cl_uint> ids(share_.count);
+    for (std::size_t r = 0; r < share_.count; ++r)
+      ids[r] = static_cast<cl_uint>((*implicit_)(slice + share_.first + r));
+    pixel_ids.upload(ids);
     return;
   }
   const nerfcl_uint s = static_cast<nerfcl_uint>(step);

@@ -115,13 +115,15 @@ TEST_CASE("a run that does not fit is refused with its plan, before anything is 
   plan.train_images = 40u << 20;
   plan.model = 30u << 20;
   plan.largest = 40u << 20;
-  CHECK_THROWS_WITH(require_plan_fits(plan, small),
-                    Catch::Contains("needs about 70 MiB") && Catch::Contains("more than small device's 64 MiB"));
+  CHECK_THROWS_WITH(require_plan_fits(plan, small, TrainConfig()),
+                    Catch::Contains("needs about 70 MiB") &&
+                        Catch::Contains("more than small device's 64 MiB of global memory") &&
+                        Catch::Contains("lower --batch-rays (now 1024)"));
   plan.model = 10u << 20;
-  CHECK_THROWS_WITH(require_plan_fits(plan, small),
+  CHECK_THROWS_WITH(require_plan_fits(plan, small, TrainConfig()),
                     Catch::Contains("a buffer of about 40 MiB") && Catch::Contains("CL_DEVICE_MAX_MEM_ALLOC_SIZE"));
   plan.largest = 8u << 20;
-  CHECK_NOTHROW(require_plan_fits(plan, small));
+  CHECK_NOTHROW(require_plan_fits(plan, small, TrainConfig()));
 
   // End to end: the bundled lego on a device said to hold 40 MiB.
   namespace fs = std::filesystem;

@@ -31,8 +31,8 @@ struct MemoryPlan {
 // DeviceSplit then stores it), a batch of batch_rays pixels, the held-out split's cameras.
 MemoryPlan plan_training_memory(const TrainConfig& config, const Scene& scene);
 
-// Throws Error, naming the plan and the device's limit, when the plan exceeds the device's global memory or
-// its largest buffer exceeds the device's largest allocation.
-void require_plan_fits(const MemoryPlan& plan, const DeviceInfo& device);
+// Throws Error, naming the plan, the device's limit and the options that shrink it, when the plan exceeds
+// the device's global memory or its largest buffer exceeds the device's largest allocation.
+void require_plan_fits(const MemoryPlan& plan, const DeviceInfo& device, const TrainConfig& config);
 
 }  // namespace nerfcl

@@ -3,10 +3,12 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <vector>
 
 #include "nerfcl/distributed/communicator.h"
 #include "nerfcl/train/pipeline.h"
+#include "nerfcl/train/pixel_permutation.h"
 #include "nerfcl/train/scene_device.h"
 
 namespace nerfcl {
@@ -15,8 +17,14 @@ namespace nerfcl {
 // (seed, NERFCL_STREAM_RAY_SHUFFLE, epoch), so it is the same on every device and after resume.
 std::vector<std::uint32_t> epoch_permutation(std::size_t count, std::uint32_t seed, std::uint32_t epoch);
 
+// Splits of more pixels than this are shuffled by PixelPermutation, one index at a time, instead of a
+// stored permutation (2^28 pixels: a 1 GiB permutation on the host and on the device).
+constexpr std::size_t kStoredShufflePixels = std::size_t(1) << 28;
+
 // Pixel ids of each step's batch. "all": consecutive slices of a per-epoch permutation of every
-// training pixel (the seed's shuffled batches; the tail that does not fill a batch is skipped).
+// training pixel (the seed's shuffled batches; the tail that does not fill a batch is skipped): a stored
+// epoch_permutation up to kStoredShufflePixels pixels, a PixelPermutation beyond (pixel ids are 32-bit:
+// a split of 2^32 pixels or more is refused).
 // "image": batch random pixels of one random image per step (Tiny NeRF). Both depend only on
 // (seed, step), so a resumed run draws the same batches. A data-parallel rank draws its share, rays
 // [share.first, share.first + share.count) of each global batch of config.batch_rays rays; the
@@ -41,7 +49,8 @@ class BatchSource {
   std::uint32_t seed_;
   bool per_image_;
   std::size_t batches_per_epoch_;
-  DeviceBuffer<cl_uint> permutation_;
+  DeviceBuffer<cl_uint> permutation_;  // the stored permutation (empty when shuffled by PixelPermutation)
+  std::optional<PixelPermutation> implicit_;
   std::int64_t loaded_epoch_ = -1;
 };
 
