@@ -20,6 +20,15 @@ if(NERFCL_LEAN)  # the bundle's test binary (cmake/lean.cmake) and its image bac
   nerfcl_lean_executable(nerfcl_tests)
   add_test(NAME image_io COMMAND nerfcl_tests ${NERFCL_LEAN_IMAGE_TEST_FILTER} --durations yes)
 endif()
+# Small work-group limits, as many GPUs have: the areas whose kernels run in fixed groups (scans, loss
+# and grid reductions, rays, Adam, compositing, the march, the hash table) again under
+# NERFCL_MAX_WORK_GROUP (cl/device.h) of 32 and of 48, which is no power of two. Each kernel must adapt
+# to the limit or refuse it by name.
+set(NERFCL_FIXED_GROUP_FILTER "[scan],[loss],[occupancy],[rays],[adam],[composite],[march],[hash]~[fit]")
+foreach(limit IN ITEMS 32 48)
+  add_test(NAME work_group_${limit} COMMAND nerfcl_tests "${NERFCL_FIXED_GROUP_FILTER}" --durations yes)
+  set_tests_properties(work_group_${limit} PROPERTIES ENVIRONMENT "NERFCL_MAX_WORK_GROUP=${limit}" TIMEOUT 1200)
+endforeach()
 # A fresh build has no ctest timing history: start the long areas first (seconds measured here), so
 # `ctest -j2` does not end with one of them running alone.
 foreach(entry IN ITEMS "distributed=299" "train=221" "skip=151" "view=119")
@@ -55,6 +64,12 @@ target_compile_definitions(nerfcl_tests PRIVATE NERFCL_MPI_LAUNCH="${NERFCL_MPI_
 # The strict-device lane: kernel-level areas and a few training steps on Oclgrind (when installed),
 # labelled "strict" so `ctest -LE strict` is the PoCL suite and `ctest -L strict` the lane.
 find_program(NERFCL_OCLGRIND oclgrind)
+# The resume test moves a run onto Oclgrind (tests/train/test_resume_device.cpp); empty when not found.
+if(NERFCL_OCLGRIND)
+  target_compile_definitions(nerfcl_tests PRIVATE NERFCL_OCLGRIND="${NERFCL_OCLGRIND}")
+else()
+  target_compile_definitions(nerfcl_tests PRIVATE NERFCL_OCLGRIND="")
+endif()
 if(NERFCL_OCLGRIND AND NOT NERFCL_LEAN)
   # Left to PoCL: the Linear/MLP cases, the fitting runs and all but one training run (each builds and
   # simulates several CLBlast GEMM kernels, minutes per case); the layers run on Oclgrind inside

@@ -17,6 +17,7 @@
 #include "command_line.h"
 #include "nerfcl/train/checkpoint.h"
 #include "nerfcl/util/error.h"
+#include "nerfcl/util/parse_number.h"
 #include "quality_study.h"
 #include "train_options.h"
 
@@ -82,9 +83,7 @@ int run_bench_scale(int argc, char** argv) {
   const cxxopts::ParseResult& parsed = *parsed_or_help;
   std::vector<int> rank_counts;
   for (const std::string& r : nerfcl::app::split_list(parsed["ranks"].as<std::string>(), "--ranks")) {
-    const int n = std::atoi(r.c_str());
-    nerfcl::require(n >= 1 && n <= 64, "--ranks: '" + r + "' is not a rank count in 1..64");
-    rank_counts.push_back(n);
+    rank_counts.push_back(static_cast<int>(nerfcl::parse_integer_in(r, 1, 64, "--ranks (a rank count)")));
   }
   std::vector<Workload> workloads;
   for (const std::string& name : nerfcl::app::split_list(parsed["workloads"].as<std::string>(), "--workloads")) {

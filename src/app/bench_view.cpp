@@ -10,6 +10,7 @@
 #include <cxxopts.hpp>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <sstream>
 #include <thread>
 
@@ -19,6 +20,7 @@
 #include "nerfcl/train/checkpoint.h"
 #include "nerfcl/train/model_io.h"
 #include "nerfcl/train/orbit.h"
+#include "nerfcl/util/parse_number.h"
 #include "nerfcl/view/frame_service.h"
 #include "nerfcl/view/web_server.h"
 #include "session.h"
@@ -31,10 +33,8 @@ std::vector<int> parse_sizes(const std::string& text) {
   std::stringstream stream(text);
   std::string item;
   while (std::getline(stream, item, ',')) {
-    const int size = std::atoi(item.c_str());
-    if (size < 1 || size > nerfcl::kMaxFrameSide)
-      throw nerfcl::Error("--sizes takes frame sides in [1, " + std::to_string(nerfcl::kMaxFrameSide) + "]");
-    sizes.push_back(size);
+    sizes.push_back(
+        static_cast<int>(nerfcl::parse_integer_in(item, 1, nerfcl::kMaxFrameSide, "--sizes (a frame side)")));
   }
   if (sizes.empty()) throw nerfcl::Error("--sizes is empty");
   return sizes;
@@ -57,7 +57,9 @@ int run_bench_view(int argc, char** argv) {
       "seconds", "time per size (after one warm-up frame)", cxxopts::value<double>()->default_value("10"))(
       "out", "JSON result file", cxxopts::value<std::string>()->default_value("bench/results/view/view.json"))(
       "device", "OpenCL device: index or name substring", cxxopts::value<std::string>())(
-      "chunk-rays", "pixels per render pass (each its supersample^2 rays; 0: the training batch, frames identical to `nerfcl render`)",
+      "chunk-rays",
+      "pixels per render pass (each its supersample^2 rays; 0: the training batch, frames identical to `nerfcl "
+      "render`)",
       cxxopts::value<int>()->default_value("0"))("h,help", "show this help");
   const auto parsed_or_help = nerfcl::app::parse_command_line(options, argc, argv);
   if (!parsed_or_help) return 0;
@@ -124,7 +126,10 @@ int run_bench_view(int argc, char** argv) {
       elapsed += took;
       ++frames;
       bytes += result->body.size();
-      render_ms.push_back(std::atof(result->get_header_value("X-Nerfcl-Render-Ms").c_str()));
+      const std::string header = result->get_header_value("X-Nerfcl-Render-Ms");
+      const std::optional<double> ms = nerfcl::parse_real(header);
+      if (!ms) throw nerfcl::Error("bench view: the server sent X-Nerfcl-Render-Ms '" + header + "', not a number");
+      render_ms.push_back(*ms);
     }
     std::sort(render_ms.begin(), render_ms.end());
     const double fps = frames / elapsed, median_ms = render_ms[render_ms.size() / 2];

@@ -14,6 +14,7 @@
 #include "nerfcl/train/checkpoint.h"
 #include "nerfcl/train/model_io.h"
 #include "nerfcl/train/trainer.h"
+#include "nerfcl/util/test_hooks.h"
 #include "session.h"
 #include "train_options.h"
 
@@ -67,6 +68,10 @@ int run_train(int argc, char** argv) {
   const cxxopts::ParseResult& parsed = *parsed_or_help;
 
   nerfcl::TrainOptions train_options;
+  // Test hooks (nerfcl/util/test_hooks.h), checked before anything is written: a replica made to drift
+  // before a step; a kill inside a checkpoint save (read again by each save).
+  train_options.inject_drift_at = nerfcl::drift_step_from_environment();
+  (void)nerfcl::fault_injection_from_environment();
   train_options.resume = parsed.count("resume") > 0;
   train_options.resume_override = parsed.count("resume-override") > 0;
   if (train_options.resume_override && !train_options.resume)
@@ -97,26 +102,16 @@ int run_train(int argc, char** argv) {
   train_options.comm = &ranks;
   train_options.balance_by_speed = parsed.count("balance-speed") > 0;
   train_options.replica_check_every = parsed["replica-check-every"].as<long long>();
-  // Test hook (tests/distributed): a replica made to drift before this step.
-  if (const char* drift = std::getenv("NERFCL_TEST_DRIFT_AT")) train_options.inject_drift_at = std::atoll(drift);
   if (train_options.replica_check_every < 0) throw nerfcl::Error("--replica-check-every must be >= 0");
   auto ctx = nerfcl::app::open_rank_device(config.device, ranks);
   // Rank 0 alone speaks for the run (every rank returns the same exit code).
   std::ostringstream head;
   std::ostream& say = ranks.writer() ? std::cerr : head;
   if (ranks.size() > 1) say << "data-parallel: " << ranks.size() << " ranks (" << ranks.describe() << ")\n";
-  say << "training '" << config.data << "' into " << train_options.out_dir << " (" << config.model << ", ";
-  if (config.skip_empty)
-    say << "empty-space skipping: " << config.occupancy_resolution << "^3 grid, step = box diagonal / "
-        << config.march_samples
-        << (config.march_refined_samples > 0 ? " (/ " + std::to_string(config.march_refined_samples) + " from step " +
-                                                   std::to_string(config.march_refine_after) + ")"
-                                             : std::string())
-        << ", budget " << config.march_budget << " samples/ray, ";
-  else
-    say << (config.hierarchical ? "coarse + fine, " : "coarse only, ") << config.coarse_samples
-        << (config.hierarchical ? "+" + std::to_string(config.fine_samples) : std::string()) << " samples/ray, ";
-  say << config.batch_description() << ")\n";
+  // The start line, once the trainer has resolved the config from the scene (its scale, space and box).
+  train_options.on_start = [&](const std::string& settings) {
+    say << "training '" << config.data << "' into " << train_options.out_dir << " (" << settings << ")\n";
+  };
   const nerfcl::TrainResult result = nerfcl::train(*ctx, config, train_options);
   say << result.message << "\n";
   if (parsed.count("run-stats") && ranks.writer())

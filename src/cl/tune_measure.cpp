@@ -10,11 +10,14 @@
 #include <cstdlib>
 #include <fstream>
 #include <iomanip>
+#include <iostream>
 #include <limits>
+#include <optional>
 #include <random>
 #include <sstream>
 
 #include "nerfcl/cl/gemm_tuning.h"
+#include "nerfcl/util/parse_number.h"
 
 #ifdef NERFCL_HAVE_CBLAS
 #include <cblas.h>
@@ -290,7 +293,9 @@ std::vector<double> openblas_best_gflops(const std::vector<GemmShape>& shapes, d
 
 int blas_timer_main(int argc, char** argv) {
   if (argc < 2) return 2;
-  const double target = std::atof(argv[1]);
+  const std::optional<double> target_text = parse_real(argv[1]);
+  if (!target_text || !(*target_text > 0)) return 2;
+  const double target = *target_text;
   for (int i = 2; i < argc; ++i) {
     unsigned long m = 0, n = 0, k = 0;
     int ta = 0, tb = 0;
@@ -371,10 +376,16 @@ GemmBenchReport run_gemm_bench(Context& ctx, const GemmBenchOptions& options) {
     if (compare) openblas_pass();
   };
   std::optional<GemmTuning> record;
+  std::string path;
   try {
-    record = find_gemm_tuning(ctx.info());
-  } catch (const Error&) {
-    record.reset();  // a corrupt file: report untuned only (apply_gemm_tuning warns elsewhere)
+    path = gemm_tuning_path();
+    record = find_gemm_tuning(ctx.info(), path);
+  } catch (const Error& error) {
+    // A corrupt file (or no folder for one): said once, with the path, and the tuned column runs what a
+    // device without a record runs.
+    record.reset();
+    std::cerr << "nerfcl: warning: ignoring the GEMM tuning" << (path.empty() ? "" : " in " + path) << ": "
+              << error.what() << "; the tuned column runs nerfcl's shipped choice, where there is one\n";
   }
   // The tuned column: the device's record, else what a fresh machine runs (nerfcl's shipped set).
   GemmParameters parameters;

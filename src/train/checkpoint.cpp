@@ -11,10 +11,12 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <ostream>
 #include <sstream>
 
 #include "nerfcl/util/error.h"
+#include "nerfcl/util/test_hooks.h"
 
 namespace nerfcl {
 namespace {
@@ -132,22 +134,19 @@ Checkpoint load_checkpoint_or_previous(const std::string& path, std::ostream* lo
 }
 
 namespace {
-// Test hook, read from the environment on every save: NERFCL_FAULT_INJECT="<point>:<n>" SIGKILLs this
-// process at `point` of its n-th checkpoint save (1-based): "mid-write" once half of the new file is
-// written (and synced) under its temporary name, "between-renames" once the current file has become the
-// previous copy and before the new one takes its name. The kill test lands kills there on purpose,
-// where random ones rarely fall.
+// The test hook NERFCL_FAULT_INJECT (nerfcl/util/test_hooks.h), read on every save: true when this save
+// is the one it names and point is its point. A malformed value throws before anything is written.
 bool fault_due(const char* point, int save_index) {
-  const char* spec = std::getenv("NERFCL_FAULT_INJECT");
-  if (!spec) return false;
-  const std::string text(spec), prefix = std::string(point) + ":";
-  return text.rfind(prefix, 0) == 0 && std::atoi(text.c_str() + prefix.size()) == save_index;
+  const std::optional<FaultInjection> fault = fault_injection_from_environment();
+  return fault && fault->point == point && fault->save == save_index;
 }
 int g_saves = 0;  // checkpoint saves by this process (the hook's n)
 }  // namespace
 
 void save_checkpoint(const std::string& path, const Checkpoint& checkpoint) {
   const int save_index = ++g_saves;
+  const bool kill_mid_write = fault_due("mid-write", save_index);
+  const bool kill_between_renames = fault_due("between-renames", save_index);
   nlohmann::json header;
   header["meta"] = checkpoint.meta;
   header["arrays"] = nlohmann::json::array();
@@ -173,14 +172,19 @@ void save_checkpoint(const std::string& path, const Checkpoint& checkpoint) {
   // The new file is made durable under its temporary name first; only then does the current one become
   // the previous copy and the new one take its name (one folder sync for both renames). A crash between
   // the two renames leaves only the previous copy, which load_checkpoint_or_previous falls back to.
-  if (fault_due("mid-write", save_index)) {
+  if (kill_mid_write) {
     write_durable_temporary(path, file.substr(0, file.size() / 2));
     ::raise(SIGKILL);
   }
   const std::string tmp = write_durable_temporary(path, file);
-  if (std::filesystem::exists(path)) rename_or_throw(path, previous_checkpoint_path(path));
-  if (fault_due("between-renames", save_index)) ::raise(SIGKILL);
-  rename_or_throw(tmp, path);
+  try {
+    if (std::filesystem::exists(path)) rename_or_throw(path, previous_checkpoint_path(path));
+    if (kill_between_renames) ::raise(SIGKILL);
+    rename_or_throw(tmp, path);
+  } catch (const Error&) {
+    ::unlink(tmp.c_str());  // a failed rename leaves the files as they were, less the new one
+    throw;
+  }
   sync_parent_folder(path);
 }
 

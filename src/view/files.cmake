@@ -5,6 +5,6 @@ list(APPEND NERFCL_SOURCES src/view/frame_request.cpp src/view/live_model.cpp sr
      src/view/web_server.cpp src/view/web_assets.cpp)
 list(APPEND NERFCL_APP_SOURCES src/app/cmd_view.cpp src/app/bench_view.cpp)
 list(APPEND NERFCL_TESTS tests/view/test_frame_request.cpp tests/view/test_view_server.cpp
-     tests/view/viewer_fixture.cpp tests/view/devtools_pipe.cpp tests/view/test_view_browser.cpp)
+     tests/view/viewer_fixture.cpp tests/view/devtools_pipe.cpp tests/view/test_view_browser.cpp tests/view/test_view_load.cpp)
 list(APPEND NERFCL_TEST_AREAS view)
 set(NERFCL_WEB_PAGE_FILES src/view/page/index.html src/view/page/viewer.js)

@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <sstream>
 
 #include "nerfcl/cl/gemm_tuning.h"
@@ -465,6 +466,38 @@ TEST_CASE("a tiny time-limited search returns a valid, verified parameter set", 
   save_gemm_tuning(result, dir.file("t.json"));
   CHECK(read_gemm_tuning_file(dir.file("t.json")).at(result.device_key).parameters == result.parameters);
   CHECK(read_gemm_tuning_file(dir.file("t.json")).at(result.device_key).routing == result.routing);
+}
+
+TEST_CASE("the GEMM benchmark says once that it ignores a corrupt tuning file, naming it", "[tune][bench]") {
+  Context& ctx = testing::test_context();
+  TempDir dir;
+  const std::string path = dir.file("corrupt.json");
+  std::ofstream(path) << "{ this is not json";
+  ScopedEnv env(kTuningFileEnvVar, path.c_str());
+  GemmBenchOptions options;
+  options.shapes = {{GemmShape{16, 32, 64, true, false}, 1.0}};
+  options.target_s = 0.001;
+  options.openblas = false;
+  std::ostringstream said;
+  std::streambuf* const stderr_buffer = std::cerr.rdbuf(said.rdbuf());
+  GemmBenchReport report;
+  try {
+    report = run_gemm_bench(ctx, options);
+  } catch (...) {
+    std::cerr.rdbuf(stderr_buffer);
+    throw;
+  }
+  std::cerr.rdbuf(stderr_buffer);
+  INFO(said.str());
+  const std::string text = said.str();
+  CHECK(text.find("warning: ignoring the GEMM tuning in " + path) != std::string::npos);
+  CHECK(text.find("is not valid JSON") != std::string::npos);
+  CHECK(text.find("warning", text.find("warning") + 1) == std::string::npos);  // once
+  // It goes on as a device without a record: the shipped choice, where there is one, is the tuned column.
+  const bool shipped = shipped_gemm_tuning(ctx.info(), clblast_version_string()).has_value();
+  CHECK(report.have_tuning == shipped);
+  if (shipped) CHECK(report.tuning.find("shipped") != std::string::npos);
+  CHECK(report.rows.size() == (shipped ? 2u : 1u));
 }
 
 TEST_CASE("vanilla_gemm_calls lists the GEMMs NerfMlp runs in one training step", "[tune]") {

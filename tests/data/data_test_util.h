@@ -20,6 +20,7 @@
 #include "nerfcl/data/image_io.h"
 #include "nerfcl/data/npy.h"
 #include "nerfcl/data/npz.h"
+#include "support/shared_data.h"
 #include "support/test_context.h"
 
 namespace nerfcl::testing {
@@ -136,13 +137,9 @@ inline std::vector<Image> make_blender_scene(const std::string& folder, int trai
   return images;
 }
 
-inline std::string shared_data_dir() { return NERFCL_SHARED_DATA_DIR; }
-// True when ../shared/data holds `relative`; otherwise a WARN says the checks that need it are skipped.
-inline bool have_shared(const std::string& relative) {
-  if (std::filesystem::exists(shared_data_dir() + "/" + relative)) return true;
-  WARN("shared data '" << relative << "' not found under " << shared_data_dir() << "; checks skipped");
-  return false;
-}
+inline std::string shared_data_dir() { return shared_data_root(); }
+// support/shared_data.h: true when ../shared/data holds `relative`; a missing one fails in CI, else warns.
+inline bool have_shared(const std::string& relative) { return have_shared_data(relative); }
 inline std::string source_dir() { return NERFCL_SOURCE_DIR; }
 
 }  // namespace nerfcl::testing

@@ -54,11 +54,8 @@ TEST_CASE("PNG writing clamps and rounds; straight RGBA survives a round trip", 
 }
 
 TEST_CASE("the Blender PNGs read with straight alpha", "[data][image_io]") {
+  if (!testing::have_shared("nerf_synthetic/lego/train/r_0.png")) return;
   const std::string path = testing::shared_data_dir() + "/nerf_synthetic/lego/train/r_0.png";
-  if (!fs::exists(path)) {
-    WARN("shared data not found at " << path << "; skipped");
-    return;
-  }
   const Image image = read_image(path);
   REQUIRE(image.channels == 4);
   REQUIRE(image.width == 800);

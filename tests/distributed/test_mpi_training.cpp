@@ -93,7 +93,7 @@ TEST_CASE("two ranks train the run one process trains at the same global batch",
   struct Case {
     const char* name;
     std::string args;
-    int steps;
+    int steps;            // the length of the held-out comparison (0: the noise-floor test below holds it)
     double weight_bound;  // relative L2 of the weights after two steps (see below)
   };
   // The hash preset (grid updates split over the ranks; test_mpi_collectives proves them bit-identical
@@ -118,7 +118,7 @@ TEST_CASE("two ranks train the run one process trains at the same global batch",
        "--preset cpu-hash-skip --batch-rays 512 --march-budget 130 --batch-samples 0 --supersample 2 "
        "--supersample-after 0 --render-supersample 0 --render-march-samples 0",
        60, 1e-4},
-      {"vanilla", "--preset cpu --batch-rays 256 --samples 16 --fine-samples 16", 40, 1e-5},
+      {"vanilla", "--preset cpu --batch-rays 256 --samples 16 --fine-samples 16", 0, 1e-5},
   };
   for (const Case& c : cases) {
     DYNAMIC_SECTION(c.name) {
@@ -152,16 +152,16 @@ TEST_CASE("two ranks train the run one process trains at the same global batch",
       WARN(c.name << ": weights after 2 steps differ by " << d.relative_l2 << " relative L2, " << d.max_abs
                   << " at most");
       CHECK(d.relative_l2 < c.weight_bound);
+      if (c.steps == 0) return;
       const auto [one, two] = train_pair(c.steps, "");
       // Same rays: step 0's loss is the initial weights on the batch; other rays would differ by ~1e-2.
       CHECK(std::fabs(first_loss(two) - first_loss(one)) <= 1e-5 * first_loss(one));
       const double psnr_one = eval_psnr(one), psnr_two = eval_psnr(two);
       WARN(c.name << ": held-out PSNR after " << c.steps << " steps, one process " << psnr_one << " dB, two ranks "
                   << psnr_two << " dB");
-      // Rounding drift only: 0.004 dB (hash) and 0.055 dB (vanilla) measured with nerfcl's GEMM kernel, whose
-      // split-k adds each rank's partial dW sums before the all-reduce adds the ranks (one process adds all
-      // slices in one order); 0.1 dB leaves ~2x. A wrong share is caught by the two-step weights above (Adam
-      // normalises a uniformly scaled gradient, so the PSNR alone would not see it).
+      // Rounding drift only: 0.004 dB measured (the hash preset's MLP is small, its table sums exact); 0.1 dB
+      // leaves >10x. A wrong share is caught by the two-step weights above (Adam normalises a uniformly scaled
+      // gradient, so the PSNR alone would not see it). The vanilla preset's drift is larger: the next test.
       CHECK(std::fabs(psnr_two - psnr_one) < 0.1);
       const auto stats = nlohmann::json::parse(read_text(two / "stats.json"));
       CHECK(stats.at("ranks") == 2);
@@ -170,6 +170,78 @@ TEST_CASE("two ranks train the run one process trains at the same global batch",
       CHECK(stats.at("replica_repairs") == 0);  // the replicas never drifted (checked at every checkpoint)
     }
   }
+}
+
+TEST_CASE("two ranks differ from one process by no more than another split-k plan of one process does",
+          "[distributed][mpi_e2e]") {
+  // Why not bit-identical: each rank's GEMM adds its slice's weight-gradient partials (split-k) before the
+  // ranks' sums are added in rank order, where one process adds all slices in one order; a sum in fixed
+  // row blocks, independent of the rank count, would mean per-block partial gradients through every GEMM
+  // and a rank-to-rank chain of them (and the skipping presets' per-rank sample budget cuts rays by rank).
+  // So the bound is the noise floor of that rounding: one process whose split-k plan differs (PoCL's
+  // single-threaded "basic" device: 1 compute unit, so 16 slices of each dW where 2 give 32; the
+  // same compiler and builtins) moves the held-out PSNR as much as two ranks do. The vanilla preset at its
+  // 512 rays (32 + 32 samples: dW sums of 16 384 and 32 768 rows), 40 steps, seeds 1, 2, 3: the basic
+  // device 0.096, 0.004, 0.043 dB from one process, two ranks 0.051, 0.024, 0.006 (three ranks at seed 3:
+  // 0.075); at 150 steps (a longer run) 0.070, 0.132, 0.010 against 0.038, 0.155, 0.110 (three ranks at
+  // seed 3: 0.121): the same spread. 0.2 dB is twice the widest floor seen at 40 steps, for both.
+  // A share counted twice, a rank left out or another batch per rank moves the weights far past the
+  // two-step bound of the test above.
+  if (nerfcl::testing::test_context().info().platform_name != "Portable Computing Language") {
+    WARN("the noise floor is measured on PoCL's devices; this suite runs on "
+         << nerfcl::testing::test_context().info().platform_name << ": skipped");
+    return;
+  }
+  const std::string common = " train --data " + lego() +
+                             " --preset cpu --downscale 4 --seed 3 --steps 40 --time-budget 0 --eval-every 0"
+                             " --eval-every-seconds 0 --eval-views 0 --max-test-views 8 --no-progress";
+  const fs::path one = fresh("nerfcl_mpi_floor_one"), plan = fresh("nerfcl_mpi_floor_plan"),
+                 two = fresh("nerfcl_mpi_floor_two");
+  const std::vector<std::pair<fs::path, std::string>> runs = {
+      {one, std::string(NERFCL_BINARY)},
+      {plan, "env POCL_DEVICES=basic " + std::string(NERFCL_BINARY)},
+      {two, on_ranks(2)}};
+  for (const auto& [dir, launch] : runs) {
+    const auto run = run_command(launch + common + " --out " + dir.string());
+    INFO(run.output);
+    REQUIRE(run.exit_code == 0);
+  }
+  // The floor run did take another plan: its device has one compute unit where the default has more.
+  CHECK_THAT(run_command("env POCL_DEVICES=basic " + std::string(NERFCL_BINARY) + " devices").output,
+             Catch::Contains("compute units: 1,"));
+  CHECK(nerfcl::testing::test_context().info().compute_units > 1);
+  const double psnr_one = eval_psnr(one), psnr_plan = eval_psnr(plan), psnr_two = eval_psnr(two);
+  WARN("held-out PSNR after 40 steps: one process " << psnr_one << " dB, another split-k plan " << psnr_plan
+                                                    << " dB, two ranks " << psnr_two << " dB");
+  CHECK(std::fabs(psnr_plan - psnr_one) < 0.2);  // the floor is what the bound says it is
+  CHECK(std::fabs(psnr_two - psnr_one) < 0.2);
+}
+
+TEST_CASE("a one-process run resumed on two ranks ends within the ranks' rounding of the unmoved run",
+          "[distributed][mpi_e2e]") {
+  // The vanilla case above, 4 steps in one process against 2 there and 2 more on two ranks (every rank
+  // reads the checkpoint): the same global batch, so only the ranks' association of the gradient sums
+  // differs, within the two-step bound above (measured 5.6e-7 there; see it for the reasoning).
+  const std::string common = " train --data " + lego() +
+                             " --preset cpu --batch-rays 256 --samples 16 --fine-samples 16 --time-budget 0"
+                             " --eval-every 0 --eval-every-seconds 0 --eval-views 0 --max-test-views 1"
+                             " --checkpoint-every 100 --no-progress";
+  const fs::path straight = fresh("nerfcl_mpi_resume_straight"), moved = fresh("nerfcl_mpi_resume_moved");
+  for (const auto& [dir, steps] : {std::pair{straight, 4}, std::pair{moved, 2}}) {
+    const auto run = run_nerfcl(common + " --steps " + std::to_string(steps) + " --out " + dir.string());
+    INFO(run.output);
+    REQUIRE(run.exit_code == 0);
+  }
+  const auto resumed =
+      run_command(on_ranks(2) + " train --out " + moved.string() + " --resume --steps 4 --no-progress");
+  INFO(resumed.output);
+  REQUIRE(resumed.exit_code == 0);
+  CHECK_THAT(resumed.output, Catch::Contains("data-parallel: 2 ranks"));
+  const Checkpoint ended = load_checkpoint((moved / kCheckpointFile).string());
+  CHECK(ended.meta.at("step") == 4);
+  const Distance d = weight_distance(ended, load_checkpoint((straight / kCheckpointFile).string()));
+  WARN("resumed on two ranks: weights " << d.relative_l2 << " (relative L2) from the one-process run's");
+  CHECK(d.relative_l2 < 1e-5);
 }
 
 TEST_CASE("eval and render shared across two ranks give one process's scores and images", "[distributed][mpi_e2e]") {

@@ -41,7 +41,10 @@ TEST_CASE("checkpoints round-trip bit-exactly", "[train][checkpoint]") {
   const fs::path dir = temp_dir("ckpt_roundtrip");
   const fs::path path = dir / "c.bin";
   save_checkpoint(path.string(), sample_checkpoint());
-  CHECK_FALSE(fs::exists(path.string() + ".tmp"));
+  // The save leaves its file and nothing else: no temporary (path.tmp.<pid>), no previous copy yet.
+  std::vector<std::string> files;
+  for (const auto& entry : fs::directory_iterator(dir)) files.push_back(entry.path().filename().string());
+  CHECK(files == std::vector<std::string>{"c.bin"});
   const Checkpoint back = load_checkpoint(path.string());
   CHECK(back.meta == sample_checkpoint().meta);
   CHECK(back.arrays == sample_checkpoint().arrays);

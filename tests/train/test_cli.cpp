@@ -50,10 +50,33 @@ TEST_CASE("nerfcl rejects bad commands and options with a message and a non-zero
       {"render --model /nonexistent/model", "--out DIR is required"},
       {"render --model /nonexistent/model --out " + out.string() + " --orbit 0", "--orbit takes"},
       {"render --model /nonexistent/model --out " + out.string() + " --gif a.gif", "need --orbit"},
+      // Numbers in lists are read whole: "2x" is not 2.
+      {"bench scale --ranks 1,2x --out " + out.string(), "--ranks (a rank count): '2x' is not an integer in [1, 64]"},
+      {"bench scale --ranks 1,,2 --out " + out.string(), "--ranks: empty item"},
+      {"bench view --model /nonexistent/model --sizes 64,128px", "--sizes (a frame side): '128px' is not an integer"},
+      {"bench view --model /nonexistent/model --sizes 0", "'0' is not an integer in [1, "},
   };
   for (const Case& c : cases) {
     INFO("nerfcl " << c.args);
     const Run run = run_nerfcl(c.args);
+    INFO(run.output);
+    CHECK(run.exit_code != 0);
+    CHECK(run.output.find(c.message) != std::string::npos);
+  }
+  // The test hooks (nerfcl/util/test_hooks.h) are read strictly too, before the run writes anything.
+  const Case hooks[] = {
+      {"NERFCL_TEST_DRIFT_AT=7x",
+       "NERFCL_TEST_DRIFT_AT (a test hook; unset it for a normal run): '7x' is not an integer"},
+      {"NERFCL_TEST_DRIFT_AT=-1", "'-1' is not an integer in [0, "},
+      {"NERFCL_FAULT_INJECT=mid-write:3x",
+       "NERFCL_FAULT_INJECT='mid-write:3x': expected mid-write:<n> or between-renames:<n>"},
+      {"NERFCL_FAULT_INJECT=mid-write:0", "n >= 1"},
+      {"NERFCL_FAULT_INJECT=halfway:3", "expected mid-write:<n>"},
+  };
+  for (const Case& c : hooks) {
+    INFO(c.args << " nerfcl train");
+    const Run run =
+        nerfcl::testing::run_command(c.args + " " + NERFCL_BINARY + " train --steps 2 --out " + out.string());
     INFO(run.output);
     CHECK(run.exit_code != 0);
     CHECK(run.output.find(c.message) != std::string::npos);

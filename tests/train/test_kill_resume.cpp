@@ -8,6 +8,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <catch2/catch.hpp>
 #include <filesystem>
 #include <fstream>
@@ -19,6 +20,7 @@
 #include "nerfcl/train/checkpoint.h"
 #include "nerfcl/train/model_io.h"
 #include "nerfcl/train/run_lock.h"
+#include "support/child_end.h"
 #include "support/test_context.h"
 
 extern char** environ;
@@ -88,19 +90,19 @@ pid_t spawn(const std::vector<std::string>& args, const std::string& stdout_path
   return pid;
 }
 
-// Waits for the child; returns its exit code, or 128 + signal when a signal ended it.
-int wait_for(pid_t pid) {
+// Waits for the child: how it ended.
+testing::ChildEnd wait_for(pid_t pid) {
   int status = 0;
   REQUIRE(waitpid(pid, &status, 0) == pid);
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  return testing::child_end(status);
 }
 
-// Waits up to `seconds`: the child's exit code (as wait_for) if it exited by then, else nullopt.
-std::optional<int> exit_within(pid_t pid, double seconds) {
+// Waits up to `seconds`: how the child ended if it did by then, else nullopt.
+std::optional<testing::ChildEnd> exit_within(pid_t pid, double seconds) {
   const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
   while (std::chrono::steady_clock::now() < end) {
     int status = 0;
-    if (waitpid(pid, &status, WNOHANG) == pid) return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    if (waitpid(pid, &status, WNOHANG) == pid) return testing::child_end(status);
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
   return std::nullopt;
@@ -117,33 +119,47 @@ TEST_CASE("SIGKILL at random moments, resumed each time, ends with the uninterru
   // kill moments below (1.96, 2.41, 2.42 s) trained it all, so the fourth attempt finished and the run saw 3
   // kills; at 400 the six killing attempts train ~4.3 s of it, and a loaded machine trains less.
   constexpr int kSteps = 400;
-  REQUIRE(wait_for(spawn(train_args(straight, false, kSteps))) == 0);
+  REQUIRE(wait_for(spawn(train_args(straight, false, kSteps))).exited_with(0));
 
   std::mt19937 random(2026);
   std::uniform_real_distribution<double> moment(0.2, 2.5);  // seconds after the start
   int kills = 0, resumes = 0, loads = 0;
+  int saved_before = -1;  // the newest step on disk after the kills so far (-1: none saved yet)
   bool finished = false;
   for (int attempt = 0; attempt < 12 && !finished; ++attempt) {
     const bool resume = fs::exists(killed / kCheckpointFile) || fs::exists(killed / "checkpoint.prev.bin");
     if (!resume) fs::remove_all(killed);  // killed before its first checkpoint: start over
     const pid_t pid = spawn(train_args(killed, resume, kSteps));
     resumes += resume ? 1 : 0;
-    const std::optional<int> early = attempt < 6 ? exit_within(pid, moment(random)) : std::optional<int>(wait_for(pid));
+    const std::optional<testing::ChildEnd> early =
+        attempt < 6 ? exit_within(pid, moment(random)) : std::optional<testing::ChildEnd>(wait_for(pid));
     if (!early) {
       ::kill(pid, SIGKILL);
-      REQUIRE(wait_for(pid) == 128 + SIGKILL);
+      REQUIRE(wait_for(pid).killed_by(SIGKILL));
       ++kills;
       // Every checkpoint a kill leaves behind loads as it is, the newest one itself (no fallback needed:
-      // it is only ever replaced by rename), and so does the previous copy.
+      // it is only ever replaced by rename), and so does the previous copy. Saves fall every 4 steps, so
+      // each holds a multiple of 4 in [4, kSteps]; the previous copy is the save before the newest; and
+      // no kill loses what an earlier one left (each run resumes from the last save).
+      int newest = -1, previous = -1;
       for (const fs::path& file : {killed / kCheckpointFile, killed / "checkpoint.prev.bin"})
         if (fs::exists(file)) {
           INFO("after kill " << kills << ": " << file);
-          CHECK(load_checkpoint(file.string()).meta.at("step").get<int>() >= 0);
+          const int step = load_checkpoint(file.string()).meta.at("step").get<int>();
+          CHECK(step % 4 == 0);
+          CHECK(step >= 4);
+          CHECK(step <= kSteps);
+          (file.filename() == kCheckpointFile ? newest : previous) = step;
           ++loads;
         }
+      INFO("after kill " << kills << ": newest step " << newest << ", previous " << previous);
+      if (newest >= 0 && previous >= 0) CHECK(previous == newest - 4);
+      CHECK(std::max(newest, previous) >= saved_before);
+      saved_before = std::max({saved_before, newest, previous});
       continue;
     }
-    REQUIRE(*early == 0);
+    INFO("the run " << *early);
+    REQUIRE(early->exited_with(0));
     finished = true;
   }
   REQUIRE(finished);
@@ -174,14 +190,14 @@ TEST_CASE("kills inside a checkpoint write, mid-file and between the renames, lo
   // save (the saves fall at steps 4, 8, 12, ...), where a random kill rarely lands.
   const fs::path straight = fs::temp_directory_path() / "nerfcl_fault_straight";
   fs::remove_all(straight);
-  REQUIRE(wait_for(spawn(train_args(straight, false))) == 0);
+  REQUIRE(wait_for(spawn(train_args(straight, false))).exited_with(0));
   const Checkpoint reference = load_checkpoint((straight / kCheckpointFile).string());
   for (const std::string point : {"mid-write", "between-renames"}) {
     INFO(point);
     const fs::path dir = fs::temp_directory_path() / ("nerfcl_fault_" + point);
     fs::remove_all(dir);
-    CHECK(wait_for(spawn(train_args(dir, false), "/dev/null", {"NERFCL_FAULT_INJECT=" + point + ":3"})) ==
-          128 + SIGKILL);
+    CHECK(wait_for(spawn(train_args(dir, false), "/dev/null", {"NERFCL_FAULT_INJECT=" + point + ":3"}))
+              .killed_by(SIGKILL));
     const std::vector<fs::path> left = temporaries(dir);
     REQUIRE(left.size() == 1);
     if (point == "mid-write") {
@@ -196,7 +212,7 @@ TEST_CASE("kills inside a checkpoint write, mid-file and between the renames, lo
     }
     // The resume continues from step 8, removes the dead run's temporary and ends with the weights of the
     // uninterrupted run.
-    REQUIRE(wait_for(spawn(train_args(dir, true))) == 0);
+    REQUIRE(wait_for(spawn(train_args(dir, true))).exited_with(0));
     CHECK(temporaries(dir).empty());
     const Checkpoint resumed = load_checkpoint((dir / kCheckpointFile).string());
     CHECK(resumed.meta.at("step") == 200);
@@ -220,7 +236,9 @@ TEST_CASE("SIGINT and SIGTERM finish the step, checkpoint and exit 130 / 143", "
       std::this_thread::sleep_for(std::chrono::milliseconds(10));
     REQUIRE(fs::exists(dir / kCheckpointFile));
     ::kill(pid, signal);
-    CHECK(wait_for(pid) == 128 + signal);
+    const testing::ChildEnd end = wait_for(pid);
+    INFO("the run " << end);
+    CHECK(end.exited_with(128 + signal));  // its handler's exit, not a death by the signal
     const Checkpoint checkpoint = load_checkpoint((dir / kCheckpointFile).string());
     CHECK(checkpoint.meta.at("step").get<int>() >= 4);
     CHECK_FALSE(fs::exists(dir / kRunLockFile));
@@ -244,7 +262,9 @@ TEST_CASE("a second trainer into the folder of a live run is refused", "[train][
   CHECK_THAT(second.output,
              Catch::Contains("in use by a live training run") && Catch::Contains("pid " + std::to_string(pid)));
   ::kill(pid, SIGTERM);
-  CHECK(wait_for(pid) == 128 + SIGTERM);
+  const testing::ChildEnd end = wait_for(pid);
+  INFO("the first run " << end);
+  CHECK(end.exited_with(128 + SIGTERM));
 }
 
 TEST_CASE("render stops on SIGINT after a whole view, leaving no partial image or GIF", "[train][kill]") {
@@ -254,14 +274,16 @@ TEST_CASE("render stops on SIGINT after a whole view, leaving no partial image o
   fs::remove_all(out);
   std::vector<std::string> args = train_args(model, false);
   args[9] = "8";  // --steps: any trained model will do
-  REQUIRE(wait_for(spawn(args)) == 0);
+  REQUIRE(wait_for(spawn(args)).exited_with(0));
   const pid_t pid = spawn({NERFCL_BINARY, "render", "--model", model.string(), "--out", out.string(), "--orbit", "2000",
                            "--gif", (out / "orbit.gif").string()});
   for (int i = 0; i < 3000 && !(fs::exists(out) && !fs::is_empty(out)); ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
   ::kill(pid, SIGINT);
-  CHECK(wait_for(pid) == 128 + SIGINT);
+  const testing::ChildEnd end = wait_for(pid);
+  INFO("render " << end);
+  CHECK(end.exited_with(128 + SIGINT));  // its handler's exit, not a death by the signal
   CHECK_FALSE(fs::exists(out / "orbit.gif"));
   int images = 0;
   for (const auto& entry : fs::directory_iterator(out)) {
@@ -282,7 +304,7 @@ TEST_CASE("eval stops on SIGINT after a whole view and writes no JSON", "[train]
   std::vector<std::string> args = train_args(model, false);
   args[7] = "2";  // --downscale: 50x50 views, so scoring the 100 training views takes a few seconds
   args[9] = "8";  // --steps: any trained model will do
-  REQUIRE(wait_for(spawn(args)) == 0);
+  REQUIRE(wait_for(spawn(args)).exited_with(0));
   const fs::path table = out / "table.txt";
   const pid_t pid = spawn(
       {NERFCL_BINARY, "eval", "--model", model.string(), "--split", "train", "--json", (out / "scores.json").string()},
@@ -298,7 +320,9 @@ TEST_CASE("eval stops on SIGINT after a whole view and writes no JSON", "[train]
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   REQUIRE(text().find("PSNR") != std::string::npos);
   ::kill(pid, SIGINT);
-  CHECK(wait_for(pid) == 128 + SIGINT);
+  const testing::ChildEnd end = wait_for(pid);
+  INFO("eval " << end);
+  CHECK(end.exited_with(128 + SIGINT));  // its handler's exit, not a death by the signal
   CHECK_FALSE(fs::exists(out / "scores.json"));
   const std::string printed = text();
   CHECK(printed.find("mean") == std::string::npos);  // no summary of a partial split

@@ -2,6 +2,7 @@
 // the NDC frame (near plane 0.75 / 0.9 of the scene's near) and evaluates; --scene-space world keeps world
 // space; a world box with "auto" on fern is refused; the mesh command refuses an NDC model. A 360-degree
 // capture (beer, COLMAP, no alpha) trains contracted, evaluates, and meshes its inner cube in world units.
+#include <algorithm>
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <filesystem>
@@ -10,6 +11,7 @@
 
 #include "nerfcl/mesh/triangle_mesh.h"
 #include "nerfcl/train/scene_device.h"
+#include "support/shared_data.h"
 #include "support/test_context.h"
 
 using nerfcl::testing::run_nerfcl;
@@ -78,11 +80,8 @@ TEST_CASE("fern trains in NDC by the auto rule, world space on request", "[train
 
 TEST_CASE("a 360-degree capture trains contracted by the auto rule, evaluates, and meshes in world units",
           "[train][contract]") {
-  const std::string beer = std::string(NERFCL_SHARED_DATA_DIR) + "/captures/beer_colmap";
-  if (!fs::exists(beer)) {
-    WARN("shared data '" << beer << "' not found; checks skipped");
-    return;
-  }
+  if (!nerfcl::testing::have_shared_data("captures/beer_colmap")) return;
+  const std::string beer = nerfcl::testing::shared_data_root() + "/captures/beer_colmap";
   const fs::path dir = fs::temp_directory_path() / "nerfcl_scene_space_contract";
   fs::remove_all(dir);
   const std::string loaded = " --data " + beer + " --downscale 16 --eval-every 0 --max-test-views 1 --no-progress";
@@ -121,11 +120,18 @@ TEST_CASE("a 360-degree capture trains contracted by the auto rule, evaluates, a
       const double centre = config["contract_frame"][a].get<double>();
       REQUIRE(std::fabs(v[a] - centre) <= half * (1 + 1e-5));
     }
-  bool beyond_unit_cube = false;  // world units, not the normalised ones
-  for (const auto& v : read.vertices)
-    for (int a = 0; a < 3; ++a)
-      beyond_unit_cube = beyond_unit_cube || std::fabs(v[a] - config["contract_frame"][a].get<double>()) > 1.0;
-  CHECK((half <= 1.0 || beyond_unit_cube));
+  // World units, not the normalised ones: the beer's inner cube is ~5 world units across each half
+  // (half = 1 / unit = 4.98 at this downscale), where normalised vertices would stay within 1 of the
+  // centre. Its 60-step density fills the cube, so the surface reaches near every face (measured 98% of
+  // half on each axis); half of it on every axis holds only in world units.
+  REQUIRE(half > 2.0);
+  for (int a = 0; a < 3; ++a) {
+    const double centre = config["contract_frame"][a].get<double>();
+    double extent = 0;
+    for (const auto& v : read.vertices) extent = std::max(extent, std::fabs(v[a] - centre));
+    INFO("axis " << a << ": vertices reach " << extent << " from the centre, half width " << half);
+    CHECK(extent > 0.5 * half);
+  }
 
   // --contract-inner-scale sizes the inner cube about the same centre: half width in proportion to it.
   const double preset_scale = config["contract_inner_scale"].get<double>();

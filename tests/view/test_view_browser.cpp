@@ -5,6 +5,7 @@
 // keeps the screenshots (the README's picture comes from there).
 #include <unistd.h>
 
+#include <algorithm>
 #include <catch2/catch.hpp>
 #include <chrono>
 #include <cmath>
@@ -74,7 +75,12 @@ TEST_CASE("in a headless browser the page shows a frame and a drag orbits to a n
   CHECK(first_shot.width == 1000);
   keep_screenshot(first_png, "viewer.png");
 
-  // A left-button drag of 150 pixels to the right across the frame, in 10 moves.
+  // A left-button drag of 150 pixels to the right across the frame, in 10 moves. The orbit turns by
+  // -dx · π / max(300, stage height) radians (viewer.js, orbitBy): 150 pixels to the right, that much less
+  // azimuth, whatever the browser coalesces (each move adds its own dx).
+  const double azimuth_before = browser.evaluate("window.nerfclViewer.azimuth").get<double>();
+  const double radians_per_pixel =
+      M_PI / std::max(300.0, browser.evaluate("document.getElementById('stage').clientHeight").get<double>());
   const auto mouse = [&](const std::string& type, int x, int y, int buttons) {
     browser.call("Input.dispatchMouseEvent", {{"type", type},
                                               {"x", x},
@@ -98,7 +104,9 @@ TEST_CASE("in a headless browser the page shows a frame and a drag orbits to a n
   const std::string after = browser.evaluate(kCanvasDigest).get<std::string>();
   CHECK(after.substr(0, after.find(':')) == before.substr(0, before.find(':')));  // same frame size
   CHECK(after != before);                                                         // another picture
-  CHECK(browser.evaluate("window.nerfclViewer.azimuth") != nlohmann::json());
+  // Summed in ten steps of 15 pixels: rounding well below 1e-9 radians.
+  CHECK(browser.evaluate("window.nerfclViewer.azimuth").get<double>() ==
+        Approx(azimuth_before - 150 * radians_per_pixel).margin(1e-9));
   keep_screenshot(browser.screenshot(), "viewer_after_drag.png");
 
   // The wheel zooms: a full-resolution frame of another picture again.

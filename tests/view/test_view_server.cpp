@@ -10,6 +10,7 @@
 
 #include <catch2/catch.hpp>
 #include <chrono>
+#include <csignal>
 #include <future>
 #include <nlohmann/json.hpp>
 #include <thread>
@@ -21,43 +22,6 @@
 using namespace nerfcl;
 using namespace nerfcl::testing;
 namespace fs = std::filesystem;
-
-namespace {
-nlohmann::json get_json(httplib::Client& client, const std::string& path) {
-  const httplib::Result result = client.Get(path);
-  REQUIRE(result);
-  REQUIRE(result->status == 200);
-  return nlohmann::json::parse(result->body);
-}
-
-// The frame query for a view of /api/info (its exact pose and intrinsics).
-std::string frame_query(const nlohmann::json& view, const std::string& extra = "") {
-  std::array<float, 16> pose{};
-  for (int i = 0; i < 16; ++i) pose[i] = view.at("camera_to_world")[i].get<float>();
-  const float k[4] = {view.at("fx").get<float>(), view.at("fy").get<float>(), view.at("cx").get<float>(),
-                      view.at("cy").get<float>()};
-  return "/api/frame?pose=" + number_list(pose.data(), 12) + "&width=" + std::to_string(view.at("width").get<int>()) +
-         "&height=" + std::to_string(view.at("height").get<int>()) + "&fx=" + number_list(k, 1) +
-         "&fy=" + number_list(k + 1, 1) + "&cx=" + number_list(k + 2, 1) + "&cy=" + number_list(k + 3, 1) + extra;
-}
-
-// A view's request rescaled to a square frame of `side` pixels (same field of view).
-std::string sized_query(const nlohmann::json& view, int side, const std::string& extra) {
-  nlohmann::json scaled = view;
-  const float s = float(side) / view.at("width").get<float>();
-  scaled["width"] = side;
-  scaled["height"] = side;
-  for (const char* key : {"fx", "fy", "cx", "cy"}) scaled[key] = view.at(key).get<float>() * s;
-  return frame_query(scaled, extra);
-}
-
-const nlohmann::json& find_view(const nlohmann::json& info, const std::string& name) {
-  for (const nlohmann::json& view : info.at("cameras").at("views"))
-    if (view.at("name") == name) return view;
-  FAIL("no view named " << name << " in /api/info");
-  throw std::logic_error("unreachable");
-}
-}  // namespace
 
 TEST_CASE("a viewer frame has the pixels `nerfcl render` writes for the same pose", "[view][server]") {
   const ViewerModel& trained = trained_viewer_model();
@@ -105,7 +69,9 @@ TEST_CASE("a viewer frame has the pixels `nerfcl render` writes for the same pos
   double error = 0;
   for (std::size_t i = 0; i < exact.data.size(); ++i) error += std::fabs(lossy.data[i] - exact.data[i]);
   CHECK(error / double(exact.data.size()) < 2.0 / 255.0);
-  CHECK(viewer.stop() == 128 + 15);  // SIGTERM: stops serving, exits 143
+  const ChildEnd end = viewer.stop();
+  INFO("the viewer " << end);
+  CHECK(end.exited_with(128 + SIGTERM));  // its handler stops serving and exits 143; no death by the signal
 }
 
 TEST_CASE("bad requests get a 4xx with a message and the viewer keeps answering", "[view][server]") {

@@ -7,10 +7,12 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <array>
 #include <catch2/catch.hpp>
 #include <chrono>
 #include <cstdio>
 #include <regex>
+#include <stdexcept>
 #include <thread>
 #include <vector>
 
@@ -93,16 +95,14 @@ bool ViewerProcess::running() const {
   return ::waitpid(pid_, &status, WNOHANG) == 0;
 }
 
-int ViewerProcess::stop() {
-  if (pid_ <= 0) return -1;
+ChildEnd ViewerProcess::stop() {
+  if (pid_ <= 0) return ChildEnd{};
   ::kill(pid_, SIGTERM);
   int status = 0;
   const pid_t done = ::waitpid(pid_, &status, 0);
   pid_ = -1;
-  if (done <= 0) return -1;
-  if (WIFEXITED(status)) return WEXITSTATUS(status);
-  if (WIFSIGNALED(status)) return 128 + WTERMSIG(status);
-  return -1;
+  if (done <= 0) return ChildEnd{};
+  return child_end(status);
 }
 
 ViewerProcess::~ViewerProcess() { stop(); }
@@ -115,6 +115,39 @@ std::string number_list(const float* values, int count) {
     text += (i ? "," : "") + std::string(number);
   }
   return text;
+}
+
+nlohmann::json get_json(httplib::Client& client, const std::string& path) {
+  const httplib::Result result = client.Get(path);
+  REQUIRE(result);
+  REQUIRE(result->status == 200);
+  return nlohmann::json::parse(result->body);
+}
+
+std::string frame_query(const nlohmann::json& view, const std::string& extra) {
+  std::array<float, 16> pose{};
+  for (int i = 0; i < 16; ++i) pose[i] = view.at("camera_to_world")[i].get<float>();
+  const float k[4] = {view.at("fx").get<float>(), view.at("fy").get<float>(), view.at("cx").get<float>(),
+                      view.at("cy").get<float>()};
+  return "/api/frame?pose=" + number_list(pose.data(), 12) + "&width=" + std::to_string(view.at("width").get<int>()) +
+         "&height=" + std::to_string(view.at("height").get<int>()) + "&fx=" + number_list(k, 1) +
+         "&fy=" + number_list(k + 1, 1) + "&cx=" + number_list(k + 2, 1) + "&cy=" + number_list(k + 3, 1) + extra;
+}
+
+std::string sized_query(const nlohmann::json& view, int side, const std::string& extra) {
+  nlohmann::json scaled = view;
+  const float s = float(side) / view.at("width").get<float>();
+  scaled["width"] = side;
+  scaled["height"] = side;
+  for (const char* key : {"fx", "fy", "cx", "cy"}) scaled[key] = view.at(key).get<float>() * s;
+  return frame_query(scaled, extra);
+}
+
+const nlohmann::json& find_view(const nlohmann::json& info, const std::string& name) {
+  for (const nlohmann::json& view : info.at("cameras").at("views"))
+    if (view.at("name") == name) return view;
+  FAIL("no view named " << name << " in /api/info");
+  throw std::logic_error("unreachable");
 }
 
 }  // namespace nerfcl::testing
