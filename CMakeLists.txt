@@ -38,10 +38,11 @@ set(NERFCL_BENCHES "")
 set(NERFCL_APP_SOURCES "")
 # Fragments, each owned by one module: cl, data, render (rays, samplers, compositing), nn (GEMM,
 # layers, MLP, Adam), nn_io (encodings, loss), tune, train (trainer, eval, render commands), view
-# (the browser viewer), mesh (isosurfaces, OpenVDB).
+# (the browser viewer), mesh (isosurfaces, OpenVDB), capture (`nerfcl process`, COLMAP underneath).
 set(NERFCL_FRAGMENTS src/cl/files.cmake src/data/files.cmake src/render/files.cmake src/nn/files.cmake
     src/nn/files_io.cmake src/cl/files_tune.cmake src/train/files.cmake src/render/files_occupancy.cmake
-    src/nn/files_hash.cmake src/app/files_bench.cmake src/view/files.cmake src/distributed/files.cmake src/mesh/files.cmake)
+    src/nn/files_hash.cmake src/app/files_bench.cmake src/view/files.cmake src/distributed/files.cmake src/mesh/files.cmake
+    src/capture/files.cmake)
 if(NERFCL_LEAN)
   list(REMOVE_ITEM NERFCL_FRAGMENTS src/view/files.cmake src/mesh/files.cmake)
 endif()
@@ -69,7 +70,7 @@ if(NERFCL_LEAN)
 else()
   target_link_libraries(nerfcl_core PUBLIC PkgConfig::CLBLAST PkgConfig::OIIO)
   nerfcl_embed_text(nerfcl_core src/view/web_assets.cpp ${NERFCL_WEB_PAGE_FILES})
-  target_link_libraries(nerfcl_core PUBLIC PkgConfig::HTTPLIB ${NERFCL_MESH_LIBS})
+  target_link_libraries(nerfcl_core PUBLIC PkgConfig::HTTPLIB ${NERFCL_MESH_LIBS} ${NERFCL_CAPTURE_LIBS})
 endif()
 
 # MPI (Open MPI from Debian) for data-parallel runs, in its own small library: only the executable and

@@ -22,19 +22,22 @@ std::vector<std::string> split_list(const std::string& text) {
 
 int run_export_scene(int argc, char** argv) {
   cxxopts::Options options(argv[0],
-                           "Export a Blender scene, box-downscaled (premultiplied RGBA average), as a Blender folder");
+                           "Export a Blender scene: box-downscaled (premultiplied RGBA average) as a Blender folder, "
+                           "or unchanged as transforms.json or a COLMAP text model (the Blender output's options "
+                           "are refused with those)");
   options.add_options()("data", "source Blender scene folder", cxxopts::value<std::string>())(
-      "out", "output folder", cxxopts::value<std::string>())("downscale", "box-filter factor",
-                                                             cxxopts::value<int>()->default_value("1"))(
-      "splits", "comma-separated splits to write", cxxopts::value<std::string>()->default_value("train,val,test"))(
-      "canvas", "zoom out: centre each image on a transparent canvas S times its size, same focal",
-      cxxopts::value<int>()->default_value("1"))("test-every", "keep every K-th frame of val and test",
-                                                 cxxopts::value<int>()->default_value("1"))(
-      "max-per-split", "keep at most N frames per split (0 = all)", cxxopts::value<int>()->default_value("0"))(
+      "out", "output folder", cxxopts::value<std::string>())(
       "format",
       "blender (a Blender copy), transforms (instant-ngp / nerfstudio transforms.json) or colmap (a COLMAP "
       "text model); the last two copy the images unchanged",
       cxxopts::value<std::string>()->default_value("blender"))("h,help", "show this help");
+  // Refused with --format transforms or colmap, which write the scene as it is (convert an exported copy).
+  options.add_options("Blender output")("downscale", "box-filter factor", cxxopts::value<int>()->default_value("1"))(
+      "splits", "comma-separated splits to write", cxxopts::value<std::string>()->default_value("train,val,test"))(
+      "canvas", "zoom out: centre each image on a transparent canvas S times its size, same focal",
+      cxxopts::value<int>()->default_value("1"))("test-every", "keep every K-th frame of val and test",
+                                                 cxxopts::value<int>()->default_value("1"))(
+      "max-per-split", "keep at most N frames per split (0 = all)", cxxopts::value<int>()->default_value("0"));
   const auto parsed_or_help = nerfcl::app::parse_command_line(options, argc, argv);
   if (!parsed_or_help) return 0;
   const cxxopts::ParseResult& parsed = *parsed_or_help;

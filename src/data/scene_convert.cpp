@@ -61,7 +61,49 @@ void copy_image(const std::string& from, const fs::path& to) {
   if (ec) throw Error("convert: cannot copy '" + from + "' to '" + to.string() + "': " + ec.message());
 }
 
+// The camera keys of a TransformsCamera that are set, into object.
+void put_camera(const TransformsCamera& camera, json& object) {
+  const auto put = [&](const char* key, const std::optional<double>& value) {
+    if (value) object[key] = *value;
+  };
+  put("fl_x", camera.fl_x);
+  put("fl_y", camera.fl_y);
+  put("camera_angle_x", camera.camera_angle_x);
+  put("camera_angle_y", camera.camera_angle_y);
+  put("cx", camera.cx);
+  put("cy", camera.cy);
+  put("w", camera.w);
+  put("h", camera.h);
+  put("k1", camera.k1);
+  put("k2", camera.k2);
+  put("k3", camera.k3);
+  put("k4", camera.k4);
+  put("p1", camera.p1);
+  put("p2", camera.p2);
+  if (camera.camera_model) object["camera_model"] = *camera.camera_model;
+}
+
 }  // namespace
+
+std::string transforms_json_text(const TransformsCamera& camera, const std::vector<TransformsFrame>& frames,
+                                 const json& extra) {
+  json root = json::object();
+  put_camera(camera, root);
+  for (const auto& [key, value] : extra.items()) root[key] = value;
+  root["frames"] = json::array();
+  for (const TransformsFrame& frame : frames) {
+    json matrix = json::array();
+    for (int r = 0; r < 4; ++r) {
+      json row = json::array();
+      for (int c = 0; c < 4; ++c) row.push_back(frame.transform_matrix[static_cast<std::size_t>(r * 4 + c)]);
+      matrix.push_back(row);
+    }
+    json out{{"file_path", frame.file_path}, {"transform_matrix", matrix}};
+    put_camera(frame.camera, out);
+    root["frames"].push_back(out);
+  }
+  return root.dump(2) + "\n";
+}
 
 ConvertReport convert_blender_scene(const std::string& source, const std::string& out_dir, ConvertFormat format) {
   if (!is_blender_scene(source)) throw Error("convert: '" + source + "' is not a Blender scene folder");
@@ -96,29 +138,25 @@ ConvertReport convert_blender_scene(const std::string& source, const std::string
   if (ec) throw Error("convert: cannot create '" + out_dir + "': " + ec.message());
   ConvertReport report;
   if (format == ConvertFormat::Transforms) {
-    json root;
-    root["camera_model"] = "PINHOLE";
-    root["w"] = header.width;
-    root["h"] = header.height;
-    root["fl_x"] = focal;
-    root["fl_y"] = focal;
-    root["cx"] = 0.5 * header.width;
-    root["cy"] = 0.5 * header.height;
-    root["frames"] = json::array();
-    for (const char* split : {"train", "val", "test"}) root[std::string(split) + "_filenames"] = json::array();
+    TransformsCamera camera;
+    camera.camera_model = "PINHOLE";
+    camera.w = header.width;
+    camera.h = header.height;
+    camera.fl_x = focal;
+    camera.fl_y = focal;
+    camera.cx = 0.5 * header.width;
+    camera.cy = 0.5 * header.height;
+    json splits;
+    for (const char* split : {"train", "val", "test"}) splits[std::string(split) + "_filenames"] = json::array();
+    std::vector<TransformsFrame> out_frames;
     for (const Frame& frame : frames) {
       const std::string file = frame.name + fs::path(frame.image).extension().string();
-      json matrix = json::array();
-      for (int r = 0; r < 4; ++r) {
-        json row = json::array();
-        for (int c = 0; c < 4; ++c) row.push_back(frame.camera_to_world[static_cast<std::size_t>(r * 4 + c)]);
-        matrix.push_back(row);
-      }
-      root["frames"].push_back({{"file_path", file}, {"transform_matrix", matrix}});
-      root[frame.split + "_filenames"].push_back(file);
+      out_frames.push_back({file, frame.camera_to_world, {}});
+      splits[frame.split + "_filenames"].push_back(file);
       copy_image(frame.image, fs::path(out_dir) / file);
     }
-    detail::write_text_file((fs::path(out_dir) / "transforms.json").string(), root.dump(2) + "\n");
+    detail::write_text_file((fs::path(out_dir) / "transforms.json").string(),
+                            transforms_json_text(camera, out_frames, splits));
   } else {
     const fs::path model = fs::path(out_dir) / "sparse" / "0";
     fs::create_directories(model, ec);
