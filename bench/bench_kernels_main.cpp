@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <cxxopts.hpp>
 #include <functional>
 #include <iostream>
 #include <memory>
@@ -147,36 +148,32 @@ struct Workload {
 
 int bench_kernels_main(int argc, char** argv) {
   const std::string program = argc > 0 ? argv[0] : "bench_kernels";
-  const std::string usage = "usage: " + program + " [--device SEL] [--json FILE] [--seconds S] [--rays R]\n";
   std::string device, json_path;
   double target_s = 0.5;
   std::size_t rays = 4096;
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) throw std::runtime_error(arg + " needs a value");
-      return argv[++i];
-    };
-    try {
-      if (arg == "--device")
-        device = value();
-      else if (arg == "--json")
-        json_path = value();
-      else if (arg == "--seconds")
-        target_s = std::stod(value());
-      else if (arg == "--rays")
-        rays = std::stoul(value());
-      else if (arg == "--help" || arg == "-h") {
-        std::cout << usage;
-        return 0;
-      } else {
-        std::cerr << program << ": unknown option '" << arg << "'\n" << usage;
-        return 2;
-      }
-    } catch (const std::exception& e) {
-      std::cerr << program << ": " << e.what() << "\n";
-      return 2;
+  try {
+    cxxopts::Options options(program, "Time, items/s and GB/s of the rendering kernels at 64 and 192 samples per ray");
+    options.add_options()("device", "OpenCL device: index or name substring",
+                          cxxopts::value<std::string>()->default_value(""))(
+        "json", "also write the results (with device, driver, CLBlast, PoCL, git, date)",
+        cxxopts::value<std::string>()->default_value(""))("seconds", "timing per kernel (repetitions calibrated to it)",
+                                                          cxxopts::value<double>()->default_value("0.5"))(
+        "rays", "rays per launch", cxxopts::value<std::size_t>()->default_value("4096"))("h,help", "show this help");
+    const cxxopts::ParseResult parsed = options.parse(argc, argv);
+    if (parsed.count("help")) {
+      std::cout << options.help() << "\n";
+      return 0;
     }
+    if (!parsed.unmatched().empty())
+      throw std::runtime_error("unexpected argument '" + parsed.unmatched().front() + "'");
+    device = parsed["device"].as<std::string>();
+    json_path = parsed["json"].as<std::string>();
+    target_s = parsed["seconds"].as<double>();
+    rays = parsed["rays"].as<std::size_t>();
+    if (!(target_s > 0.0) || rays == 0) throw std::runtime_error("--seconds and --rays must be positive");
+  } catch (const std::exception& e) {
+    std::cerr << program << ": " << e.what() << " (see --help)\n";
+    return 2;
   }
   try {
     std::unique_ptr<Context> ctx_owner = Context::open(device);
@@ -201,8 +198,9 @@ int bench_kernels_main(int argc, char** argv) {
           {"rays_generate_opencv_lens", r, 0, R * (4 + 24 + 4),
            [&] { rays_generate(ctx, w.lens_cameras, w.pixel_ids, r, w.ray_buffers); }},
           {"rays_to_ndc", r, 0, R * 2 * (24 + 4),
-           [&] { rays_to_ndc(ctx, w.ray_buffers, r, NdcSpace{{1, 0, 0, 0, 1, 0, 0, 0, 1}, {0, 0, 8}, 1, 2, 2},
-                             w.ndc_rays); }},
+           [&] {
+             rays_to_ndc(ctx, w.ray_buffers, r, NdcSpace{{1, 0, 0, 0, 1, 0, 0, 0, 1}, {0, 0, 8}, 1, 2, 2}, w.ndc_rays);
+           }},
           {"layout_dense", r, 0, R * 8, [&] { layout_dense(ctx, r, n, w.layout); }},
           {"samples_stratified_jitter", r, s, R * 4 + S * 4,
            [&] {

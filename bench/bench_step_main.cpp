@@ -4,6 +4,7 @@
 #include "bench_step_main.h"
 
 #include <cstdio>
+#include <cxxopts.hpp>
 #include <filesystem>
 #include <iostream>
 #include <map>
@@ -17,6 +18,7 @@
 #include "nerfcl/data/scene.h"
 #include "nerfcl/train/checkpoint.h"
 #include "nerfcl/train/model_io.h"
+#include "nerfcl/train/scene_scale.h"
 #include "nerfcl/train/step_profiler.h"
 #include "nerfcl/train/train_step.h"
 #include "step_dump.h"
@@ -29,27 +31,6 @@
 namespace nerfcl::bench {
 
 namespace {
-
-const char* kUsage =
-    " [--preset cpu|seed|FILE | --model DIR] [--batch-rays N] [--steps N] [--warmup N] [--compare-untuned] "
-    "[--gemm-engine E] [--device SEL] [--json FILE] [--dump DIR]\n"
-    "  --preset           configs/<NAME>.json or a config file (default cpu)\n"
-    "  --model DIR        time the steps of a trained model instead (its config, weights, Adam state and\n"
-    "                     occupancy grid, from its step on): a skipping preset's step as it runs after\n"
-    "                     warm-up, its grid mostly empty\n"
-    "  --batch-rays N     rays per step (default: the preset's)\n"
-    "  --steps N          timed steps (default 5); --warmup N untimed steps before them (default 2)\n"
-    "  --compare-untuned  time the steps with CLBlast's default GEMM parameters and with the saved tuning\n"
-    "  --gemm-engine E    clblast | nerfcl: run every GEMM through that engine (default: the tuning's routing)\n"
-    "  --device SEL       OpenCL device: index or name substring\n"
-    "  --json FILE        also write the results (with device, driver, CLBlast, PoCL, git, date)\n"
-    "  --dump DIR         instead of timing, run the first --steps steps from the initialisation and write\n"
-    "                     their inputs, losses and gradients (bench/step_dump.h) for bench/torch_first_steps.py\n";
-
-const char* arg_value(int& i, int argc, char** argv) {
-  if (i + 1 >= argc) throw Error(std::string("option ") + argv[i] + " needs a value");
-  return argv[++i];
-}
 
 // A path as given when it exists, else inside the source tree (configs/ and data/ from anywhere).
 std::string in_project(const std::string& path) {
@@ -157,39 +138,44 @@ void print_comparison(const StepTiming& untuned, const StepTiming& tuned) {
 int bench_step_main(int argc, char** argv) {
   const std::string program = argc > 0 ? argv[0] : "bench_step";
   try {
-    std::string preset = "cpu", model_dir, device, json_path, dump_dir;
-    int steps = 5, warmup = 2, batch_rays = 0;
-    bool compare_untuned = false;
-    std::optional<GemmEngine> engine;
-    for (int i = 1; i < argc; ++i) {
-      const std::string a = argv[i];
-      if (a == "--preset")
-        preset = arg_value(i, argc, argv);
-      else if (a == "--model")
-        model_dir = arg_value(i, argc, argv);
-      else if (a == "--batch-rays")
-        batch_rays = std::stoi(arg_value(i, argc, argv));
-      else if (a == "--steps")
-        steps = std::stoi(arg_value(i, argc, argv));
-      else if (a == "--warmup")
-        warmup = std::stoi(arg_value(i, argc, argv));
-      else if (a == "--compare-untuned")
-        compare_untuned = true;
-      else if (a == "--gemm-engine")
-        engine = parse_gemm_engine(arg_value(i, argc, argv));
-      else if (a == "--device")
-        device = arg_value(i, argc, argv);
-      else if (a == "--json")
-        json_path = arg_value(i, argc, argv);
-      else if (a == "--dump")
-        dump_dir = arg_value(i, argc, argv);
-      else if (a == "--help" || a == "-h") {
-        std::cout << "usage: " << program << kUsage;
-        return 0;
-      } else
-        throw Error("unknown option '" + a + "' (see --help)");
+    cxxopts::Options options(program,
+                             "Time of one training step by phase, each phase's FLOPs and bytes against the "
+                             "device's measured limits");
+    options.add_options()("preset", "configs/<NAME>.json or a config file",
+                          cxxopts::value<std::string>()->default_value("cpu"))(
+        "model",
+        "time the steps of a trained model instead (its config, weights, Adam state and occupancy grid, from its "
+        "step on): a skipping preset's step as it runs after warm-up, its grid mostly empty",
+        cxxopts::value<std::string>()->default_value(""))("batch-rays", "rays per step (0: the preset's)",
+                                                          cxxopts::value<int>()->default_value("0"))(
+        "steps", "timed steps", cxxopts::value<int>()->default_value("5"))("warmup", "untimed steps before them",
+                                                                           cxxopts::value<int>()->default_value("2"))(
+        "compare-untuned", "time the steps with CLBlast's default GEMM parameters and with the saved tuning")(
+        "gemm-engine", "clblast | nerfcl: run every GEMM through that engine (default: the tuning's routing)",
+        cxxopts::value<std::string>())("device", "OpenCL device: index or name substring",
+                                       cxxopts::value<std::string>()->default_value(""))(
+        "json", "also write the results (with device, driver, CLBlast, PoCL, git, date)",
+        cxxopts::value<std::string>()->default_value(""))(
+        "dump",
+        "instead of timing, run the first --steps steps from the initialisation and write their inputs, losses and "
+        "gradients (bench/step_dump.h) for bench/torch_first_steps.py",
+        cxxopts::value<std::string>()->default_value(""))("h,help", "show this help");
+    const cxxopts::ParseResult parsed = options.parse(argc, argv);
+    if (parsed.count("help")) {
+      std::cout << options.help() << "\n";
+      return 0;
     }
-    if (steps < 1 || warmup < 0) throw Error("--steps must be >= 1 and --warmup >= 0");
+    if (!parsed.unmatched().empty()) throw Error("unexpected argument '" + parsed.unmatched().front() + "'");
+    std::string preset = parsed["preset"].as<std::string>();
+    const std::string model_dir = parsed["model"].as<std::string>(), device = parsed["device"].as<std::string>();
+    const std::string json_path = parsed["json"].as<std::string>(), dump_dir = parsed["dump"].as<std::string>();
+    const int steps = parsed["steps"].as<int>(), warmup = parsed["warmup"].as<int>();
+    const int batch_rays = parsed["batch-rays"].as<int>();
+    const bool compare_untuned = parsed.count("compare-untuned") > 0;
+    std::optional<GemmEngine> engine;
+    if (parsed.count("gemm-engine")) engine = parse_gemm_engine(parsed["gemm-engine"].as<std::string>());
+    if (steps < 1 || warmup < 0 || batch_rays < 0)
+      throw Error("--steps must be >= 1, --warmup >= 0 and --batch-rays >= 0");
     const std::string preset_path = std::filesystem::exists(preset) ? preset
                                     : preset.find('/') != std::string::npos || preset.find(".json") != std::string::npos
                                         ? in_project(preset)
@@ -202,11 +188,7 @@ int bench_step_main(int argc, char** argv) {
     if (batch_rays > 0) config.batch_rays = batch_rays;
     config.data = in_project(config.data);
     Scene scene = load_scene(config.data, scene_load_options(config, {"train"}));
-    resolve_scene_space(config, scene);  // as train does: a forward-facing scene's step is an NDC step
-    if (config.near_plane < 0) config.near_plane = scene.near_plane;
-    if (config.far_plane < 0) config.far_plane = scene.far_plane;
-    if (config.scene_box.empty()) config.scene_box = resolve_scene_box(scene, config.near_plane, config.far_plane);
-    config.validate();
+    resolve_config_from_scene(config, scene);  // as train does: a forward-facing scene's step is an NDC step
 
     auto ctx = Context::open(device);
     const app::BenchMetadata meta = app::bench_metadata(ctx->info());

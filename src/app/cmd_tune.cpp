@@ -1,5 +1,6 @@
-// nerfcl tune: searches CLBlast's GEMM parameters for one device and saves them in the per-device
-// cache that every nerfcl command applies (apply_gemm_tuning); --show and --reset manage the cache.
+// nerfcl tune: searches CLBlast's GEMM parameters for one device, picks CLBlast or nerfcl's CPU kernel for
+// each product, and saves both in the per-device cache every nerfcl command applies (apply_gemm_tuning);
+// --show and --reset manage the cache.
 #include <unistd.h>
 
 #include <cstdio>
@@ -132,7 +133,8 @@ int run_tune(int argc, char** argv) {
   return 0;
 }
 
-const nerfcl::app::CommandRegistrar registrar("tune", "tune CLBlast's GEMM kernels for a device (saved per device)",
-                                              run_tune);
+const nerfcl::app::CommandRegistrar registrar(
+    "tune", "tune the GEMMs for a device: CLBlast's parameters, and CLBlast or nerfcl's kernel per product (saved)",
+    run_tune);
 
 }  // namespace

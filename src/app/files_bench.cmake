@@ -10,3 +10,9 @@ list(APPEND NERFCL_TEST_AREAS bench)
 # bench_step finds configs/ and data/ in the source tree when run from elsewhere.
 set_property(SOURCE bench/bench_step_main.cpp APPEND PROPERTY COMPILE_DEFINITIONS
              NERFCL_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+# `nerfcl bench report` (the README's results table from the bench/results/ records) and the docs' tests:
+# the README's table against the records, and every `nerfcl` command line of the README through its parser.
+list(APPEND NERFCL_SOURCES src/app/results_report.cpp)
+list(APPEND NERFCL_APP_SOURCES src/app/bench_report.cpp)
+list(APPEND NERFCL_TESTS tests/app/test_bench_report.cpp tests/app/test_readme_commands.cpp)
+list(APPEND NERFCL_TEST_AREAS docs)

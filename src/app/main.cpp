@@ -1,5 +1,6 @@
 // nerfcl <command> [options]: dispatches to the registered subcommands; the only place that turns
 // exceptions into a message and a non-zero exit.
+#include <algorithm>
 #include <cxxopts.hpp>
 #include <exception>
 #include <iostream>
@@ -18,8 +19,10 @@ namespace {
 void print_usage() {
   std::cout << "nerfcl: NeRF training and rendering on any OpenCL device\n\nusage: nerfcl <command> [options]\n\n"
             << "commands:\n";
+  std::size_t width = 0;
+  for (const auto& entry : nerfcl::app::command_table()) width = std::max(width, entry.first.size());
   for (const auto& [name, command] : nerfcl::app::command_table())
-    std::cout << "  " << name << std::string(name.size() < 10 ? 10 - name.size() : 1, ' ') << command.summary << "\n";
+    std::cout << "  " << name << std::string(width + 2 - name.size(), ' ') << command.summary << "\n";
   std::cout << "\n`nerfcl <command> --help` describes each command's options.\n";
 }
 }  // namespace
@@ -27,19 +30,9 @@ void print_usage() {
 int main(int argc, char** argv) {
   auto& table = nerfcl::app::command_table();
   if (argc < 2) {
-    // With no arguments, run the main job when it exists, else show the usage.
-    auto train = table.find("train");
-    if (train == table.end()) {
-      print_usage();
-      return 1;
-    }
-    argv[0] = const_cast<char*>("nerfcl train");
-    try {
-      return train->second.run(1, argv);
-    } catch (const std::exception& error) {
-      std::cerr << "nerfcl train: error: " << error.what() << "\n";
-      return 1;
-    }
+    // No command: the usage, never a run nobody asked for (the main job is `nerfcl train`).
+    print_usage();
+    return 1;
   }
   const std::string name = argv[1];
   if (name == "--help" || name == "-h" || name == "help") {

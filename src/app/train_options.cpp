@@ -81,6 +81,8 @@ void add_train_config_options(cxxopts::Options& options) {
     ("occupancy-threshold", "opacity over one step above which a cell is occupied (< 0: by the scene, 0.05 in a "
      "contracted capture, else 0.01)", cxxopts::value<float>())
     ("occupancy-update-interval", "grid update every N steps", cxxopts::value<int>())
+    ("occupancy-probe-fraction", "after warm-up an update probes the occupied cells and this fraction of the others",
+     cxxopts::value<float>())
     ("occupancy-warmup", "steps during which every cell is probed", cxxopts::value<int>())
     ("occupancy-decay", "each grid update keeps max(this x a cell's density, the new probe)", cxxopts::value<float>())
     ("distortion-weight", "weight of the distortion loss on each ray's weights (mip-NeRF 360; 0: off)",
@@ -171,6 +173,7 @@ void apply_train_config_options(const cxxopts::ParseResult& p, TrainConfig& c) {
   set("early-termination", c.early_termination);
   set("occupancy-threshold", c.occupancy_threshold);
   set("occupancy-update-interval", c.occupancy_update_interval);
+  set("occupancy-probe-fraction", c.occupancy_probe_fraction);
   set("occupancy-warmup", c.occupancy_warmup);
   set("occupancy-decay", c.occupancy_decay);
   set("distortion-weight", c.distortion_weight);

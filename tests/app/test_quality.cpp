@@ -172,7 +172,7 @@ TEST_CASE("nerfcl bench quality rejects bad options before training", "[bench]")
   }
   const Run bad_step = run_nerfcl("bench step --frobnicate");
   CHECK(bad_step.exit_code != 0);
-  CHECK(bad_step.output.find("unknown option '--frobnicate'") != std::string::npos);
+  CHECK_THAT(bad_step.output, Catch::Contains("frobnicate") && Catch::Contains("does not exist"));
 }
 
 TEST_CASE("a short quality study on a tiny scene gives ordered, finite rows", "[bench]") {
