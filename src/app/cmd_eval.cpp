@@ -31,6 +31,7 @@ int run_eval(int argc, char** argv) {
       "every", "score every K-th view of the split (0, K, 2K, ...; the Blender protocol's 25 of 200 test views: 8)",
       cxxopts::value<int>()->default_value("1"))("json", "write the results as JSON to FILE",
                                                  cxxopts::value<std::string>())(
+      "profile", "also print where the rendering's time went, by phase (synchronises after each phase)")(
       "device", "OpenCL device: index or name substring", cxxopts::value<std::string>());
   nerfcl::app::add_render_options(options);
   const auto parsed_or_help = nerfcl::app::parse_command_line(options, argc, argv);
@@ -72,6 +73,11 @@ int run_eval(int argc, char** argv) {
   };
   if (ranks.writer()) std::printf("%-6s %-24s %9s %7s %9s\n", "index", "view", "PSNR(dB)", "SSIM", "seconds");
   std::fflush(stdout);
+  nerfcl::StepProfiler profiler(*ctx);
+  if (parsed.count("profile")) {
+    model.pipeline->set_profiler(&profiler);
+    profiler.start();
+  }
   const auto start = std::chrono::steady_clock::now();
   // One process prints each view as it is scored; several print them all, in order, once gathered.
   const nerfcl::SharedScores shared =
@@ -86,6 +92,13 @@ int run_eval(int argc, char** argv) {
     return 128 + signal;
   }
   if (!ranks.writer()) return 0;
+  if (parsed.count("profile")) {
+    const double total = profiler.total_seconds();
+    for (const std::string& phase : profiler.phases())
+      std::printf("profile %-20s %9.3f s per view %6.1f%%\n", phase.c_str(),
+                  profiler.seconds(phase) / double(std::max<std::size_t>(1, scores.size())),
+                  100.0 * profiler.seconds(phase) / std::max(total, 1e-12));
+  }
   double psnr_sum = 0, ssim_sum = 0, seconds = 0;
   for (const nerfcl::ViewScore& s : scores) {
     if (!alone) print_score(s);

@@ -18,7 +18,9 @@ double median(std::vector<double> values) {
   return values[values.size() / 2];
 }
 
-// Pixels an extent spans in view v at the distance of centre from its camera.
+// Pixels an extent spans in view v at the distance of centre from its camera, at most the view's longer
+// side: a view resolves no more than its own frame across whatever it frames (a capture's cameras stand
+// inside or near the box, where E f / d would count pixels the view never holds).
 double pixels_at(const View& v, const std::array<float, 3>& centre, double extent) {
   double d2 = 0;
   for (int a = 0; a < 3; ++a) {
@@ -28,7 +30,8 @@ double pixels_at(const View& v, const std::array<float, 3>& centre, double exten
   }
   // A camera at the centre sees the box at every scale: count it as the nearest sensible distance, one extent.
   const double distance = std::max(std::sqrt(d2), 1e-3 * extent);
-  return extent * double(v.intrinsics.fx) / distance;
+  const double frame = double(std::max(v.intrinsics.width, v.intrinsics.height));
+  return std::min(extent * double(v.intrinsics.fx) / distance, frame);
 }
 
 int pick(int field, int by_level) { return field == kByTheScene ? by_level : field; }

@@ -46,23 +46,40 @@ TrainConfig world_config() {
 }  // namespace
 
 TEST_CASE("box pixels: the box's size in training pixels, by space", "[train][scale]") {
-  // World: E f / d at the median distance 4 (E = 3, f = 0.5 W / tan(0.5 · 0.6911112)).
+  // World: E f / d at the median distance 4, f = 0.5 W / tan(0.5 · 0.6911112) = 1.39 W. The box
+  // [-1, 1]^3 (E = 2): 0.69 W, under the frame; the lego's [-1.5, 1.5]^3 (E = 3): 1.04 W, the frame's W.
+  TrainConfig small_box = world_config();
+  small_box.scene_box = {-1, -1, -1, 1, 1, 1};
   for (int w : {100, 800}) {
     const double f = 0.5 * w / std::tan(0.5 * double(0.6911112f));
-    CHECK(box_pixels(world_config(), scene_of(w)) == Approx(3.0 * f / 4.0).epsilon(1e-6));
+    CHECK(box_pixels(small_box, scene_of(w)) == Approx(2.0 * f / 4.0).epsilon(1e-6));
+    CHECK(box_pixels(world_config(), scene_of(w)) == double(w));
   }
+  // Cameras close to the box: E f / d = 3 · 139 / {1, 1.2, 2} = 417, 347, 208 for W = 100, each more than
+  // the frame, so every view counts its 100 pixels.
+  Scene close;
+  const float f100 = 0.5f * 100.0f / std::tan(0.5f * 0.6911112f);
+  for (double d : {1.0, 1.2, 2.0}) close.train.push_back(camera_at(d, f100, 100));
+  CHECK(box_pixels(world_config(), close) == 100.0);
+  close.train[2] = camera_at(6.0, f100, 100);  // E f / d = 69.5: the median is still a capped view
+  CHECK(box_pixels(world_config(), close) == 100.0);
+  close.train[1] = camera_at(5.0, f100, 100);  // 83.4: the median view, under its frame
+  CHECK(box_pixels(world_config(), close) == Approx(3.0 * f100 / 5.0).epsilon(1e-6));
   // NDC: the box's x width (3) times W / 2.
   TrainConfig ndc = world_config();
   ndc.scene_space = "ndc";
   CHECK(box_pixels(ndc, scene_of(504)) == Approx(3.0 * 504 / 2.0).epsilon(1e-9));
-  // Contracted: twice the inner cube's side 2 h (h = 1 / unit = 2), from the frame's centre (0, 0, 1) at the
-  // median distance |4 - 1| = 3.
+  // Contracted: twice the inner cube's side 2 h (h = 1 / unit = 0.25 here), from the frame's centre
+  // (0, 0, 1) at the median distance |4 - 1| = 3: 2 · 0.5 · 278 / 3 = 92.6 of the views' 200 pixels.
   TrainConfig contract = world_config();
   contract.scene_space = "contract";
-  contract.contract_frame = ContractionFrame{{0.0f, 0.0f, 1.0f}, 0.5f}.to_values();
+  contract.contract_frame = ContractionFrame{{0.0f, 0.0f, 1.0f}, 4.0f}.to_values();
   contract.scene_box = {-2, -2, -2, 2, 2, 2};
   const double f = 0.5 * 200 / std::tan(0.5 * double(0.6911112f));
-  CHECK(box_pixels(contract, scene_of(200)) == Approx(2.0 * 4.0 * f / 3.0).epsilon(1e-6));
+  CHECK(box_pixels(contract, scene_of(200)) == Approx(2.0 * 0.5 * f / 3.0).epsilon(1e-6));
+  // A larger inner cube (h = 2), as a capture whose cameras stand inside it: 741 px, capped at the frame.
+  contract.contract_frame = ContractionFrame{{0.0f, 0.0f, 1.0f}, 0.5f}.to_values();
+  CHECK(box_pixels(contract, scene_of(200)) == 200.0);
 }
 
 TEST_CASE("detail level: powers of two of the reference box, clamped to [0, 3]", "[train][scale]") {
@@ -123,7 +140,7 @@ TEST_CASE("the default preset's scale fields are by the scene and give the 100x1
   options.splits = {"train"};
   const Scene scene = load_scene(preset.data, options);
   resolve_config_from_scene(preset, scene);
-  CHECK(box_pixels(preset, scene) == Approx(103.0).margin(2.0));
+  CHECK(box_pixels(preset, scene) == 100.0);  // E f / d is about 103: the views frame 100 pixels
   CHECK(preset.hash_finest_resolution == 256);
   CHECK(preset.hash_log2_table_size == 16);
   CHECK(preset.occupancy_resolution == 64);

@@ -777,6 +777,6 @@ TEST_CASE("rendering's own settings: s x s centre rays per pixel and a finer mar
   CHECK(one_ray.render_subpixels() == 1);
   // Config errors.
   check_refused(rendered, "render_supersample", [](TrainConfig& c) { c.render_supersample = 5; });
-  check_refused(rendered, "render_supersample", [](TrainConfig& c) { c.render_supersample = -1; });
+  check_refused(rendered, "render_supersample", [](TrainConfig& c) { c.render_supersample = -2; });  // -1: by the scene
   check_refused(rendered, "render_march_samples", [](TrainConfig& c) { c.render_march_samples = 4; });
 }

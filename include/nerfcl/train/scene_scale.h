@@ -18,8 +18,10 @@ constexpr int kByTheScene = -1;
 //   world:    E · f / d           E = the box's longest side, f = the view's focal (px), d = distance of
 //                                 the camera from the box centre;
 //   contract: 2 · (2 h) · f / d   the inner cube of half width h (the uncontracted half of the grid);
-//   ndc:      (box width in x) · W / 2   NDC's x spans the image's W pixels over [-1, 1] at every depth.
-// For the bundled 100×100 lego this is ~103 pixels, for its 800×800 original ~827.
+//   ndc:      (box width in x) · W / 2   NDC's x spans the image's W pixels over [-1, 1] at every depth;
+// world and contract at most the view's longer side (a view resolves no more than its frame across the
+// box; a capture's cameras stand inside or near it). For the bundled 100×100 lego this is 100 pixels
+// (E f / d = 103), for its 800×800 original 800.
 double box_pixels(const TrainConfig& config, const Scene& scene);
 
 // The detail level of a box of that many pixels: round(log2(pixels / kReferenceBoxPixels)) in [0, 3],
@@ -45,7 +47,7 @@ void resolve_scene_scale(TrainConfig& config, const Scene& scene);
 // settings by the scale. Then config.validate().
 void resolve_config_from_scene(TrainConfig& config, const Scene& scene);
 
-// The resolved values in words, for the run's start line: "box 827 px, detail level 3: finest 2048, table
+// The resolved values in words, for the run's start line: "box 800 px, detail level 3: finest 2048, table
 // 2^19, 128^3 grid, ...".
 std::string describe_scene_scale(const TrainConfig& config, const Scene& scene);
 
