@@ -38,15 +38,15 @@ ImageFileInfo file_info(const std::string& path);
 // bytes hold a PNG (png true) or a JPEG file; what names them in errors.
 StoredImage decode(const std::string& bytes, bool png, const std::string& what);
 
-// Writes 8-bit samples (.png) or float samples (.exr) of the given shape to temporary, in the format that
-// path's extension ext names; Error on failure (image_io.cpp removes temporary).
-void write(const std::string& temporary, const std::string& path, const std::string& ext, const ImageHeader& shape,
-           const std::vector<std::uint8_t>& u8, const std::vector<float>& f32);
+// The bytes of a file of the given shape in the format path's extension ext names: 8-bit samples (.png)
+// or float samples (.exr); Error naming path when this back-end cannot write it. image_io.cpp writes them.
+std::string encode_file(const std::string& path, const std::string& ext, const ImageHeader& shape,
+                        const std::vector<std::uint8_t>& u8, const std::vector<float>& f32);
 // The bytes of a "png" or "jpg" file of 8-bit samples (jpeg_quality in [1, 100]); what names it in errors.
 std::string encode(const ImageHeader& shape, const std::vector<std::uint8_t>& u8, const std::string& format,
                    int jpeg_quality, const std::string& what);
-// Writes an animated GIF of RGB 8-bit frames, all width x height, at fps frames per second, to temporary.
-void write_gif(const std::string& temporary, const std::string& path, int width, int height,
-               const std::vector<std::vector<std::uint8_t>>& frames, float fps);
+// The bytes of an animated GIF of RGB 8-bit frames, all width x height, at fps frames per second, for path.
+std::string encode_gif(const std::string& path, int width, int height, const std::vector<std::vector<std::uint8_t>>& frames,
+                       float fps);
 
 }  // namespace nerfcl::image_backend

@@ -1,6 +1,8 @@
 // Image files in and out: what every back-end shares (image_backend.h names the back-end's part). Sizes
 // and channel counts are checked here, 8-bit levels become value / 255 and 16-bit value / 65535, writes
-// clamp and round to 8 bits and refuse NaN, and every file is written to path + ".tmp" and renamed.
+// clamp and round to 8 bits and refuse NaN. The back-end encodes a file in memory; it is written here to
+// path + ".tmp.<pid>" with write(2) (a full disk or a file-size limit says errno's reason), flushed and
+// renamed, so a file is whole under its name or absent.
 #include "nerfcl/data/image_io.h"
 
 #include <fcntl.h>
@@ -9,7 +11,9 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <cerrno>
 #include <cstdint>
+#include <cstring>
 #include <filesystem>
 
 #include "image_backend.h"
@@ -90,8 +94,30 @@ std::vector<std::uint8_t> to_8bit(const std::vector<float>& data, const std::str
 void sync_file(const std::string& path) {
   const int fd = ::open(path.c_str(), O_RDONLY);
   const bool ok = fd >= 0 && ::fsync(fd) == 0;
+  const std::string reason = ok ? "" : std::strerror(errno);
   if (fd >= 0) ::close(fd);
-  if (!ok) throw Error("cannot flush '" + path + "' to disk");
+  if (!ok) throw Error("cannot flush '" + path + "' to disk: " + reason);
+}
+
+// The temporary a write of path goes to, unique to this process.
+std::string temporary_for(const std::string& path) { return path + ".tmp." + std::to_string(::getpid()); }
+
+// Writes bytes to temporary with write(2), so that a full disk or a file-size limit reports errno's reason.
+void write_bytes(const std::string& temporary, const std::string& path, const std::string& bytes) {
+  const int fd = ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) throw Error("cannot write image '" + path + "': " + std::strerror(errno));
+  std::size_t done = 0;
+  while (done < bytes.size()) {
+    const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      const std::string reason = n < 0 ? std::strerror(errno) : "nothing written";
+      ::close(fd);
+      throw Error("cannot write image '" + path + "': " + reason);
+    }
+    done += static_cast<std::size_t>(n);
+  }
+  if (::close(fd) != 0) throw Error("cannot write image '" + path + "': " + std::strerror(errno));
 }
 
 // Runs write (which fills temporary), flushes it, then renames it to path; on any failure temporary is removed.
@@ -144,14 +170,12 @@ void write_image(const std::string& path, const Image& image) {
   const std::string ext = lower_extension(path);
   if (ext != ".png" && ext != ".exr")
     throw Error("cannot write image '" + path + "': only .png and .exr are written (got '" + ext + "')");
+  const ImageHeader shape{image.width, image.height, image.channels};
   const bool png = ext == ".png";
-  const std::vector<std::uint8_t> bytes = png ? to_8bit(image.data, path) : std::vector<std::uint8_t>();
-  const std::vector<float> none;
-  const std::string temporary = path + ".tmp";
-  write_then_rename(temporary, path, [&] {
-    image_backend::write(temporary, path, ext, ImageHeader{image.width, image.height, image.channels}, bytes,
-                         png ? none : image.data);
-  });
+  const std::string bytes = image_backend::encode_file(
+      path, ext, shape, png ? to_8bit(image.data, path) : std::vector<std::uint8_t>(), png ? std::vector<float>() : image.data);
+  const std::string temporary = temporary_for(path);
+  write_then_rename(temporary, path, [&] { write_bytes(temporary, path, bytes); });
 }
 
 std::string encode_image(const Image& image, const std::string& format, int jpeg_quality) {
@@ -190,9 +214,9 @@ void write_animated_gif(const std::string& path, const std::vector<Image>& frame
   }
   std::vector<std::vector<std::uint8_t>> bytes;
   for (const Image& frame : frames) bytes.push_back(to_8bit(frame.data, path));
-  const std::string temporary = path + ".tmp";
-  write_then_rename(temporary, path,
-                    [&] { image_backend::write_gif(temporary, path, frames[0].width, frames[0].height, bytes, fps); });
+  const std::string encoded = image_backend::encode_gif(path, frames[0].width, frames[0].height, bytes, fps);
+  const std::string temporary = temporary_for(path);
+  write_then_rename(temporary, path, [&] { write_bytes(temporary, path, encoded); });
 }
 
 }  // namespace nerfcl

@@ -133,17 +133,20 @@ StoredImage decode(const std::string& bytes, bool png, const std::string& what) 
   return stored;
 }
 
-void write(const std::string& temporary, const std::string& path, const std::string& ext, const ImageHeader& shape,
-           const std::vector<std::uint8_t>& u8, const std::vector<float>& f32) {
-  auto output = OIIO::ImageOutput::create(path);  // the format comes from the final name, not the .tmp
-  if (!output) throw Error("cannot write image '" + path + "': " + global_oiio_error());
+std::string encode_file(const std::string& path, const std::string& ext, const ImageHeader& shape,
+                        const std::vector<std::uint8_t>& u8, const std::vector<float>& f32) {
   const bool png = ext == ".png";
   const OIIO::ImageSpec spec =
       output_spec(shape.width, shape.height, shape.channels, png ? OIIO::TypeDesc::UINT8 : OIIO::TypeDesc::FLOAT);
-  if (!output->open(temporary, spec)) fail_write(*output, path);
+  std::vector<unsigned char> buffer;
+  OIIO::Filesystem::IOVecOutput proxy(buffer);  // the writer's bytes go to buffer; image_io.cpp writes the file
+  auto output = OIIO::ImageOutput::create(path, &proxy);  // the format from path's extension
+  if (!output) throw Error("cannot write image '" + path + "': " + global_oiio_error());
+  if (!output->open(path, spec)) fail_write(*output, path);
   const bool ok = png ? output->write_image(OIIO::TypeDesc::UINT8, u8.data())
                       : output->write_image(OIIO::TypeDesc::FLOAT, f32.data());
   if (!ok || !output->close()) fail_write(*output, path);
+  return std::string(buffer.begin(), buffer.end());
 }
 
 std::string encode(const ImageHeader& shape, const std::vector<std::uint8_t>& u8, const std::string& format,
@@ -159,20 +162,23 @@ std::string encode(const ImageHeader& shape, const std::vector<std::uint8_t>& u8
   return std::string(buffer.begin(), buffer.end());
 }
 
-void write_gif(const std::string& temporary, const std::string& path, int width, int height,
-               const std::vector<std::vector<std::uint8_t>>& frames, float fps) {
-  auto output = OIIO::ImageOutput::create(path);
+std::string encode_gif(const std::string& path, int width, int height, const std::vector<std::vector<std::uint8_t>>& frames,
+                       float fps) {
+  std::vector<unsigned char> buffer;
+  OIIO::Filesystem::IOVecOutput proxy(buffer);
+  auto output = OIIO::ImageOutput::create(path, &proxy);
   if (!output) throw Error("cannot write GIF '" + path + "': " + global_oiio_error());
   // FramesPerSecond as a rational with millisecond resolution; the writer turns it into 1/100 s delays.
   const int ratio[2] = {static_cast<int>(std::lround(fps * 1000.0f)), 1000};
   std::vector<OIIO::ImageSpec> specs(frames.size(), output_spec(width, height, 3, OIIO::TypeDesc::UINT8));
   for (OIIO::ImageSpec& spec : specs) spec.attribute("FramesPerSecond", OIIO::TypeRational, ratio);
-  if (!output->open(temporary, static_cast<int>(specs.size()), specs.data())) fail_write(*output, path);
+  if (!output->open(path, static_cast<int>(specs.size()), specs.data())) fail_write(*output, path);
   for (std::size_t i = 0; i < frames.size(); ++i) {
-    if (i > 0 && !output->open(temporary, specs[i], OIIO::ImageOutput::AppendSubimage)) fail_write(*output, path);
+    if (i > 0 && !output->open(path, specs[i], OIIO::ImageOutput::AppendSubimage)) fail_write(*output, path);
     if (!output->write_image(OIIO::TypeDesc::UINT8, frames[i].data())) fail_write(*output, path);
   }
   if (!output->close()) fail_write(*output, path);
+  return std::string(buffer.begin(), buffer.end());
 }
 
 }  // namespace nerfcl::image_backend

@@ -139,16 +139,12 @@ StoredImage decode(const std::string& bytes, bool png, const std::string& what) 
   return decode_bytes(bytes, png ? Format::Png : Format::Jpeg, what, "cannot decode " + what);
 }
 
-void write(const std::string& temporary, const std::string& path, const std::string& ext, const ImageHeader& shape,
-           const std::vector<std::uint8_t>& u8, const std::vector<float>&) {
+std::string encode_file(const std::string& path, const std::string& ext, const ImageHeader& shape,
+                        const std::vector<std::uint8_t>& u8, const std::vector<float>&) {
   if (ext != ".png")
     throw Error("cannot write image '" + path + "': " + ext.substr(1) + " files are written by " + kFullBuild +
                 "; this lean build writes PNG");
-  const std::string bytes = encode(shape, u8, "png", 100, "image '" + path + "'");
-  std::ofstream file(temporary, std::ios::binary | std::ios::trunc);
-  file.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-  file.close();
-  if (!file) throw Error("cannot write image '" + path + "': cannot write '" + temporary + "'");
+  return encode(shape, u8, "png", 100, "image '" + path + "'");
 }
 
 std::string encode(const ImageHeader& shape, const std::vector<std::uint8_t>& u8, const std::string& format,
@@ -162,8 +158,7 @@ std::string encode(const ImageHeader& shape, const std::vector<std::uint8_t>& u8
   return bytes;
 }
 
-void write_gif(const std::string&, const std::string& path, int, int, const std::vector<std::vector<std::uint8_t>>&,
-               float) {
+std::string encode_gif(const std::string& path, int, int, const std::vector<std::vector<std::uint8_t>>&, float) {
   throw Error("cannot write GIF '" + path + "': animated GIFs are written by " + std::string(kFullBuild) +
               "; this lean build writes PNG frames");
 }

@@ -12,6 +12,13 @@ using namespace nerfcl;
 using nerfcl::testing::TempDir;
 namespace fs = std::filesystem;
 
+// The folder holds no temporary of a write: nothing named NAME.tmp.<pid> (the writers' temporaries).
+bool no_temporaries(const std::string& folder) {
+  for (const auto& entry : fs::directory_iterator(folder))
+    if (entry.path().filename().string().find(".tmp") != std::string::npos) return false;
+  return true;
+}
+
 TEST_CASE("PNG stores 8-bit levels exactly and reads them as value / 255", "[data][image_io]") {
   TempDir dir;
   for (int channels : {1, 2, 3, 4}) {
@@ -20,7 +27,7 @@ TEST_CASE("PNG stores 8-bit levels exactly and reads them as value / 255", "[dat
         testing::random_8bit_image(7, 5, channels, 300u + static_cast<std::uint32_t>(channels), &levels);
     const std::string path = dir.str("c" + std::to_string(channels) + ".png");
     write_image(path, image);
-    CHECK_FALSE(fs::exists(path + ".tmp"));
+    CHECK(no_temporaries(dir.str("")));
     const Image back = read_image(path);
     REQUIRE(back.width == 7);
     REQUIRE(back.height == 5);
@@ -96,7 +103,7 @@ TEST_CASE("animated GIF has one subimage per frame and the frame rate", "[data][
     frames.push_back(frame);
   }
   write_animated_gif(path, frames, 10.0f);
-  CHECK_FALSE(fs::exists(path + ".tmp"));
+  CHECK(no_temporaries(dir.str("")));
   const ImageFileInfo info = read_image_file_info(path);
   CHECK(info.subimages == 3);
   CHECK(info.frames_per_second == Approx(10.0f));
@@ -144,9 +151,9 @@ TEST_CASE("image I/O errors name the file and the problem", "[data][image_io]") 
   CHECK_THROWS_WITH(write_image(dir.str("x.png"), Image{1, 1, 1, {std::numeric_limits<float>::quiet_NaN()}}),
                     Catch::Contains("NaN"));
   CHECK_FALSE(fs::exists(dir.str("x.png")));
-  CHECK_FALSE(fs::exists(dir.str("x.png.tmp")));
-  CHECK_THROWS_WITH(write_image(dir.str("no/such/folder/x.png"), big), Catch::Contains("cannot write image"));
-  CHECK_FALSE(fs::exists(dir.str("no/such/folder/x.png.tmp")));
+  CHECK(no_temporaries(dir.str("")));
+  CHECK_THROWS_WITH(write_image(dir.str("no/such/folder/x.png"), big),
+                    Catch::Contains("cannot write image") && Catch::Contains("No such file or directory"));
 }
 
 TEST_CASE("in-memory PNG and JPEG frames decode to what was encoded", "[data][image_io]") {

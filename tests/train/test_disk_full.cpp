@@ -218,10 +218,9 @@ TEST_CASE("a full disk fails a checkpoint save with errno's reason and keeps the
   fs::remove_all(root);
 }
 
-// Marked shouldfail: OpenImageIO's writers drop the write error (the images of a full disk come out
-// empty and render exits 0; image_io.cpp then renames them into place). The tag comes off when
-// image_io checks its writes: this case then passes, which the tag reports as a failure.
-TEST_CASE("a full disk fails a render with errno's reason and leaves no partial image", "[train][disk][!shouldfail]") {
+// The back-end encodes each image in memory and image_io writes the bytes itself, so the write that does
+// not fit reports errno's reason (a file-writing back-end may drop it and leave an empty image).
+TEST_CASE("a full disk fails a render with errno's reason and leaves no partial image", "[train][disk]") {
   const fs::path root = fs::temp_directory_path() / ("nerfcl_disk_render_" + std::to_string(::getpid()));
   fs::remove_all(root);
   const fs::path model = root / "model";
