@@ -46,7 +46,7 @@ std::string encode_file(const std::string& path, const std::string& ext, const I
 std::string encode(const ImageHeader& shape, const std::vector<std::uint8_t>& u8, const std::string& format,
                    int jpeg_quality, const std::string& what);
 // The bytes of an animated GIF of RGB 8-bit frames, all width x height, at fps frames per second, for path.
-std::string encode_gif(const std::string& path, int width, int height, const std::vector<std::vector<std::uint8_t>>& frames,
-                       float fps);
+std::string encode_gif(const std::string& path, int width, int height,
+                       const std::vector<std::vector<std::uint8_t>>& frames, float fps);
 
 }  // namespace nerfcl::image_backend

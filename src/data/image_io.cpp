@@ -10,8 +10,8 @@
 
 #include <algorithm>
 #include <cctype>
-#include <cmath>
 #include <cerrno>
+#include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
@@ -172,8 +172,9 @@ void write_image(const std::string& path, const Image& image) {
     throw Error("cannot write image '" + path + "': only .png and .exr are written (got '" + ext + "')");
   const ImageHeader shape{image.width, image.height, image.channels};
   const bool png = ext == ".png";
-  const std::string bytes = image_backend::encode_file(
-      path, ext, shape, png ? to_8bit(image.data, path) : std::vector<std::uint8_t>(), png ? std::vector<float>() : image.data);
+  const std::string bytes =
+      image_backend::encode_file(path, ext, shape, png ? to_8bit(image.data, path) : std::vector<std::uint8_t>(),
+                                 png ? std::vector<float>() : image.data);
   const std::string temporary = temporary_for(path);
   write_then_rename(temporary, path, [&] { write_bytes(temporary, path, bytes); });
 }

@@ -162,8 +162,8 @@ std::string encode(const ImageHeader& shape, const std::vector<std::uint8_t>& u8
   return std::string(buffer.begin(), buffer.end());
 }
 
-std::string encode_gif(const std::string& path, int width, int height, const std::vector<std::vector<std::uint8_t>>& frames,
-                       float fps) {
+std::string encode_gif(const std::string& path, int width, int height,
+                       const std::vector<std::vector<std::uint8_t>>& frames, float fps) {
   std::vector<unsigned char> buffer;
   OIIO::Filesystem::IOVecOutput proxy(buffer);
   auto output = OIIO::ImageOutput::create(path, &proxy);

@@ -95,7 +95,8 @@ TEST_CASE("fit_similarity is the least-squares fit under noise and refuses degen
     Similarity moved = fit;
     if (nudge == 0) moved.scale *= 1.001;
     if (nudge >= 1 && nudge <= 3)
-      moved.rotation = multiply(axis_angle({nudge == 1 ? 1.0 : 0.0, nudge == 2 ? 1.0 : 0.0, nudge == 3 ? 1.0 : 0.0}, 1e-3), fit.rotation);
+      moved.rotation = multiply(
+          axis_angle({nudge == 1 ? 1.0 : 0.0, nudge == 2 ? 1.0 : 0.0, nudge == 3 ? 1.0 : 0.0}, 1e-3), fit.rotation);
     if (nudge >= 4) moved.translation[nudge - 4] += 1e-3;
     CHECK(cost(moved) > best);
   }

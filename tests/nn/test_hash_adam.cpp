@@ -215,7 +215,8 @@ TEST_CASE("sparse table Adam: a second backward replaces an unapplied one; NaN i
   }
 }
 
-TEST_CASE("hash field with the sparse table update fits a colour and resumes from its state", "[hash][hash_adam][fit]") {
+TEST_CASE("hash field with the sparse table update fits a colour and resumes from its state",
+          "[hash][hash_adam][fit]") {
   Context& ctx = test_context();
   HashFieldConfig config;
   config.grid = small_encoding();

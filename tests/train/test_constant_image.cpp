@@ -1,6 +1,6 @@
 // The default preset must find a thin object from its first steps: trained on the analytic thin scene
 // it must leave the constant image (everything transparent) far behind, where training over the fixed
-// white background sat at exactly that image (issue 12: the old default's plateau).
+// white background sits at exactly that image (the plateau the random background removes).
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <filesystem>
@@ -46,11 +46,11 @@ TEST_CASE("the default preset learns a thin object instead of sitting at the con
   REQUIRE(!result.evaluations.empty());
   const EvalPoint& last = result.evaluations.back();
   INFO("held-out PSNR " << last.psnr << " dB; the background alone scores " << last.background_psnr << " dB");
-  // Measured on PoCL with session 8's default (softplus; README): 31.15 dB over 3 views, where the plain background scores 15.99 dB (the
-  // fixed-background run below, stuck at it): 15.2 dB above it. A model stuck at "everything transparent"
-  // scores the background's PSNR exactly, so the 8 dB bar leaves 7.2 dB for another device's rounding (which
-  // changes the whole training trajectory) and 8 dB over the trivial predictor. NaN fails the >. Session 9's
-  // default (exp density, refined step) passes it too (suite runs); its value was not recorded.
+  // Measured on PoCL with a softplus-density default: 31.15 dB over 3 views, where the plain background scores 15.99 dB
+  // (the fixed-background run below, stuck at it): 15.2 dB above it. A model stuck at "everything transparent" scores
+  // the background's PSNR exactly, so the 8 dB bar leaves 7.2 dB for another device's rounding (which changes the whole
+  // training trajectory) and 8 dB over the trivial predictor. NaN fails the >. The exp-density default with the refined
+  // step passes it too (suite runs).
   CHECK_FALSE(last.constant_image);
   CHECK(last.psnr > last.background_psnr + 8.0);
 }

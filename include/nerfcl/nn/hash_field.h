@@ -23,7 +23,7 @@ namespace nerfcl {
 // the number of grid cells across the box at the finest level, so take about 2-5 cells per pixel of
 // the box's image footprint: Instant-NGP uses 2048 for the 800-pixel synthetic scenes (box [-1.5, 1.5]^3
 // in Blender units), and 512 is ample for 100-pixel images (the default preset uses 256, Instant-NGP's 2.56
-// cells per pixel: measured better on the held-out lego views, README session 15). The per-level scale follows,
+// cells per pixel: measured better on the held-out lego views, docs/studies.md). The per-level scale follows,
 // b = exp((ln N_max - ln N_min) / (L - 1)) (1.26 for 16 -> 512 over 16 levels; 1.38 for 16 -> 2048).
 // The schedule decays smoothly (Instant-NGP: constant for 20k steps, then x0.33 every 10k).
 struct HashFieldConfig {

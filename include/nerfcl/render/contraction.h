@@ -29,7 +29,7 @@ constexpr float kContractedFar = 1e4f;
 // point nearest every training camera's optical axis, where a capture's cameras look, as colmap2nerf
 // centres its scenes): half width = camera_scale times the largest |camera centre - centre|_inf over the
 // training cameras. Above 1 every camera sits inside the uncontracted region (mip-NeRF 360's and
-// nerfstudio's auto-scaling; the scale 1.1 of nerfcl before session 16); below 1 the inner cube holds what
+// nerfstudio's auto-scaling, e.g. 1.1); below 1 the inner cube holds what
 // the cameras look at and the cameras sit in the contracted shell, as instant-ngp's unit cube holds the
 // object with the cameras outside it: the object then gets more of the grid's cells, the field's
 // resolution and the march's fine steps (train/config.h contract_inner_scale). A layout whose cameras all
