@@ -33,12 +33,10 @@ CaptureTransforms capture_transforms(const ColmapModel& model, const std::string
   const ColmapCamera& camera = model.cameras.front();
   const Intrinsics k = colmap_intrinsics(camera, model.folder);  // throws for a model nerfcl does not read
 
-  std::vector<const ColmapImage*> images;
-  for (const ColmapImage& image : model.images) images.push_back(&image);
-  std::sort(images.begin(), images.end(), [](const ColmapImage* a, const ColmapImage* b) { return a->name < b->name; });
-  std::vector<std::array<float, 16>> poses;
-  for (const ColmapImage* image : images) poses.push_back(colmap_camera_to_world(*image));
-  const PoseNormalization normalization = colmap2nerf_normalization(poses);
+  const ColmapPosesByName by_name = colmap_poses_by_name(model);  // the world the COLMAP loader reads it into
+  const std::vector<const ColmapImage*>& images = by_name.images;
+  const std::vector<std::array<float, 16>>& poses = by_name.poses;
+  const PoseNormalization& normalization = by_name.normalization;
 
   CaptureTransforms out;
   TransformsCamera keys;

@@ -93,13 +93,10 @@ detail::SceneIndex index_colmap(const std::string& folder) {
 
   std::map<std::int64_t, const ColmapCamera*> cameras;
   for (const ColmapCamera& camera : model.cameras) cameras[camera.id] = &camera;
-  std::vector<const ColmapImage*> images;
-  for (const ColmapImage& image : model.images) images.push_back(&image);
-  std::sort(images.begin(), images.end(), [](const ColmapImage* a, const ColmapImage* b) { return a->name < b->name; });
-
-  std::vector<std::array<float, 16>> poses;
-  for (const ColmapImage* image : images) poses.push_back(colmap_camera_to_world(*image));
-  const PoseNormalization normalization = colmap2nerf_normalization(poses);
+  const ColmapPosesByName by_name = colmap_poses_by_name(model);
+  const std::vector<const ColmapImage*>& images = by_name.images;
+  const std::vector<std::array<float, 16>>& poses = by_name.poses;
+  const PoseNormalization& normalization = by_name.normalization;
 
   detail::SceneIndex index;
   index.format = SceneFormat::Colmap;
@@ -225,6 +222,16 @@ std::array<float, 16> colmap_camera_to_world(const ColmapImage& image) {
   }
   c2w[15] = 1;
   return c2w;
+}
+
+ColmapPosesByName colmap_poses_by_name(const ColmapModel& model) {
+  ColmapPosesByName out;
+  for (const ColmapImage& image : model.images) out.images.push_back(&image);
+  std::sort(out.images.begin(), out.images.end(),
+            [](const ColmapImage* a, const ColmapImage* b) { return a->name < b->name; });
+  for (const ColmapImage* image : out.images) out.poses.push_back(colmap_camera_to_world(*image));
+  out.normalization = colmap2nerf_normalization(out.poses);
+  return out;
 }
 
 PoseNormalization colmap2nerf_normalization(const std::vector<std::array<float, 16>>& poses) {

@@ -39,6 +39,15 @@ std::array<float, 16> colmap_camera_to_world(const ColmapImage& image);
 // The normalisation of a set of OpenGL camera-to-world poses (throws Error for fewer than one).
 PoseNormalization colmap2nerf_normalization(const std::vector<std::array<float, 16>>& camera_to_world);
 
+// A model's images in name order, their camera-to-world poses and colmap2nerf's normalisation of them:
+// the world the COLMAP loader reads a model into and `nerfcl process` writes transforms.json in.
+struct ColmapPosesByName {
+  std::vector<const ColmapImage*> images;    // into the model
+  std::vector<std::array<float, 16>> poses;  // colmap_camera_to_world of each, before the normalisation
+  PoseNormalization normalization;
+};
+ColmapPosesByName colmap_poses_by_name(const ColmapModel& model);
+
 bool is_colmap_scene(const std::string& folder);  // find_colmap_model_folder finds a model
 Scene load_colmap_scene(const std::string& folder, const LoadOptions& options);
 SceneSummary inspect_colmap_scene(const std::string& folder, const LoadOptions& options);
